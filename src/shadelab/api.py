@@ -1,0 +1,70 @@
+"""``shadelab.render``: apply overrides to a scene and hand it to the integrator it names."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .errors import ShadelabError
+from .scene.types import Camera, RenderSettings, Scene
+
+_RENDER_KEYS = {f.name for f in dataclasses.fields(RenderSettings)}
+_CAMERA_KEYS = {f.name for f in dataclasses.fields(Camera)}
+INTEGRATORS = ("raster", "whitted", "path")
+
+
+def with_overrides(scene: Scene, **overrides) -> Scene:
+    """A copy of ``scene`` with any ``[render]`` or ``[camera]`` key replaced.
+
+    ``resolution=(w, h)`` (or ``width=`` / ``height=``) changes the camera; ``brdf=`` replaces every
+    material's BRDF with ``shadelab.brdf.from_spec(value)`` (a spec dict or a preset/model name).
+    """
+    render_kw, camera_kw = {}, {}
+    materials = scene.materials
+    for key, value in overrides.items():
+        if value is None:
+            continue
+        if key in ("width", "height"):
+            w, h = camera_kw.get("resolution", scene.camera.resolution)
+            camera_kw["resolution"] = (int(value), h) if key == "width" else (w, int(value))
+        elif key == "brdf":
+            from .brdf import from_spec
+
+            brdf = from_spec(value if isinstance(value, dict) else {"brdf": value})
+            materials = tuple(dataclasses.replace(m, brdf=brdf) for m in materials)
+        elif key in _RENDER_KEYS:
+            render_kw[key] = value
+        elif key in _CAMERA_KEYS:
+            camera_kw[key] = tuple(int(v) for v in value) if key == "resolution" else value
+        else:
+            import difflib
+
+            known = sorted(_RENDER_KEYS | _CAMERA_KEYS | {"width", "height", "brdf"})
+            near = difflib.get_close_matches(key, known, n=1)
+            hint = f" (did you mean {near[0]!r}?)" if near else ""
+            raise ShadelabError(f"unknown render override {key!r}{hint}; known: {', '.join(known)}")
+    settings = dataclasses.replace(scene.render, **render_kw)
+    if settings.integrator not in INTEGRATORS:
+        raise ShadelabError(
+            f"[render] integrator = {settings.integrator!r}: expected one of {', '.join(INTEGRATORS)}"
+        )
+    camera = dataclasses.replace(scene.camera, **camera_kw)
+    return dataclasses.replace(scene, render=settings, camera=camera, materials=materials)
+
+
+def render_outputs(scene: Scene, progress: bool = False, **overrides):
+    """Render and return the integrator's full result object (image plus auxiliary buffers)."""
+    scene = with_overrides(scene, **overrides)
+    if scene.render.integrator == "raster":
+        from .raster import render_raster
+
+        return render_raster(scene, progress=progress)
+    from .trace import render_trace
+
+    return render_trace(scene, progress=progress)
+
+
+def render(scene: Scene, **overrides) -> np.ndarray:
+    """float32 (H, W, 3) linear radiance, row 0 at the top. See :func:`with_overrides`."""
+    return render_outputs(scene, **overrides).image
