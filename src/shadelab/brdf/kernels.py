@@ -1,33 +1,177 @@
-"""PLACEHOLDER (Lambert only) - being replaced by the full dispatch. Signatures are final."""
+"""The compiled BRDF interface every consumer calls: ``brdf_eval``, ``brdf_pdf``, ``brdf_sample`` and
+``brdf_ambient`` on a parameter record (see :mod:`shadelab.brdf.record`).
+
+Directions are 3-tuples in the local shading frame (normal +z), both pointing away from the surface:
+``wi`` toward the light, ``wo`` toward the viewer. Each model's math lives in its own module; this one
+only dispatches on the record's model id and combines lobes for sampling (one-sample mixture: pick a
+lobe with a probability that depends on wo only, then weight by the *total* f cos / pdf, so that
+``sample``, ``pdf`` and ``eval`` always agree).
+"""
+
+from __future__ import annotations
+
 import math
+
 import numba as nb
+
 from . import record as R
+from .fresnel import schlick
+from .jit import FASTMATH
+from .lambert import lambert_eval
+from .merl import merl_eval
+from .microfacet import blinn_phong_exponent, half_vector, reflect, reflected_pdf, sample_normal
+from .multiscatter import compensation_probability, energy_lookup
+from .phong import phong_eval
+from .rough import metallic_roughness_eval, microfacet_eval, plastic_eval
+from .sampling import cosine_hemisphere, cosine_power_around, cosine_power_pdf, luminance
+from .specular import glass_sample, mirror_sample
 
 INV_PI = 1.0 / math.pi
+ZERO3 = (0.0, 0.0, 0.0)
 
-@nb.njit(cache=True, fastmath=True)
+
+@nb.njit(cache=True, fastmath=FASTMATH)
 def brdf_eval(rec, blob, wi, wo):
-    if wi[2] <= 0.0 or wo[2] <= 0.0:
-        return 0.0, 0.0, 0.0
-    return rec[R.COLOR_A] * INV_PI, rec[R.COLOR_A + 1] * INV_PI, rec[R.COLOR_A + 2] * INV_PI
+    """f_r(wi, wo), RGB in 1/sr, without the cosine factor; 0 below the horizon and for delta lobes."""
+    model = int(rec[R.MODEL])
+    if model == R.LAMBERT:
+        return lambert_eval(rec, wi, wo)
+    if model == R.MICROFACET:
+        return microfacet_eval(rec, wi, wo)
+    if model == R.PHONG or model == R.BLINN_PHONG:
+        return phong_eval(rec, wi, wo)
+    if model == R.PLASTIC:
+        return plastic_eval(rec, wi, wo)
+    if model == R.METALLIC_ROUGHNESS:
+        return metallic_roughness_eval(rec, wi, wo)
+    if model == R.MEASURED:
+        return merl_eval(blob, int(rec[R.MEASURED_OFFSET]), wi, wo)
+    return ZERO3
 
-@nb.njit(cache=True, fastmath=True)
-def brdf_sample(rec, blob, wo, u1, u2):
-    r = math.sqrt(u1)
-    phi = 2.0 * math.pi * u2
-    z = math.sqrt(max(0.0, 1.0 - u1))
-    wi = (r * math.cos(phi), r * math.sin(phi), z)
-    pdf = z * INV_PI
-    if wo[2] <= 0.0 or pdf <= 0.0:
-        return wi, (0.0, 0.0, 0.0), 0.0, False
-    return wi, (rec[R.COLOR_A], rec[R.COLOR_A + 1], rec[R.COLOR_A + 2]), pdf, False
 
-@nb.njit(cache=True, fastmath=True)
+@nb.njit(cache=True, fastmath=FASTMATH)
+def _lobe_probability(rec, mu_o):
+    """Probability of sampling the specular (or, for microfacet, the single-scattering) lobe."""
+    model = int(rec[R.MODEL])
+    if model == R.PHONG or model == R.BLINN_PHONG:
+        return rec[R.SPEC_WEIGHT]
+    if model == R.MICROFACET:
+        if rec[R.MULTISCATTER] != 0.0:
+            return 1.0 - compensation_probability(rec, mu_o)
+        return 1.0
+    if model == R.PLASTIC:
+        e = energy_lookup(rec, mu_o)
+        a = R.COLOR_A
+        d = luminance(rec[a], rec[a + 1], rec[a + 2]) * (1.0 - e)
+        return min(max(e / max(e + d, 1e-12), 0.05), 0.95) if d > 0.0 else 1.0
+    if model == R.METALLIC_ROUGHNESS:
+        f = R.FRESNEL_A
+        fl = luminance(schlick(rec[f], mu_o), schlick(rec[f + 1], mu_o), schlick(rec[f + 2], mu_o))
+        a = R.COLOR_A
+        d = (1.0 - rec[R.METALLIC]) * luminance(rec[a], rec[a + 1], rec[a + 2]) * (1.0 - fl)
+        return min(max(fl / max(fl + d, 1e-12), 0.05), 0.95) if d > 0.0 else 1.0
+    return 0.0
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def _specular_lobe_pdf(rec, wo, wi):
+    model = int(rec[R.MODEL])
+    e = rec[R.EXPONENT]
+    if model == R.PHONG:
+        return cosine_power_pdf(-wo[0] * wi[0] - wo[1] * wi[1] + wo[2] * wi[2], e)
+    if model == R.BLINN_PHONG:
+        h = half_vector(wi, wo)
+        c = wo[0] * h[0] + wo[1] * h[1] + wo[2] * h[2]
+        if c <= 0.0:
+            return 0.0
+        return cosine_power_pdf(h[2], e) / (4.0 * c)
+    if model == R.METALLIC_ROUGHNESS:
+        return reflected_pdf(R.DIST_GGX, wo, wi, rec[R.ALPHA_U], rec[R.ALPHA_V])
+    return reflected_pdf(int(rec[R.DIST]), wo, wi, rec[R.ALPHA_U], rec[R.ALPHA_V])
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def _specular_lobe_sample(rec, wo, u1, u2):
+    model = int(rec[R.MODEL])
+    if model == R.PHONG:
+        return cosine_power_around((-wo[0], -wo[1], wo[2]), rec[R.EXPONENT], u1, u2)
+    if model == R.BLINN_PHONG:
+        e = rec[R.EXPONENT]
+        cos_t = u1 ** (1.0 / (e + 1.0))
+        sin_t = math.sqrt(max(0.0, 1.0 - cos_t * cos_t))
+        phi = 2.0 * math.pi * u2
+        return reflect(wo, (sin_t * math.cos(phi), sin_t * math.sin(phi), cos_t))
+    dist = R.DIST_GGX if model == R.METALLIC_ROUGHNESS else int(rec[R.DIST])
+    m = sample_normal(dist, wo, rec[R.ALPHA_U], rec[R.ALPHA_V], u1, u2)
+    return reflect(wo, m)
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
 def brdf_pdf(rec, blob, wo, wi):
-    if wi[2] <= 0.0 or wo[2] <= 0.0:
+    """Solid-angle density (1/sr) with which :func:`brdf_sample` returns wi for wo; 0 for delta lobes."""
+    if rec[R.IS_DELTA] != 0.0 or wo[2] <= 0.0 or wi[2] <= 0.0:
         return 0.0
-    return wi[2] * INV_PI
+    model = int(rec[R.MODEL])
+    diffuse = wi[2] * INV_PI
+    if model == R.LAMBERT or model == R.MEASURED:
+        return diffuse
+    p = _lobe_probability(rec, wo[2])
+    spec = _specular_lobe_pdf(rec, wo, wi) if p > 0.0 else 0.0
+    return p * spec + (1.0 - p) * diffuse
 
-@nb.njit(cache=True, fastmath=True)
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def brdf_sample(rec, blob, wo, u1, u2):
+    """Sample an incident direction for wo with uniform numbers u1, u2 in [0, 1).
+
+    Returns (wi, weight, pdf, is_delta): weight = f_r cos(theta_i) / pdf (RGB); pdf in 1/sr, 1.0 for a
+    delta lobe, 0.0 when no direction was produced (then weight is 0).
+    """
+    model = int(rec[R.MODEL])
+    if model == R.DIELECTRIC:
+        wi, w = glass_sample(rec, wo, u1)
+        return wi, w, 1.0, True
+    if model == R.MIRROR or rec[R.IS_DELTA] != 0.0:
+        wi, w = mirror_sample(rec, wo)
+        return wi, w, (1.0 if wo[2] > 0.0 else 0.0), True
+    if wo[2] <= 0.0:
+        return (0.0, 0.0, 1.0), ZERO3, 0.0, False
+    if model == R.LAMBERT or model == R.MEASURED:
+        wi = cosine_hemisphere(u1, u2)
+    else:
+        p = _lobe_probability(rec, wo[2])
+        if u1 < p:
+            wi = _specular_lobe_sample(rec, wo, min(u1 / p, 0.99999999), u2)
+        else:
+            wi = cosine_hemisphere(min((u1 - p) / (1.0 - p), 0.99999999), u2)
+    if wi[2] <= 0.0:
+        return wi, ZERO3, 0.0, False
+    pdf = brdf_pdf(rec, blob, wo, wi)
+    if not pdf > 0.0:
+        return wi, ZERO3, 0.0, False
+    f = brdf_eval(rec, blob, wi, wo)
+    s = wi[2] / pdf
+    return wi, (f[0] * s, f[1] * s, f[2] * s), pdf, False
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
 def brdf_ambient(rec, blob, mu_o):
-    return rec[R.COLOR_A], rec[R.COLOR_A + 1], rec[R.COLOR_A + 2]
+    """Ambient reflectance for the local model's ka La term, RGB.
+
+    Phong / Blinn-Phong (and any record with HAS_KA): ka. Otherwise the directional albedo E(mu_o), so
+    that ambient La lights a surface as a uniform unoccluded surround of radiance La would.
+    """
+    if rec[R.HAS_KA] != 0.0:
+        return rec[R.KA], rec[R.KA + 1], rec[R.KA + 2]
+    x = min(max(mu_o, 0.0), 1.0) * R.N_ALBEDO - 0.5
+    i = min(max(int(math.floor(x)), 0), R.N_ALBEDO - 2)
+    t = min(max(x - i, 0.0), 1.0)
+    a = R.ALBEDO_TABLE + 3 * i
+    return (
+        (1.0 - t) * rec[a] + t * rec[a + 3],
+        (1.0 - t) * rec[a + 1] + t * rec[a + 4],
+        (1.0 - t) * rec[a + 2] + t * rec[a + 5],
+    )
+
+
+__all__ = ["brdf_eval", "brdf_pdf", "brdf_sample", "brdf_ambient", "blinn_phong_exponent"]

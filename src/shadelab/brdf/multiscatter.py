@@ -1,0 +1,60 @@
+"""Kulla-Conty multiple-scattering compensation: the energy a microfacet BRDF loses to light that
+bounces more than once between microfacets (the lecture's "Multiple Surface Bounces" slide).
+
+With E(mu) the directional albedo of the single-scattering lobe with F = 1 and E_avg its cosine-weighted
+average, the missing energy is returned by the lobe
+    f_ms(wi, wo) = (1 - E(mu_i)) (1 - E(mu_o)) / (pi (1 - E_avg)) * F_ms,
+    F_ms = F_avg^2 E_avg / (1 - F_avg (1 - E_avg)),
+which makes a white (F = 1) conductor's albedo exactly 1. The table E(mu) lives in the record
+(E_TABLE, midpoints mu_j = (j + 1/2) / N_MU), computed once per parameter set by :mod:`shadelab.brdf.tables`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+from . import record as R
+from .jit import FASTMATH
+
+INV_PI = 1.0 / math.pi
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def energy_lookup(rec, mu):
+    """E(mu) interpolated linearly in the record's E_TABLE (clamped at the ends)."""
+    x = mu * R.N_MU - 0.5
+    if x <= 0.0:
+        return rec[R.E_TABLE]
+    if x >= R.N_MU - 1:
+        return rec[R.E_TABLE + R.N_MU - 1]
+    i = int(x)
+    t = x - i
+    return (1.0 - t) * rec[R.E_TABLE + i] + t * rec[R.E_TABLE + i + 1]
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def compensation_eval(rec, wi, wo):
+    """f_ms(wi, wo), RGB (0 below the horizon)."""
+    if wi[2] <= 0.0 or wo[2] <= 0.0:
+        return 0.0, 0.0, 0.0
+    e_avg = rec[R.EAVG]
+    if e_avg >= 1.0 - 1e-9:
+        return 0.0, 0.0, 0.0
+    base = (1.0 - energy_lookup(rec, wi[2])) * (1.0 - energy_lookup(rec, wo[2])) * INV_PI / (1.0 - e_avg)
+    out0 = _fms(rec[R.FAVG], e_avg) * base
+    out1 = _fms(rec[R.FAVG + 1], e_avg) * base
+    out2 = _fms(rec[R.FAVG + 2], e_avg) * base
+    return max(out0, 0.0), max(out1, 0.0), max(out2, 0.0)
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def _fms(f_avg, e_avg):
+    return f_avg * f_avg * e_avg / (1.0 - f_avg * (1.0 - e_avg))
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def compensation_probability(rec, mu_o):
+    """How often the sampler picks the (cosine-sampled) compensation lobe for view cosine mu_o."""
+    return min(max(1.0 - energy_lookup(rec, mu_o), 0.0), 0.9)

@@ -1,0 +1,49 @@
+"""Phong and Blinn-Phong: Lambert plus an empirical cosine-power highlight.
+
+Classic (the lecture): L = Li (kd (s.n) + ks (r.v)^ke), i.e. f = kd + ks (r.v)^ke / (s.n): neither
+reciprocal (the 1/(s.n) factor) nor energy conserving. Normalized (modified Phong, Lafortune and Willems
+1994): f = kd / pi + ks (ke + 2) / (2 pi) (r.v)^ke, reciprocal and energy conserving for kd + ks <= 1.
+Blinn-Phong replaces (r.v) by (n.h), normalised by (ke + 8) / (8 pi).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+from . import record as R
+from .jit import FASTMATH
+from .microfacet import half_vector
+
+INV_PI = 1.0 / math.pi
+MIN_COS = 1e-9
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def phong_highlight(rec, wi, wo):
+    """The cosine power: (r.v)^ke with r the mirror direction of wi (Phong) or (n.h)^ke (Blinn-Phong)."""
+    e = rec[R.EXPONENT]
+    if int(rec[R.MODEL]) == R.PHONG:
+        c = -wi[0] * wo[0] - wi[1] * wo[1] + wi[2] * wo[2]
+    else:
+        c = half_vector(wi, wo)[2]
+    return c**e if c > 0.0 else 0.0
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def phong_eval(rec, wi, wo):
+    """f_r of (Blinn-)Phong, classic or normalized (rec[NORMALIZED])."""
+    if wi[2] <= 0.0 or wo[2] <= 0.0:
+        return 0.0, 0.0, 0.0
+    e = rec[R.EXPONENT]
+    h = phong_highlight(rec, wi, wo)
+    a, b = R.COLOR_A, R.COLOR_B
+    if rec[R.NORMALIZED] != 0.0:
+        if int(rec[R.MODEL]) == R.PHONG:
+            s = h * (e + 2.0) * 0.5 * INV_PI
+        else:
+            s = h * (e + 8.0) * 0.125 * INV_PI
+        return rec[a] * INV_PI + rec[b] * s, rec[a + 1] * INV_PI + rec[b + 1] * s, rec[a + 2] * INV_PI + rec[b + 2] * s
+    s = h / max(wi[2], MIN_COS)
+    return rec[a] + rec[b] * s, rec[a + 1] + rec[b + 1] * s, rec[a + 2] + rec[b + 2] * s

@@ -1,0 +1,75 @@
+"""Rough-surface models built on the microfacet BRDF F G D / (4 (n.l)(n.v)):
+
+- ``microfacet``: a conductor-like lobe with any Fresnel, optional Kulla-Conty compensation;
+- ``plastic``: a Lambertian base under a dielectric microfacet coat, the base weighted by the energy the
+  coat lets through, (1 - E_s(mu_i)) (1 - E_s(mu_o)) / (1 - E_s,avg), so that albedo <= 1 keeps the sum <= 1
+  (and the model reciprocal);
+- ``metallic-roughness``: the glTF / Filament parameterisation, Schlick F0 = mix(0.16 reflectance^2,
+  base_color, metallic), diffuse (1 - metallic) base_color / pi weighted by 1 - F(v.h).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+from . import record as R
+from .fresnel import fresnel_rgb, schlick
+from .jit import FASTMATH
+from .microfacet import single_scatter_scalar
+from .multiscatter import compensation_eval, energy_lookup
+
+INV_PI = 1.0 / math.pi
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def specular_eval(rec, wi, wo):
+    """The single-scattering microfacet lobe with the record's Fresnel term, RGB."""
+    s, m = single_scatter_scalar(int(rec[R.DIST]), int(rec[R.SHADOW]), wi, wo, rec[R.ALPHA_U], rec[R.ALPHA_V])
+    if s <= 0.0:
+        return 0.0, 0.0, 0.0
+    c = wi[0] * m[0] + wi[1] * m[1] + wi[2] * m[2]
+    f0, f1, f2 = fresnel_rgb(rec, c)
+    return f0 * s, f1 * s, f2 * s
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def microfacet_eval(rec, wi, wo):
+    """The microfacet model: specular lobe (+ compensation when rec[MULTISCATTER])."""
+    r, g, b = specular_eval(rec, wi, wo)
+    if rec[R.MULTISCATTER] != 0.0:
+        mr, mg, mb = compensation_eval(rec, wi, wo)
+        r, g, b = r + mr, g + mg, b + mb
+    return r, g, b
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def plastic_eval(rec, wi, wo):
+    """Dielectric coat + energy-weighted Lambertian base."""
+    if wi[2] <= 0.0 or wo[2] <= 0.0:
+        return 0.0, 0.0, 0.0
+    r, g, b = specular_eval(rec, wi, wo)
+    e_avg = rec[R.EAVG]
+    w = (1.0 - energy_lookup(rec, wi[2])) * (1.0 - energy_lookup(rec, wo[2])) / max(1.0 - e_avg, 1e-9) * INV_PI
+    a = R.COLOR_A
+    return r + rec[a] * w, g + rec[a + 1] * w, b + rec[a + 2] * w
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def metallic_roughness_eval(rec, wi, wo):
+    """glTF metallic-roughness: GGX specular with Schlick F0, plus (1 - metallic)(1 - F(v.h)) base / pi."""
+    if wi[2] <= 0.0 or wo[2] <= 0.0:
+        return 0.0, 0.0, 0.0
+    s, m = single_scatter_scalar(R.DIST_GGX, R.SHADOW_SMITH_CORRELATED, wi, wo, rec[R.ALPHA_U], rec[R.ALPHA_V])
+    c = wo[0] * m[0] + wo[1] * m[1] + wo[2] * m[2]
+    kd = (1.0 - rec[R.METALLIC]) * INV_PI
+    a, f = R.COLOR_A, R.FRESNEL_A
+    f0 = schlick(rec[f], c)
+    f1 = schlick(rec[f + 1], c)
+    f2 = schlick(rec[f + 2], c)
+    return (
+        f0 * s + (1.0 - f0) * kd * rec[a],
+        f1 * s + (1.0 - f1) * kd * rec[a + 1],
+        f2 * s + (1.0 - f2) * kd * rec[a + 2],
+    )
