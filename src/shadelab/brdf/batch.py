@@ -9,10 +9,11 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from .jit import PARALLEL_JIT
 from .kernels import brdf_eval, brdf_pdf, brdf_sample
 
 
-@nb.njit(cache=True, parallel=True, fastmath=True)
+@nb.njit(**PARALLEL_JIT)
 def eval_batch(rec, blob, wi, wo, out):
     """out[k] = f_r(wi[k], wo[k]); wi, wo, out: (N, 3)."""
     for k in nb.prange(wi.shape[0]):
@@ -22,7 +23,7 @@ def eval_batch(rec, blob, wi, wo, out):
         out[k, 2] = b
 
 
-@nb.njit(cache=True, parallel=True, fastmath=True)
+@nb.njit(**PARALLEL_JIT)
 def sample_batch(rec, blob, wo, u, wi_out, weight_out, pdf_out):
     """Sample wi for each wo[k] with uniform numbers u[k] (N, 2); writes wi (N,3), weight (N,3), pdf (N,)."""
     for k in nb.prange(wo.shape[0]):
@@ -36,7 +37,7 @@ def sample_batch(rec, blob, wo, u, wi_out, weight_out, pdf_out):
         pdf_out[k] = pdf
 
 
-@nb.njit(cache=True, parallel=True, fastmath=True)
+@nb.njit(**PARALLEL_JIT)
 def pdf_batch(rec, blob, wo, wi, out):
     """out[k] = pdf of sampling wi[k] given wo[k]; (N,)."""
     for k in nb.prange(wo.shape[0]):

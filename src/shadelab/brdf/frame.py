@@ -11,8 +11,10 @@ import math
 
 import numba as nb
 
+from .jit import JIT
 
-@nb.njit(cache=True, fastmath=True)
+
+@nb.njit(**JIT)
 def orthonormal_basis(nx, ny, nz):
     """Tangent and bitangent (t, b), unit 3-tuples, completing unit normal n to a right-handed frame.
 
@@ -26,7 +28,7 @@ def orthonormal_basis(nx, ny, nz):
     return t, b
 
 
-@nb.njit(cache=True, fastmath=True)
+@nb.njit(**JIT)
 def to_local(t, b, n, v):
     """World direction v -> local frame (t, b, n)."""
     return (
@@ -36,7 +38,7 @@ def to_local(t, b, n, v):
     )
 
 
-@nb.njit(cache=True, fastmath=True)
+@nb.njit(**JIT)
 def to_world(t, b, n, v):
     """Local direction v -> world: v.x t + v.y b + v.z n."""
     return (
@@ -46,13 +48,13 @@ def to_world(t, b, n, v):
     )
 
 
-@nb.njit(cache=True, fastmath=True)
+@nb.njit(**JIT)
 def reflect_z(v):
     """Mirror v about the local normal +z."""
     return (-v[0], -v[1], v[2])
 
 
-@nb.njit(cache=True, fastmath=True)
+@nb.njit(**JIT)
 def normalize(v):
     """Unit vector along v (v unchanged if it is zero)."""
     n2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
@@ -62,6 +64,6 @@ def normalize(v):
     return (v[0] * inv, v[1] * inv, v[2] * inv)
 
 
-@nb.njit(cache=True, fastmath=True)
+@nb.njit(**JIT)
 def dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]

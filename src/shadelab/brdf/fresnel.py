@@ -11,10 +11,10 @@ import math
 import numba as nb
 
 from . import record as R
-from .jit import FASTMATH
+from .jit import JIT
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def schlick(f0, cos_i):
     """Schlick's approximation F0 + (1 - F0) (1 - cos)^5 (cos clamped to [0, 1])."""
     c = min(max(cos_i, 0.0), 1.0)
@@ -23,7 +23,7 @@ def schlick(f0, cos_i):
     return f0 + (1.0 - f0) * (m2 * m2 * m)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def dielectric(cos_i, eta):
     """Exact unpolarised Fresnel reflectance of a dielectric interface.
 
@@ -44,7 +44,7 @@ def dielectric(cos_i, eta):
     return 0.5 * (r_s * r_s + r_p * r_p)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def conductor(cos_i, eta, k):
     """Exact unpolarised Fresnel reflectance of a conductor of complex index eta + i k (cos_i in [0, 1])."""
     c = min(max(cos_i, 0.0), 1.0)
@@ -64,7 +64,7 @@ def conductor(cos_i, eta, k):
     return 0.5 * (r_p + r_s)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def fresnel_rgb(rec, cos_i):
     """The Fresnel term a record describes (FRESNEL_TYPE), RGB, at incident cosine cos_i."""
     kind = int(rec[R.FRESNEL_TYPE])

@@ -16,7 +16,7 @@ import numba as nb
 
 from . import record as R
 from .fresnel import schlick
-from .jit import FASTMATH
+from .jit import JIT
 from .lambert import lambert_eval
 from .merl import merl_eval
 from .microfacet import blinn_phong_exponent, half_vector, reflect, reflected_pdf, sample_normal
@@ -30,7 +30,7 @@ INV_PI = 1.0 / math.pi
 ZERO3 = (0.0, 0.0, 0.0)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def brdf_eval(rec, blob, wi, wo):
     """f_r(wi, wo), RGB in 1/sr, without the cosine factor; 0 below the horizon and for delta lobes."""
     model = int(rec[R.MODEL])
@@ -49,7 +49,7 @@ def brdf_eval(rec, blob, wi, wo):
     return ZERO3
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def _lobe_probability(rec, mu_o):
     """Probability of sampling the specular (or, for microfacet, the single-scattering) lobe."""
     model = int(rec[R.MODEL])
@@ -73,7 +73,7 @@ def _lobe_probability(rec, mu_o):
     return 0.0
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def _specular_lobe_pdf(rec, wo, wi):
     model = int(rec[R.MODEL])
     e = rec[R.EXPONENT]
@@ -90,7 +90,7 @@ def _specular_lobe_pdf(rec, wo, wi):
     return reflected_pdf(int(rec[R.DIST]), wo, wi, rec[R.ALPHA_U], rec[R.ALPHA_V])
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def _specular_lobe_sample(rec, wo, u1, u2):
     model = int(rec[R.MODEL])
     if model == R.PHONG:
@@ -106,7 +106,7 @@ def _specular_lobe_sample(rec, wo, u1, u2):
     return reflect(wo, m)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def brdf_pdf(rec, blob, wo, wi):
     """Solid-angle density (1/sr) with which :func:`brdf_sample` returns wi for wo; 0 for delta lobes."""
     if rec[R.IS_DELTA] != 0.0 or wo[2] <= 0.0 or wi[2] <= 0.0:
@@ -120,7 +120,7 @@ def brdf_pdf(rec, blob, wo, wi):
     return p * spec + (1.0 - p) * diffuse
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def brdf_sample(rec, blob, wo, u1, u2):
     """Sample an incident direction for wo with uniform numbers u1, u2 in [0, 1).
 
@@ -154,7 +154,7 @@ def brdf_sample(rec, blob, wo, u1, u2):
     return wi, (f[0] * s, f[1] * s, f[2] * s), pdf, False
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def brdf_ambient(rec, blob, mu_o):
     """Ambient reflectance for the local model's ka La term, RGB.
 

@@ -7,12 +7,12 @@ import math
 import numba as nb
 
 from . import record as R
-from .jit import FASTMATH
+from .jit import JIT
 
 INV_PI = 1.0 / math.pi
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def lambert_eval(rec, wi, wo):
     """albedo / pi where both directions are above the horizon."""
     if wi[2] <= 0.0 or wo[2] <= 0.0:

@@ -13,7 +13,7 @@ import math
 import numba as nb
 
 from . import record as R
-from .jit import FASTMATH
+from .jit import JIT
 
 INV_PI = 1.0 / math.pi
 INV_SQRT_PI = 1.0 / math.sqrt(math.pi)
@@ -22,7 +22,7 @@ INV_SQRT_PI = 1.0 / math.sqrt(math.pi)
 # ----------------------------------------------------------------------------- distributions D(m)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def ggx_d(m, ax, ay):
     """GGX / Trowbridge-Reitz D(m), anisotropic; 1/sr. Zero for m below the horizon."""
     if m[2] <= 0.0:
@@ -33,7 +33,7 @@ def ggx_d(m, ax, ay):
     return INV_PI / (ax * ay * t * t)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def beckmann_d(m, ax, ay):
     """Beckmann D(m), anisotropic; 1/sr."""
     if m[2] <= 0.0:
@@ -47,13 +47,13 @@ def beckmann_d(m, ax, ay):
     return math.exp(-tan2_term) * INV_PI / (ax * ay * cos2 * cos2)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def blinn_phong_exponent(alpha):
     """The Blinn-Phong exponent with the same roughness as Beckmann alpha (Walter et al. 2007)."""
     return max(2.0 / (alpha * alpha) - 2.0, 0.0)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def blinn_phong_d(m, alpha):
     """Normalised Blinn-Phong D(m) = (e + 2) / (2 pi) (n.m)^e, e = 2 / alpha^2 - 2 (isotropic)."""
     if m[2] <= 0.0:
@@ -62,7 +62,7 @@ def blinn_phong_d(m, alpha):
     return (e + 2.0) * 0.5 * INV_PI * m[2] ** e
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def distribution_d(dist, m, ax, ay):
     """D(m) of distribution ``dist``."""
     if dist == R.DIST_GGX:
@@ -75,20 +75,20 @@ def distribution_d(dist, m, ax, ay):
 # ----------------------------------------------------------------------------- Smith Lambda, G1
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def _alpha_tan2(w, ax, ay):
     """alpha(phi)^2 tan^2(theta) of direction w, the only quantity Smith's Lambda depends on."""
     z2 = w[2] * w[2]
     return (w[0] * w[0] * ax * ax + w[1] * w[1] * ay * ay) / max(z2, 1e-300)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def ggx_lambda(w, ax, ay):
     """Smith's Lambda for GGX: (-1 + sqrt(1 + alpha^2 tan^2 theta)) / 2."""
     return 0.5 * (math.sqrt(1.0 + _alpha_tan2(w, ax, ay)) - 1.0)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def beckmann_lambda(w, ax, ay):
     """Smith's Lambda for Beckmann, exact: (erf(a) - 1) / 2 + exp(-a^2) / (2 a sqrt(pi)), a = 1/(alpha tan)."""
     at2 = _alpha_tan2(w, ax, ay)
@@ -100,7 +100,7 @@ def beckmann_lambda(w, ax, ay):
     return 0.5 * (math.erf(a) - 1.0) + 0.5 * INV_SQRT_PI * math.exp(-a * a) / a
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def smith_lambda(dist, w, ax, ay):
     """Lambda(w) of distribution ``dist`` (Blinn-Phong uses Beckmann's with the same alpha)."""
     if dist == R.DIST_GGX:
@@ -108,7 +108,7 @@ def smith_lambda(dist, w, ax, ay):
     return beckmann_lambda(w, ax, ay)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def smith_g1(dist, w, m, ax, ay):
     """Smith's masking G1(w, m) = chi(w.m / w.n) / (1 + Lambda(w)), in [0, 1]."""
     if w[2] <= 0.0 or (w[0] * m[0] + w[1] * m[1] + w[2] * m[2]) <= 0.0:
@@ -116,7 +116,7 @@ def smith_g1(dist, w, m, ax, ay):
     return 1.0 / (1.0 + smith_lambda(dist, w, ax, ay))
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def shadowing_g(shadow, dist, wi, wo, m, ax, ay):
     """The shadowing-masking term G(wi, wo, m) selected by ``shadow`` (symmetric in wi, wo).
 
@@ -145,7 +145,7 @@ def shadowing_g(shadow, dist, wi, wo, m, ax, ay):
 # ----------------------------------------------------------------------------- sampling
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def ggx_sample_visible(wo, ax, ay, u1, u2):
     """A microfacet normal m distributed as GGX's visible normals D_wo(m) = G1(wo) max(0, wo.m) D(m) / wo.z.
 
@@ -179,7 +179,7 @@ def ggx_sample_visible(wo, ax, ay, u1, u2):
     return (mx * inv, my * inv, mz * inv)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def erfinv(x):
     """Inverse error function on (-1, 1): Giles' approximation refined by two Newton steps."""
     x = min(max(x, -1.0 + 1e-15), 1.0 - 1e-15)
@@ -213,7 +213,7 @@ def erfinv(x):
     return y
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def _beckmann_visible_slopes(cos_theta, u1, u2):
     """Slopes (x, y) of a visible normal of the unit-roughness isotropic Beckmann distribution seen from a
     direction at cos_theta in the x-z plane (Heitz and d'Eon 2014: invert the slope-x CDF by a safeguarded
@@ -247,7 +247,7 @@ def _beckmann_visible_slopes(cos_theta, u1, u2):
     return erfinv(b), erfinv(2.0 * max(u2, 1e-12) - 1.0)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def beckmann_sample_visible(wo, ax, ay, u1, u2):
     """A microfacet normal distributed as Beckmann's visible normals D_wo(m) (anisotropic via stretching)."""
     vx, vy, vz = ax * wo[0], ay * wo[1], wo[2]
@@ -266,7 +266,7 @@ def beckmann_sample_visible(wo, ax, ay, u1, u2):
     return (mx * inv, my * inv, inv)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def blinn_phong_sample(alpha, u1, u2):
     """A microfacet normal with density D(m) (n.m) for the Blinn-Phong distribution."""
     e = blinn_phong_exponent(alpha)
@@ -276,7 +276,7 @@ def blinn_phong_sample(alpha, u1, u2):
     return (sin_t * math.cos(phi), sin_t * math.sin(phi), cos_t)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def sample_normal(dist, wo, ax, ay, u1, u2):
     """Sample a microfacet normal for view direction wo: visible normals (GGX, Beckmann) or D(m)(n.m)."""
     if dist == R.DIST_GGX:
@@ -286,7 +286,7 @@ def sample_normal(dist, wo, ax, ay, u1, u2):
     return blinn_phong_sample(ax, u1, u2)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def reflected_pdf(dist, wo, wi, ax, ay):
     """Solid-angle pdf of wi = reflect(wo, m) when m comes from :func:`sample_normal`."""
     hx, hy, hz = wi[0] + wo[0], wi[1] + wo[1], wi[2] + wo[2]
@@ -305,14 +305,14 @@ def reflected_pdf(dist, wo, wi, ax, ay):
     return d / (1.0 + smith_lambda(dist, wo, ax, ay)) / (4.0 * wo[2])
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def reflect(w, m):
     """Reflect w about the unit normal m: 2 (w.m) m - w."""
     c = 2.0 * (w[0] * m[0] + w[1] * m[1] + w[2] * m[2])
     return (c * m[0] - w[0], c * m[1] - w[1], c * m[2] - w[2])
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def half_vector(wi, wo):
     """Unit (wi + wo), or (0, 0, 1) where wi = -wo."""
     hx, hy, hz = wi[0] + wo[0], wi[1] + wo[1], wi[2] + wo[2]
@@ -323,7 +323,7 @@ def half_vector(wi, wo):
     return (hx * inv, hy * inv, hz * inv)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def single_scatter_scalar(dist, shadow, wi, wo, ax, ay):
     """D G / (4 (n.l)(n.v)) and the half vector: the microfacet BRDF without its Fresnel factor."""
     if wi[2] <= 0.0 or wo[2] <= 0.0:

@@ -16,12 +16,12 @@ import math
 import numba as nb
 
 from . import record as R
-from .jit import FASTMATH
+from .jit import JIT
 
 INV_PI = 1.0 / math.pi
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def energy_lookup(rec, mu):
     """E(mu) interpolated linearly in the record's E_TABLE (clamped at the ends)."""
     x = mu * R.N_MU - 0.5
@@ -34,7 +34,7 @@ def energy_lookup(rec, mu):
     return (1.0 - t) * rec[R.E_TABLE + i] + t * rec[R.E_TABLE + i + 1]
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def compensation_eval(rec, wi, wo):
     """f_ms(wi, wo), RGB (0 below the horizon)."""
     if wi[2] <= 0.0 or wo[2] <= 0.0:
@@ -49,12 +49,12 @@ def compensation_eval(rec, wi, wo):
     return max(out0, 0.0), max(out1, 0.0), max(out2, 0.0)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def _fms(f_avg, e_avg):
     return f_avg * f_avg * e_avg / (1.0 - f_avg * (1.0 - e_avg))
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def compensation_probability(rec, mu_o):
     """How often the sampler picks the (cosine-sampled) compensation lobe for view cosine mu_o."""
     return min(max(1.0 - energy_lookup(rec, mu_o), 0.0), 0.9)

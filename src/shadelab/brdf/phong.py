@@ -13,14 +13,14 @@ import math
 import numba as nb
 
 from . import record as R
-from .jit import FASTMATH
+from .jit import JIT
 from .microfacet import half_vector
 
 INV_PI = 1.0 / math.pi
 MIN_COS = 1e-9
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def phong_highlight(rec, wi, wo):
     """The cosine power: (r.v)^ke with r the mirror direction of wi (Phong) or (n.h)^ke (Blinn-Phong)."""
     e = rec[R.EXPONENT]
@@ -31,7 +31,7 @@ def phong_highlight(rec, wi, wo):
     return c**e if c > 0.0 else 0.0
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def phong_eval(rec, wi, wo):
     """f_r of (Blinn-)Phong, classic or normalized (rec[NORMALIZED])."""
     if wi[2] <= 0.0 or wo[2] <= 0.0:
@@ -44,6 +44,10 @@ def phong_eval(rec, wi, wo):
             s = h * (e + 2.0) * 0.5 * INV_PI
         else:
             s = h * (e + 8.0) * 0.125 * INV_PI
-        return rec[a] * INV_PI + rec[b] * s, rec[a + 1] * INV_PI + rec[b + 1] * s, rec[a + 2] * INV_PI + rec[b + 2] * s
+        return (
+            rec[a] * INV_PI + rec[b] * s,
+            rec[a + 1] * INV_PI + rec[b + 1] * s,
+            rec[a + 2] * INV_PI + rec[b + 2] * s,
+        )
     s = h / max(wi[2], MIN_COS)
     return rec[a] + rec[b] * s, rec[a + 1] + rec[b + 1] * s, rec[a + 2] + rec[b + 2] * s

@@ -16,14 +16,14 @@ import numba as nb
 
 from . import record as R
 from .fresnel import fresnel_rgb, schlick
-from .jit import FASTMATH
+from .jit import JIT
 from .microfacet import single_scatter_scalar
 from .multiscatter import compensation_eval, energy_lookup
 
 INV_PI = 1.0 / math.pi
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def specular_eval(rec, wi, wo):
     """The single-scattering microfacet lobe with the record's Fresnel term, RGB."""
     s, m = single_scatter_scalar(int(rec[R.DIST]), int(rec[R.SHADOW]), wi, wo, rec[R.ALPHA_U], rec[R.ALPHA_V])
@@ -34,7 +34,7 @@ def specular_eval(rec, wi, wo):
     return f0 * s, f1 * s, f2 * s
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def microfacet_eval(rec, wi, wo):
     """The microfacet model: specular lobe (+ compensation when rec[MULTISCATTER])."""
     r, g, b = specular_eval(rec, wi, wo)
@@ -44,24 +44,31 @@ def microfacet_eval(rec, wi, wo):
     return r, g, b
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def plastic_eval(rec, wi, wo):
     """Dielectric coat + energy-weighted Lambertian base."""
     if wi[2] <= 0.0 or wo[2] <= 0.0:
         return 0.0, 0.0, 0.0
     r, g, b = specular_eval(rec, wi, wo)
     e_avg = rec[R.EAVG]
-    w = (1.0 - energy_lookup(rec, wi[2])) * (1.0 - energy_lookup(rec, wo[2])) / max(1.0 - e_avg, 1e-9) * INV_PI
+    w = (
+        (1.0 - energy_lookup(rec, wi[2]))
+        * (1.0 - energy_lookup(rec, wo[2]))
+        / max(1.0 - e_avg, 1e-9)
+        * INV_PI
+    )
     a = R.COLOR_A
     return r + rec[a] * w, g + rec[a + 1] * w, b + rec[a + 2] * w
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def metallic_roughness_eval(rec, wi, wo):
     """glTF metallic-roughness: GGX specular with Schlick F0, plus (1 - metallic)(1 - F(v.h)) base / pi."""
     if wi[2] <= 0.0 or wo[2] <= 0.0:
         return 0.0, 0.0, 0.0
-    s, m = single_scatter_scalar(R.DIST_GGX, R.SHADOW_SMITH_CORRELATED, wi, wo, rec[R.ALPHA_U], rec[R.ALPHA_V])
+    s, m = single_scatter_scalar(
+        R.DIST_GGX, R.SHADOW_SMITH_CORRELATED, wi, wo, rec[R.ALPHA_U], rec[R.ALPHA_V]
+    )
     c = wo[0] * m[0] + wo[1] * m[1] + wo[2] * m[2]
     kd = (1.0 - rec[R.METALLIC]) * INV_PI
     a, f = R.COLOR_A, R.FRESNEL_A

@@ -6,12 +6,12 @@ import math
 
 import numba as nb
 
-from .jit import FASTMATH
+from .jit import JIT
 
 INV_PI = 1.0 / math.pi
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def cosine_hemisphere(u1, u2):
     """Cosine-weighted direction on the upper hemisphere; pdf = z / pi."""
     r = math.sqrt(u1)
@@ -19,7 +19,7 @@ def cosine_hemisphere(u1, u2):
     return (r * math.cos(phi), r * math.sin(phi), math.sqrt(max(0.0, 1.0 - u1)))
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def cosine_power_around(axis, exponent, u1, u2):
     """Direction with density (e + 1) / (2 pi) cos^e(angle to ``axis``) over the sphere (Phong lobe)."""
     cos_a = u1 ** (1.0 / (exponent + 1.0))
@@ -36,7 +36,7 @@ def cosine_power_around(axis, exponent, u1, u2):
     return (lx * tx + ly * bx + lz * nx, lx * ty + ly * by + lz * ny, lx * tz + ly * bz + lz * nz)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def cosine_power_pdf(cos_a, exponent):
     """Density of :func:`cosine_power_around` at an angle of cosine cos_a from its axis."""
     if cos_a <= 0.0:
@@ -44,7 +44,7 @@ def cosine_power_pdf(cos_a, exponent):
     return (exponent + 1.0) * 0.5 * INV_PI * cos_a**exponent
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def luminance(r, g, b):
     """Rec. 709 luminance of linear RGB."""
     return 0.2126 * r + 0.7152 * g + 0.0722 * b

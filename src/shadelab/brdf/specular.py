@@ -12,10 +12,10 @@ import numba as nb
 
 from . import record as R
 from .fresnel import dielectric, fresnel_rgb
-from .jit import FASTMATH
+from .jit import JIT
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def mirror_sample(rec, wo):
     """(wi, weight) of the ideal mirror: wi = reflection of wo about +z, weight = F(cos theta_o)."""
     wi = (-wo[0], -wo[1], wo[2])
@@ -24,7 +24,7 @@ def mirror_sample(rec, wo):
     return wi, fresnel_rgb(rec, wo[2])
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def refract_z(wo, eta):
     """Refraction of wo through the interface z = 0 of relative index eta (inside / outside).
 
@@ -46,7 +46,7 @@ def refract_z(wo, eta):
     return (-ratio * wo[0], -ratio * wo[1], -sign * cos_t), ratio, True
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def glass_sample(rec, wo, u1):
     """(wi, weight) of smooth glass: reflect with probability F, else refract.
 

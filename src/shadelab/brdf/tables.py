@@ -17,13 +17,13 @@ import numpy as np
 
 from . import record as R
 from .fresnel import fresnel_rgb
-from .jit import FASTMATH
+from .jit import JIT
 from .kernels import brdf_sample
 
 STRATA = 64  # STRATA^2 samples per table entry
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def directional_albedo_rgb(rec, blob, mu, strata):
     """E(mu) = int f cos dwi for a view direction at cosine mu (azimuth averaged over 4 angles), RGB."""
     sin_o = np.sqrt(max(0.0, 1.0 - mu * mu))
@@ -44,7 +44,7 @@ def directional_albedo_rgb(rec, blob, mu, strata):
     return total / (n_phi * strata * strata)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def _fill_energy(rec, spec_rec, blob, strata):
     n = R.N_MU
     acc = 0.0
@@ -56,7 +56,7 @@ def _fill_energy(rec, spec_rec, blob, strata):
     rec[R.EAVG] = 2.0 * acc / n
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def _fill_favg(rec):
     n = 512
     acc0 = 0.0
@@ -73,7 +73,7 @@ def _fill_favg(rec):
     rec[R.FAVG + 2] = 2.0 * acc2 / n
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def _fill_albedo(rec, blob, strata):
     for j in range(R.N_ALBEDO):
         mu = (j + 0.5) / R.N_ALBEDO

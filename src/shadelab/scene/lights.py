@@ -13,7 +13,7 @@ import math
 import numba as nb
 import numpy as np
 
-from ..brdf.jit import FASTMATH
+from ..brdf.jit import JIT
 from .types import Light
 
 LIGHT_RECORD_SIZE = 16
@@ -58,7 +58,7 @@ def ambient_radiance(lights) -> np.ndarray:
     return total
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def spot_falloff(cos_angle, cos_inner, cos_outer):
     """1 inside the inner cone, 0 outside the outer one, smoothstep between (cosines of half-angles)."""
     if cos_angle >= cos_inner:
@@ -69,7 +69,7 @@ def spot_falloff(cos_angle, cos_inner, cos_outer):
     return t * t * (3.0 - 2.0 * t)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def light_incidence(rec, px, py, pz):
     """Direction to a light and the irradiance it delivers at point p (world, metres).
 
