@@ -236,7 +236,12 @@ def _build(spec: dict, base_dir: str | None) -> tuple[np.ndarray, np.ndarray]:
     else:  # dielectric
         rec = R.new_record(R.DIELECTRIC)
         rec[R.IS_DELTA] = 1.0
-        rec[R.ETA] = _number(spec, "eta", 1.5, lo=0.0, strict_lo=True, where=where)
+        eta = spec.get("eta", 1.5)
+        if isinstance(eta, str):  # an insulator preset: "water", "diamond", "glass-high", ...
+            from .presets import eta_from_f0, get_preset
+
+            eta = eta_from_f0(float(get_preset(eta).f0_linear[0]))
+        rec[R.ETA] = _number({"eta": eta}, "eta", 1.5, lo=0.0, strict_lo=True, where=where)
     if "ka" in spec:
         rec[R.KA : R.KA + 3] = _rgb(spec, "ka", 0.0, where=where)
         rec[R.HAS_KA] = 1.0

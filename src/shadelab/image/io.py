@@ -1,0 +1,223 @@
+"""Reading and writing images. Files are written atomically: into a temporary file in the target
+folder, then moved over the target with ``os.replace``; if anything fails, no file is left behind.
+
+By extension:
+
+* ``.png``: tone mapped (clamp | reinhard | aces), sRGB-encoded, 8 bits (``bit_depth=16`` for 16).
+* ``.exr``: linear float32 RGB (OpenEXR, ZIP compression), values unchanged.
+* ``.npy``: linear float32 (H, W, 3), values unchanged.
+
+``load_image`` also reads JPEG and other formats Pillow knows (assumed sRGB-encoded).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import warnings
+from collections.abc import Callable
+
+import numpy as np
+
+from ..errors import ShadelabError
+from . import png16
+from .srgb import srgb_decode, srgb_encode
+from .tonemap import tonemap as apply_tonemap
+
+WRITE_EXTENSIONS = (".png", ".exr", ".npy")
+
+
+def _extension(path) -> str:
+    return os.path.splitext(os.fspath(path))[1].lower()
+
+
+def _as_rgb(image, path) -> np.ndarray:
+    """(H, W, 3) float32 from (H, W, 3), (H, W, 1) or (H, W) input."""
+    a = np.asarray(image)
+    if a.ndim == 2:
+        a = a[:, :, None]
+    if a.ndim != 3 or a.shape[2] not in (1, 3) or a.shape[0] == 0 or a.shape[1] == 0:
+        raise ShadelabError(f"{os.fspath(path)}: image of shape {a.shape}: expected (H, W, 3) or (H, W)")
+    if not np.issubdtype(a.dtype, np.number):
+        raise ShadelabError(f"{os.fspath(path)}: image of dtype {a.dtype}: expected numbers")
+    return np.ascontiguousarray(np.broadcast_to(a, a.shape[:2] + (3,)), dtype=np.float32)
+
+
+def _write_atomically(path, write: Callable[[str], None]) -> None:
+    """Call ``write(temp_path)`` for a temporary file beside ``path`` and move it onto ``path``."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise ShadelabError(f"cannot write {path!r}: folder {folder!r} does not exist")
+    if os.path.isdir(path):
+        raise ShadelabError(f"cannot write {path!r}: it is a folder")
+    try:
+        fd, temp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=_extension(path))
+    except OSError as e:
+        raise ShadelabError(f"cannot write {path!r}: {e.strerror or e}") from None
+    os.close(fd)
+    try:
+        write(temp)
+        os.replace(temp, path)
+    except OSError as e:
+        raise ShadelabError(f"cannot write {path!r}: {e.strerror or e}") from None
+    finally:
+        if os.path.exists(temp):
+            os.remove(temp)
+
+
+def to_display(image, tonemap: str = "clamp", exposure: float = 1.0) -> np.ndarray:
+    """Linear (H, W, 3) -> sRGB-encoded display values (H, W, 3) float64 in [0, 1].
+
+    Non-finite pixels (NaN, inf) are written as 0 and reported by one warning."""
+    a = np.asarray(image, dtype=np.float64)
+    bad = ~np.isfinite(a)
+    if bad.any():
+        warnings.warn(
+            f"image has {int(bad.any(axis=-1).sum())} non-finite pixels; written as 0", stacklevel=3
+        )
+        a = np.where(bad, 0.0, a)
+    return srgb_encode(apply_tonemap(a, tonemap, exposure))
+
+
+def save_image(path, image, tonemap: str = "clamp", exposure: float = 1.0, bit_depth: int = 8) -> None:
+    """Write ``image`` ((H, W, 3) or (H, W) linear RGB radiance, row 0 = top) to ``path``.
+
+    The extension picks the format (.png, .exr, .npy); ``tonemap``, ``exposure`` and ``bit_depth``
+    (8 or 16) apply to PNG only. Raises ShadelabError naming the path for an unknown extension, a
+    missing folder or an unwritable file.
+    """
+    ext = _extension(path)
+    if ext not in WRITE_EXTENSIONS:
+        raise ShadelabError(
+            f"cannot write {os.fspath(path)!r}: unknown image extension {ext!r}; "
+            f"expected one of {', '.join(WRITE_EXTENSIONS)}"
+        )
+    rgb = _as_rgb(image, path)
+    if ext == ".png":
+        if bit_depth not in (8, 16):
+            raise ShadelabError(f"bit_depth = {bit_depth!r}: expected 8 or 16")
+        display = to_display(rgb, tonemap, exposure)
+        if bit_depth == 8:
+            from PIL import Image
+
+            pixels = Image.fromarray(np.round(display * 255.0).astype(np.uint8), "RGB")
+            _write_atomically(path, lambda temp: pixels.save(temp, format="PNG"))
+        else:
+            data = png16.encode_png16(np.round(display * 65535.0).astype(np.uint16))
+            _write_atomically(path, lambda temp: _write_bytes(temp, data))
+    elif ext == ".exr":
+        _write_atomically(path, lambda temp: _write_exr(temp, {"RGB": rgb}))
+    else:
+        _write_atomically(path, lambda temp: _write_npy(temp, rgb))
+
+
+def save_channels(path, channels: dict) -> None:
+    """Write an EXR with several layers, atomically.
+
+    channels : name -> (H, W) or (H, W, 3) array, written as float32 (linear, unchanged). "RGB" (or
+    "rgb") is the main image; other three-channel arrays become layers NAME.R, NAME.G, NAME.B and
+    (H, W) arrays one channel NAME (e.g. {"RGB": image, "depth": z, "normal": n}).
+    """
+    if _extension(path) != ".exr":
+        raise ShadelabError(f"cannot write {os.fspath(path)!r}: save_channels writes .exr files only")
+    if not channels:
+        raise ShadelabError(f"cannot write {os.fspath(path)!r}: no channels given")
+    layers, shape = {}, None
+    for name, array in channels.items():
+        a = np.asarray(array, dtype=np.float32)
+        if a.ndim == 3 and a.shape[2] == 1:
+            a = a[:, :, 0]
+        if not (a.ndim == 2 or (a.ndim == 3 and a.shape[2] == 3)):
+            raise ShadelabError(
+                f"{os.fspath(path)}: channel {name!r} of shape {a.shape}: expected (H, W[, 3])"
+            )
+        if shape is not None and a.shape[:2] != shape:
+            raise ShadelabError(
+                f"{os.fspath(path)}: channel {name!r} is {a.shape[:2]}, the others {shape}: sizes must match"
+            )
+        shape = a.shape[:2]
+        layers["RGB" if name.lower() == "rgb" else name] = np.ascontiguousarray(a)
+    _write_atomically(path, lambda temp: _write_exr(temp, layers))
+
+
+def _write_bytes(path: str, data: bytes) -> None:
+    with open(path, "wb") as f:
+        f.write(data)
+
+
+def _write_npy(path: str, array: np.ndarray) -> None:
+    with open(path, "wb") as f:
+        np.save(f, array)
+
+
+def _write_exr(path: str, layers: dict) -> None:
+    import OpenEXR
+
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    try:
+        OpenEXR.File(header, layers).write(path)
+    except OSError:
+        raise
+    except Exception as e:  # OpenEXR reports I/O problems as RuntimeError
+        raise OSError(str(e)) from None
+
+
+def load_image(path) -> np.ndarray:
+    """Read an image as linear float32 (H, W, 3), row 0 = top.
+
+    PNG / JPEG / other Pillow formats are decoded from sRGB (alpha dropped, grey broadcast to RGB; 8-
+    and 16-bit); EXR gives its RGB (or Y) channels; NPY the stored array. Raises ShadelabError naming
+    the path when the file is missing or unreadable.
+    """
+    path = os.fspath(path)
+    ext = _extension(path)
+    if not os.path.isfile(path):
+        raise ShadelabError(f"cannot read image {path!r}: no such file")
+    try:
+        if ext == ".npy":
+            image = np.load(path, allow_pickle=False)
+        elif ext == ".exr":
+            image = _read_exr(path)
+        else:
+            image = _read_encoded(path)
+    except ShadelabError:
+        raise
+    except Exception as e:
+        raise ShadelabError(
+            f"cannot read image {path!r}: {str(e).splitlines()[0] if str(e) else e!r}"
+        ) from None
+    return _as_rgb(image, path)
+
+
+def _read_exr(path: str) -> np.ndarray:
+    import OpenEXR
+
+    with OpenEXR.File(path) as f:
+        channels = f.channels()
+        for name in ("RGB", "RGBA"):
+            if name in channels:
+                return np.asarray(channels[name].pixels, dtype=np.float32)[:, :, :3]
+        if "Y" in channels:
+            return np.asarray(channels["Y"].pixels, dtype=np.float32)
+    raise ValueError(f"no RGB or Y channels (has {', '.join(sorted(channels))})")
+
+
+def _read_encoded(path: str) -> np.ndarray:
+    with open(path, "rb") as f:
+        data = f.read()
+    if png16.png_bit_depth(data) == 16:
+        samples = png16.decode_png16(data)
+        scale = 65535.0
+    else:
+        import io
+
+        from PIL import Image
+
+        with Image.open(io.BytesIO(data)) as im:
+            im = im.convert("RGB") if im.mode not in ("L", "RGB") else im
+            samples = np.asarray(im)
+        scale = 255.0
+    if samples.ndim == 3 and samples.shape[2] in (2, 4):
+        samples = samples[:, :, :-1]  # drop alpha
+    return srgb_decode(samples / scale).astype(np.float32)

@@ -1,0 +1,118 @@
+"""All meshes of a scene merged into flat arrays, the form both renderers consume.
+
+Index conventions: ``faces`` index the merged vertex arrays; ``face_material`` indexes
+``Scene.materials`` and the per-material arrays (``records``, ``emission``, ``two_sided``,
+``texture_table``). Texel (row, col) of material m, row 0 = top of the image (v = 1), is
+``texels[texture_table[m, 0] + row * texture_table[m, 1] + col]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .normals import face_geometry
+from .types import Scene
+
+
+@dataclass(frozen=True)
+class MergedGeometry:
+    """A scene's triangles and materials as contiguous arrays (world space, metres, linear RGB).
+
+    positions : (V, 3) float64 vertex positions
+    normals : (V, 3) float64 unit shading normals
+    uvs : (V, 2) float64 texture coordinates (0 where the mesh has none); has_uv : (V,) bool
+    faces : (F, 3) int64 vertex indices, counter-clockwise seen from the front
+    face_material : (F,) int32 material index
+    face_normals : (F, 3) float64 unit geometric normals (front side, from the winding)
+    face_area : (F,) float64 triangle areas, m^2
+    face_mesh : (F,) int32 index into Scene.meshes of each face's mesh
+    records : (M, RECORD_SIZE) float64 packed BRDF records; blob : (B,) float64 (B >= 1)
+        (from :func:`shadelab.brdf.record.pack_materials`)
+    emission : (M, 3) float64 emitted radiance W/(sr m^2), front side (both sides if two_sided)
+    two_sided : (M,) bool
+    texels : (T, 3) float32 linear RGB of every material texture, concatenated row-major (T >= 1)
+    texture_table : (M, 3) int64 (offset into texels, width, height); (-1, -1, -1) without texture
+    """
+
+    positions: np.ndarray
+    normals: np.ndarray
+    uvs: np.ndarray
+    has_uv: np.ndarray
+    faces: np.ndarray
+    face_material: np.ndarray
+    face_normals: np.ndarray
+    face_area: np.ndarray
+    face_mesh: np.ndarray
+    records: np.ndarray
+    blob: np.ndarray
+    emission: np.ndarray
+    two_sided: np.ndarray
+    texels: np.ndarray
+    texture_table: np.ndarray
+
+    @property
+    def emissive_faces(self) -> np.ndarray:
+        """(E,) int64 indices of faces whose material emits (any channel > 0)."""
+        return np.nonzero(np.any(self.emission[self.face_material] > 0, axis=1))[0]
+
+
+def pack_textures(materials) -> tuple[np.ndarray, np.ndarray]:
+    """Texture atlas: texels (T, 3) float32 and table (M, 3) int64 (offset, width, height) or -1."""
+    table = np.full((len(materials), 3), -1, dtype=np.int64)
+    parts, offset = [], 0
+    for i, material in enumerate(materials):
+        if material.texture is None:
+            continue
+        tex = np.asarray(material.texture, dtype=np.float32)
+        h, w = tex.shape[:2]
+        table[i] = (offset, w, h)
+        parts.append(tex.reshape(-1, 3))
+        offset += h * w
+    texels = np.concatenate(parts) if parts else np.zeros((1, 3), dtype=np.float32)
+    return np.ascontiguousarray(texels, dtype=np.float32), table
+
+
+def merge_meshes(scene: Scene) -> MergedGeometry:
+    """Concatenate ``scene.meshes`` and pack ``scene.materials`` (see :class:`MergedGeometry`)."""
+    from ..brdf.record import pack_materials
+
+    positions, normals, uvs, has_uv, faces, face_material, face_mesh = [], [], [], [], [], [], []
+    offset = 0
+    for k, mesh in enumerate(scene.meshes):
+        n = len(mesh.positions)
+        positions.append(np.asarray(mesh.positions, dtype=np.float64))
+        normals.append(np.asarray(mesh.normals, dtype=np.float64))
+        uvs.append(np.zeros((n, 2)) if mesh.uvs is None else np.asarray(mesh.uvs, dtype=np.float64))
+        has_uv.append(np.full(n, mesh.uvs is not None))
+        faces.append(np.asarray(mesh.faces, dtype=np.int64) + offset)
+        face_material.append(np.asarray(mesh.face_material, dtype=np.int32))
+        face_mesh.append(np.full(len(mesh.faces), k, dtype=np.int32))
+        offset += n
+
+    def cat(parts, shape, dtype):
+        return np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros(shape), dtype=dtype)
+
+    positions_all = cat(positions, (0, 3), np.float64)
+    faces_all = cat(faces, (0, 3), np.int64)
+    face_normals, face_area = face_geometry(positions_all, faces_all)
+    records, blob = pack_materials([m.brdf for m in scene.materials])
+    texels, table = pack_textures(scene.materials)
+    return MergedGeometry(
+        positions=positions_all,
+        normals=cat(normals, (0, 3), np.float64),
+        uvs=cat(uvs, (0, 2), np.float64),
+        has_uv=cat(has_uv, (0,), bool),
+        faces=faces_all,
+        face_material=cat(face_material, (0,), np.int32),
+        face_normals=np.ascontiguousarray(face_normals),
+        face_area=np.ascontiguousarray(face_area),
+        face_mesh=cat(face_mesh, (0,), np.int32),
+        records=np.ascontiguousarray(records),
+        blob=np.ascontiguousarray(blob),
+        emission=np.array([np.asarray(m.emission, float) for m in scene.materials]).reshape(-1, 3),
+        two_sided=np.array([bool(m.two_sided) for m in scene.materials], dtype=bool),
+        texels=texels,
+        texture_table=table,
+    )

@@ -1,0 +1,207 @@
+"""Reading one mesh file (OBJ + MTL, PLY, STL, OFF, glTF / GLB) through trimesh into plain arrays.
+
+trimesh is asked not to process the mesh (``process=False``): vertices are neither merged nor
+reordered, so the file's own normals and UV seams survive; welding for smooth normals is done later
+(:mod:`shadelab.scene.normals`). A file with several materials (OBJ ``usemtl`` groups, glTF
+primitives) gives one :class:`MeshPart` per material; glTF node transforms are applied.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import gltf
+from .schema import Where
+from .textures import texture_from_pil
+from .transforms import transform_normals, transform_points
+
+MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
+
+
+@dataclass(frozen=True)
+class FileMaterial:
+    """A material defined inside a mesh file.
+
+    spec : the dict for :func:`shadelab.brdf.from_spec`; emission : (3,) radiance W/(sr m^2);
+    texture : (H, W, 3) float32 linear base-colour texture or None.
+    """
+
+    name: str
+    spec: dict
+    emission: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    two_sided: bool = False
+    texture: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class MeshPart:
+    """One material's triangles of a mesh file, in the file's world frame (glTF nodes applied).
+
+    positions : (V, 3) float64; normals : (V, 3) float64 unit, the file's own, or None;
+    uvs : (V, 2) float64 or None; faces : (F, 3) int64; material : FileMaterial or None (no material)
+    """
+
+    name: str
+    positions: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray | None = None
+    uvs: np.ndarray | None = None
+    material: FileMaterial | None = None
+
+
+@dataclass(frozen=True)
+class MeshFile:
+    """A loaded mesh file: its parts and, for glTF, its cameras and lights (Camera / Light kwargs)."""
+
+    path: str
+    parts: tuple[MeshPart, ...]
+    cameras: tuple[dict, ...] = ()
+    lights: tuple[dict, ...] = ()
+
+
+def _floats(values, default) -> list[float]:
+    if values is None:
+        return list(default)
+    if isinstance(values, str):
+        values = values.split()
+    values = [float(v) for v in np.ravel(values)]
+    return values * 3 if len(values) == 1 else values[:3]
+
+
+def _obj_material(material) -> FileMaterial | None:
+    """Kd -> kd / albedo, Ks -> ks, Ns -> exponent, Ke -> emission, map_Kd -> texture."""
+    raw = getattr(material, "kwargs", None) or {}
+    image = getattr(material, "image", None)
+    texture = texture_from_pil(image) if image is not None else None
+    if "kd" not in raw and texture is None:
+        return None  # trimesh's stand-in when the file has no usable MTL entry
+    kd = _floats(raw.get("kd"), (0.8, 0.8, 0.8))
+    ks = _floats(raw.get("ks"), (0.0, 0.0, 0.0))
+    if any(ks):
+        exponent = max(_floats(raw.get("ns"), (32.0,))[0], 1.0)
+        spec = {"brdf": "phong", "kd": kd, "ks": ks, "exponent": exponent}
+    else:
+        spec = {"brdf": "lambert", "albedo": kd}
+    emission = np.array(_floats(raw.get("ke"), (0.0, 0.0, 0.0)), dtype=np.float64)
+    return FileMaterial(getattr(material, "name", None) or "material", spec, emission, False, texture)
+
+
+def _gltf_material(material, factors: dict) -> FileMaterial:
+    """pbrMetallicRoughness -> brdf "metallic-roughness"; doubleSided -> two_sided."""
+    name = getattr(material, "name", None) or "material"
+    exact = factors.get(name)
+    if exact is None:  # fall back on trimesh's (8-bit) copy of the factors
+        color = material.baseColorFactor
+        base = [1.0, 1.0, 1.0] if color is None else [float(c) / 255.0 for c in np.ravel(color)[:3]]
+        exact = {
+            "base_color": base,
+            "metallic": 1.0 if material.metallicFactor is None else float(material.metallicFactor),
+            "roughness": 1.0 if material.roughnessFactor is None else float(material.roughnessFactor),
+            "emission": [0.0, 0.0, 0.0],
+            "two_sided": bool(getattr(material, "doubleSided", False)),
+        }
+    spec = {
+        "brdf": "metallic-roughness",
+        "base_color": exact["base_color"],
+        "metallic": exact["metallic"],
+        "roughness": exact["roughness"],
+    }
+    image = getattr(material, "baseColorTexture", None)
+    texture = texture_from_pil(image) if image is not None else None
+    return FileMaterial(name, spec, np.array(exact["emission"], float), exact["two_sided"], texture)
+
+
+def _file_normals(mesh) -> np.ndarray | None:
+    """The vertex normals stored in the file, or None (trimesh would otherwise compute its own)."""
+    cached = mesh._cache.cache.get("vertex_normals")  # set only when the loader read them
+    if cached is None or len(cached) != len(mesh.vertices):
+        return None
+    n = np.asarray(cached, dtype=np.float64)
+    length = np.linalg.norm(n, axis=1)
+    if not np.all(np.isfinite(n)) or np.any(length < 1e-8):
+        return None
+    return n / length[:, None]
+
+
+def load_mesh_file(path: str, where: Where, key: str | None = "mesh") -> MeshFile:
+    """Read the mesh file at ``path``; ShadelabError naming ``where`` / ``key`` on any problem."""
+    import trimesh
+
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in MESH_EXTENSIONS:
+        raise where.error(
+            f"{path!r}: unknown mesh format {ext!r}; expected {', '.join(MESH_EXTENSIONS)}", key
+        )
+    if not os.path.isfile(path):
+        raise where.error(f"mesh file {path!r} does not exist", key)
+    quiet = logging.getLogger("trimesh")
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)  # e.g. "material file not found": a default material follows
+    try:
+        loaded = trimesh.load(path, process=False, force="scene")
+    except Exception as e:
+        raise where.error(
+            f"cannot read mesh {path!r}: {str(e).splitlines()[0] if str(e) else e!r}", key
+        ) from None
+    finally:
+        quiet.setLevel(level)
+
+    doc, factors = None, {}
+    if ext in (".gltf", ".glb"):
+        try:
+            doc = gltf.read_gltf_json(path)
+            factors = gltf.material_factors(doc)
+        except (OSError, ValueError, KeyError, IndexError, TypeError):
+            doc = None
+    parts = []
+    for node in loaded.graph.nodes_geometry:
+        matrix, geometry_name = loaded.graph[node]
+        mesh = loaded.geometry[geometry_name]
+        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+            continue
+        vertices = np.asarray(mesh.vertices, dtype=np.float64)
+        bad = ~np.all(np.isfinite(vertices), axis=1)
+        if bad.any():
+            first = int(np.argmax(bad))
+            raise where.error(
+                f"mesh {path!r} has {int(bad.sum())} vertices with NaN or infinite coordinates "
+                f"(first: vertex {first + 1}, {vertices[first].tolist()})",
+                key,
+            )
+        positions = transform_points(matrix, vertices)
+        normals = _file_normals(mesh)
+        if normals is not None:
+            normals = transform_normals(matrix, normals)
+        faces = np.asarray(mesh.faces, dtype=np.int64)
+        if np.linalg.det(matrix[:3, :3]) < 0:
+            faces = faces[:, [0, 2, 1]]
+        visual = mesh.visual
+        uvs = getattr(visual, "uv", None) if visual.kind == "texture" else None
+        if uvs is not None and len(uvs) != len(vertices):
+            uvs = None
+        material = None
+        source = getattr(visual, "material", None) if visual.kind == "texture" else None
+        if source is not None:
+            if ext in (".gltf", ".glb"):
+                material = _gltf_material(source, factors)
+            else:
+                material = _obj_material(source)
+        parts.append(
+            MeshPart(
+                name=str(geometry_name),
+                positions=positions,
+                faces=faces,
+                normals=normals,
+                uvs=None if uvs is None else np.asarray(uvs, dtype=np.float64),
+                material=material,
+            )
+        )
+    if not parts:
+        raise where.error(f"mesh {path!r} has no triangles", key)
+    cameras = tuple(gltf.cameras(doc)) if doc else ()
+    lights = tuple(gltf.lights(doc)) if doc else ()
+    return MeshFile(path, tuple(parts), cameras, lights)
