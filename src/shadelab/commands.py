@@ -1,0 +1,244 @@
+"""The ``shadelab render`` and ``shadelab compare`` subcommands.
+
+``render`` renders one scene (a TOML scene or a bare mesh file) with any integrator and writes one image;
+``compare`` renders every combination of shading modes, BRDFs and integrators into one labelled grid, or
+(``--terms``) the lecture's strip "ambient + diffuse + specular = Phong".
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+from .errors import ShadelabError
+
+SHADINGS = ("flat", "gouraud", "phong")
+INTEGRATORS = ("raster", "whitted", "path")
+
+
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scene", help="a .toml scene or a mesh file (.obj, .ply, .stl, .off, .gltf, .glb)")
+    p.add_argument("-o", "--output", required=True, help="output image (.png, .exr or .npy)")
+    p.add_argument("--spp", type=int, help="samples per pixel (raster: supersampling)")
+    p.add_argument("--width", type=int, help="image width in pixels")
+    p.add_argument("--height", type=int, help="image height in pixels")
+    p.add_argument("--max-depth", type=int, dest="max_depth", help="path segments (tracers)")
+    p.add_argument("--seed", type=int, help="random seed (tracers)")
+    p.add_argument("--tonemap", help="clamp | reinhard | aces (PNG output only)")
+    p.add_argument("--shadows", action="store_true", default=None, help="raster: shadow rays to each light")
+
+
+def add_render_parser(sub) -> None:
+    """Register ``shadelab render``."""
+    p = sub.add_parser("render", help="render a scene to an image", description="Render a scene to an image.")
+    _add_common(p)
+    p.add_argument("--shading", help="flat | gouraud | phong (raster only)")
+    p.add_argument("--brdf", help="replace every material's BRDF: a model or preset name, or a JSON spec")
+    p.add_argument("--integrator", help="raster | whitted | path")
+    p.set_defaults(func=run_render)
+
+
+def add_compare_parser(sub) -> None:
+    """Register ``shadelab compare``."""
+    p = sub.add_parser(
+        "compare",
+        help="render combinations of shading / BRDF / integrator into a labelled grid",
+        description="Render every combination of the given shading modes, BRDFs and integrators into one "
+        "labelled grid (rows: BRDF x integrator, columns: shading), or with --terms the strip "
+        "ambient + diffuse + specular = Phong (one row per shading mode).",
+    )
+    _add_common(p)
+    p.add_argument("--shading", default="phong", help="comma-separated list, e.g. flat,gouraud,phong")
+    p.add_argument("--brdf", help="comma-separated BRDF model or preset names (default: the scene's)")
+    p.add_argument("--integrator", default="raster", help="comma-separated list, e.g. raster,path")
+    p.add_argument(
+        "--terms", action="store_true", help="ambient | diffuse | specular | their sum, per shading"
+    )
+    p.set_defaults(func=run_compare)
+
+
+def _split(value: str | None, option: str, choices=None) -> list:
+    if value is None:
+        return [None]
+    items = [v.strip() for v in value.split(",") if v.strip()]
+    if not items:
+        raise ShadelabError(f"{option} = {value!r}: expected a comma-separated list")
+    for item in items:
+        if choices is not None and item not in choices:
+            raise ShadelabError(f"{option} = {item!r}: expected one of {', '.join(choices)}")
+    return items
+
+
+def _brdf_value(value: str | None):
+    if value is None or not value.lstrip().startswith("{"):
+        return value
+    try:
+        spec = json.loads(value)
+    except json.JSONDecodeError as e:
+        raise ShadelabError(f"--brdf {value!r}: not valid JSON ({e.msg})") from None
+    if not isinstance(spec, dict):
+        raise ShadelabError(f"--brdf {value!r}: expected a JSON object")
+    return spec
+
+
+def check_output_path(path: str) -> None:
+    """Refuse an output path that cannot be written, before spending time on rendering."""
+    from .image.io import WRITE_EXTENSIONS
+
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in WRITE_EXTENSIONS:
+        raise ShadelabError(
+            f"-o {path!r}: unknown image extension {ext!r}; expected one of {', '.join(WRITE_EXTENSIONS)}"
+        )
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise ShadelabError(f"-o {path!r}: folder {folder!r} does not exist")
+    if os.path.isdir(path):
+        raise ShadelabError(f"-o {path!r}: is a folder")
+    if not os.access(folder, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+        raise ShadelabError(f"-o {path!r}: not writable")
+
+
+def _common_overrides(args) -> dict:
+    return {
+        "spp": args.spp,
+        "width": args.width,
+        "height": args.height,
+        "max_depth": args.max_depth,
+        "seed": args.seed,
+        "tonemap": args.tonemap,
+        "shadows": args.shadows,
+    }
+
+
+def _load(path: str):
+    from .scene import load_scene
+
+    return load_scene(path)
+
+
+def run_render(args) -> int:
+    """``shadelab render``: returns the exit code (errors raise ShadelabError)."""
+    from .api import render_outputs, with_overrides
+    from .image import save_image
+
+    check_output_path(args.output)
+    scene = _load(args.scene)
+    overrides = dict(
+        _common_overrides(args), shading=args.shading, integrator=args.integrator, brdf=_brdf_value(args.brdf)
+    )
+    final = with_overrides(scene, **overrides)
+    width, height = final.camera.resolution
+    triangles = sum(len(m.faces) for m in final.meshes)
+    settings = final.render
+    what = f"integrator {settings.integrator}"
+    what += (
+        f", shading {settings.shading}"
+        if settings.integrator == "raster"
+        else f", max depth {settings.max_depth}"
+    )
+    print(
+        f"rendering {args.scene}: {width}x{height}, {settings.spp} spp, {what}, {triangles} triangles",
+        flush=True,
+    )
+    start = time.perf_counter()
+    result = render_outputs(scene, progress=True, **overrides)
+    seconds = time.perf_counter() - start
+    save_image(args.output, result.image, tonemap=settings.tonemap)
+    print(f"rendered in {seconds:.2f} s -> {args.output}")
+    return 0
+
+
+def _terms_variants(scene):
+    """The scene split into its ambient, diffuse and specular terms: (label, scene) pairs, then the sum."""
+    from .brdf import from_spec
+
+    ambient_lights = tuple(light for light in scene.lights if light.kind == "ambient")
+    direct_lights = tuple(light for light in scene.lights if light.kind != "ambient")
+
+    def part(keep: str):
+        materials = []
+        for m in scene.materials:
+            name, params = m.brdf.name, {k: v for k, v in m.brdf.params.items()}
+            params["brdf"] = name
+            if name in ("phong", "blinn-phong"):
+                zero = "ks" if keep == "diffuse" else "kd"
+                params[zero] = 0.0
+            elif name == "lambert":
+                if keep == "specular":
+                    params["albedo"] = 0.0
+            else:
+                raise ShadelabError(
+                    f"--terms: material {m.name!r} has brdf {name!r}; "
+                    "the terms need phong, blinn-phong or lambert materials"
+                )
+            materials.append(dataclasses.replace(m, brdf=from_spec(params), emission=np.zeros(3)))
+        return dataclasses.replace(scene, materials=tuple(materials), lights=direct_lights)
+
+    return [
+        ("ambient", dataclasses.replace(scene, lights=ambient_lights)),
+        ("diffuse", part("diffuse")),
+        ("specular", part("specular")),
+        ("= sum", scene),
+    ]
+
+
+def run_compare(args) -> int:
+    """``shadelab compare``: render the combinations and write the labelled grid."""
+    from tqdm import tqdm
+
+    from .api import render_outputs, with_overrides
+    from .image import labelled_grid, save_image
+    from .image.srgb import srgb_decode
+
+    check_output_path(args.output)
+    shadings = _split(args.shading, "--shading", SHADINGS)
+    integrators = _split(args.integrator, "--integrator", INTEGRATORS)
+    brdfs = _split(args.brdf, "--brdf")
+    scene = _load(args.scene)
+    common = _common_overrides(args)
+    tonemap = with_overrides(scene, **common).render.tonemap
+    start = time.perf_counter()
+    if args.terms:
+        variants = _terms_variants(with_overrides(scene, brdf=brdfs[0], **common))
+        rows, row_labels = [], []
+        for shading in tqdm(shadings, desc="compare", leave=False, delay=1.0):
+            rows.append([render_outputs(s, shading=shading, integrator="raster").image for _, s in variants])
+            row_labels.append(shading or scene.render.shading)
+        col_labels = [label for label, _ in variants]
+    else:
+        combos = [(b, i) for b in brdfs for i in integrators]
+        rows, row_labels = [], []
+        bar = tqdm(total=len(combos) * len(shadings), desc="compare", unit="image", leave=False, delay=1.0)
+        for brdf, integrator in combos:
+            row, cache = [], None
+            traced = with_overrides(scene, integrator=integrator).render.integrator != "raster"
+            for shading in shadings:
+                if cache is None or not traced:  # shading only matters to the rasterizer
+                    cache = render_outputs(
+                        scene, shading=shading, integrator=integrator, brdf=brdf, **common
+                    ).image
+                row.append(cache)
+                bar.update(1)
+            rows.append(row)
+            label = " / ".join(x for x in (brdf, integrator) if x is not None)
+            row_labels.append(label or "scene")
+        bar.close()
+        col_labels = [s or scene.render.shading for s in shadings]
+    grid = labelled_grid(rows, row_labels=row_labels, col_labels=col_labels, tonemap=tonemap)
+    save_image(args.output, srgb_decode(grid / 255.0))
+    cells = sum(len(r) for r in rows)
+    print(f"compared {cells} images of {args.scene} in {time.perf_counter() - start:.2f} s -> {args.output}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    from .cli import main
+
+    sys.exit(main())

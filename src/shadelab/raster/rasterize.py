@@ -1,0 +1,160 @@
+"""Rasterization with a depth buffer, one tile per thread, into the visibility buffer (:class:`Fragments`).
+
+A sample (i, j) at (j + 0.5, i + 0.5) is inside a triangle when its three edge functions are positive,
+or zero on a *top* or *left* edge (the top-left fill rule: a sample on an edge shared by two triangles
+belongs to exactly one). Screen-linear barycentrics l_k = e_k / (2 area) interpolate the NDC depth;
+the perspective-correct weights, which interpolate world-space attributes, are
+b_k = (l_k / w_k) / sum_j (l_j / w_j).
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from ..brdf.jit import JIT, PARALLEL_JIT
+from .binning import TILE, TileBins
+from .buffers import frame_buffer
+from .corners import corner, sample_bounds, signed_area2
+from .types import Fragments, ScreenTriangles
+from .viewport import SUBPIXEL
+
+EDGE_STEP = 1.0 / (SUBPIXEL * SUBPIXEL)  # edge functions are exact multiples of this
+TILE_GROUPS = 64
+
+
+@nb.njit(**JIT)
+def is_top_left(ax, ay, bx, by):
+    """Edge a -> b of a triangle with positive signed_area2 (y down) is a top or a left edge."""
+    dy = by - ay
+    return dy < 0.0 or (dy == 0.0 and bx - ax > 0.0)
+
+
+@nb.njit(**JIT)
+def edge_function(ax, ay, bx, by, px, py):
+    """(b - a) x (p - a): positive on the inside of edge a -> b of a positive-area triangle."""
+    return (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+
+
+@nb.njit(inline="always", **JIT)  # inlined into the tile loop: about 30% faster on tiny triangles
+def _raster_triangle(
+    t,
+    n_faces,
+    faces,
+    screen,
+    clipped_screen,
+    clipped_weights,
+    clipped_face,
+    tj0,
+    tj1,
+    ti0,
+    ti1,
+    face_id,
+    bary,
+    depth,
+):
+    x0, y0, z0, iw0 = corner(t, 0, n_faces, faces, screen, clipped_screen)
+    x1, y1, z1, iw1 = corner(t, 1, n_faces, faces, screen, clipped_screen)
+    x2, y2, z2, iw2 = corner(t, 2, n_faces, faces, screen, clipped_screen)
+    # columns 1, 2 of the corner weights w.r.t. the original face (identity for unclipped faces)
+    w01, w02, w11, w12, w21, w22 = 0.0, 0.0, 1.0, 0.0, 0.0, 1.0
+    f = t
+    if t >= n_faces:
+        c = t - n_faces
+        f = clipped_face[c]
+        w01, w02 = clipped_weights[c, 0, 1], clipped_weights[c, 0, 2]
+        w11, w12 = clipped_weights[c, 1, 1], clipped_weights[c, 1, 2]
+        w21, w22 = clipped_weights[c, 2, 1], clipped_weights[c, 2, 2]
+    area2 = signed_area2(x0, y0, x1, y1, x2, y2)
+    if area2 < 0.0:  # make the winding positive: swap corners 1 and 2
+        x1, y1, z1, iw1, x2, y2, z2, iw2 = x2, y2, z2, iw2, x1, y1, z1, iw1
+        w11, w12, w21, w22 = w21, w22, w11, w12
+        area2 = -area2
+    jmin, jmax, imin, imax = sample_bounds(x0, y0, x1, y1, x2, y2, tj1 + 1, ti1 + 1)
+    jmin, imin = max(jmin, tj0), max(imin, ti0)
+    if jmin > jmax or imin > imax:
+        return
+    bias0 = 0.0 if is_top_left(x1, y1, x2, y2) else EDGE_STEP
+    bias1 = 0.0 if is_top_left(x2, y2, x0, y0) else EDGE_STEP
+    bias2 = 0.0 if is_top_left(x0, y0, x1, y1) else EDGE_STEP
+    step0, step1, step2 = -(y2 - y1), -(y0 - y2), -(y1 - y0)
+    inv_area2 = 1.0 / area2
+    px = jmin + 0.5
+    for i in range(imin, imax + 1):
+        py = i + 0.5
+        e0 = edge_function(x1, y1, x2, y2, px, py)
+        e1 = edge_function(x2, y2, x0, y0, px, py)
+        e2 = edge_function(x0, y0, x1, y1, px, py)
+        for j in range(jmin, jmax + 1):
+            if e0 >= bias0 and e1 >= bias1 and e2 >= bias2:
+                l0, l1, l2 = e0 * inv_area2, e1 * inv_area2, e2 * inv_area2
+                z = l0 * z0 + l1 * z1 + l2 * z2
+                if z < depth[i, j] and z <= 1.0:
+                    q0, q1, q2 = l0 * iw0, l1 * iw1, l2 * iw2
+                    inv_q = 1.0 / (q0 + q1 + q2)
+                    b0, b1, b2 = q0 * inv_q, q1 * inv_q, q2 * inv_q
+                    depth[i, j] = z
+                    face_id[i, j] = f
+                    bary[i, j, 0] = b0 * w01 + b1 * w11 + b2 * w21
+                    bary[i, j, 1] = b0 * w02 + b1 * w12 + b2 * w22
+            e0 += step0
+            e1 += step1
+            e2 += step2
+
+
+@nb.njit(**PARALLEL_JIT)
+def _raster_tiles(
+    start, ids, tiles_x, faces, screen, clipped_screen, clipped_weights, clipped_face, face_id, bary, depth
+):
+    height, width = depth.shape
+    n_faces = faces.shape[0]
+    n_tiles = start.shape[0] - 1
+    for group in nb.prange(TILE_GROUPS):  # interleaved tiles balance the threads' loads
+        for k in range(group, n_tiles, TILE_GROUPS):
+            tj0, ti0 = (k % tiles_x) * TILE, (k // tiles_x) * TILE
+            tj1, ti1 = min(tj0 + TILE, width) - 1, min(ti0 + TILE, height) - 1
+            for i in range(ti0, ti1 + 1):
+                for j in range(tj0, tj1 + 1):
+                    depth[i, j] = np.inf
+                    face_id[i, j] = -1
+                    bary[i, j, 0] = 0.0
+                    bary[i, j, 1] = 0.0
+            for s in range(start[k], start[k + 1]):
+                _raster_triangle(
+                    ids[s],
+                    n_faces,
+                    faces,
+                    screen,
+                    clipped_screen,
+                    clipped_weights,
+                    clipped_face,
+                    tj0,
+                    tj1,
+                    ti0,
+                    ti1,
+                    face_id,
+                    bary,
+                    depth,
+                )
+
+
+def raster_stage(triangles: ScreenTriangles, faces: np.ndarray, bins: TileBins) -> Fragments:
+    """Rasterize the binned triangles into a (height, width) visibility buffer (see :class:`Fragments`)."""
+    h, w = triangles.height, triangles.width
+    face_id = frame_buffer("face_id", (h, w), np.int64)
+    bary = frame_buffer("bary", (h, w, 2), np.float64)
+    depth = frame_buffer("ndc_depth", (h, w), np.float64)
+    _raster_tiles(
+        bins.start,
+        bins.ids,
+        bins.tiles_x,
+        faces,
+        triangles.screen,
+        triangles.clipped_screen,
+        triangles.clipped_weights,
+        triangles.clipped_face,
+        face_id,
+        bary,
+        depth,
+    )
+    return Fragments(face_id=face_id, bary=bary, depth=depth)
