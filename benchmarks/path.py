@@ -1,0 +1,219 @@
+"""Path tracer speed and noise on the Cornell box, side by side with Mitsuba 3 when it is installed.
+
+    python benchmarks/path.py                 # 256 x 256, 64 spp, max_depth 8
+    python benchmarks/path.py --ref-spp 4096  # spp of the cached high-sample reference (first run)
+    python benchmarks/path.py --make-test-reference   # writes tests/data/trace/cornell-32x32-8192spp.npy
+
+Prints the render time after a first (compiling) run, samples per second, the RMSE against a
+high-sample reference image (cached under benchmarks/.cache/; rendered by Mitsuba's LLVM variant when
+available, else by shadelab), and the cost ratio of the box plus a 1.3M-triangle icosphere (subdivisions
+8) over the plain box. Mitsuba runs with a box pixel filter so that both estimate the same image.
+Peer figures (Mitsuba 3.9 LLVM): ~1.06 s, scalar ~3.1 s, RMSE 0.025 against its own 8192-spp image.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+CACHE = ROOT / "benchmarks" / ".cache"
+SCENES = (
+    ROOT.parent / "shared" / "scenes" / "cornell-box" / "scene.toml",
+    ROOT / "tests" / "data" / "trace" / "cornell-box" / "scene.toml",
+)
+LLVM_CANDIDATES = (
+    "/usr/lib/x86_64-linux-gnu/libLLVM-19.so.1",
+    "/usr/lib/x86_64-linux-gnu/libLLVM-19.so",
+    "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1",
+)
+
+
+def cornell_scene(resolution: int, spp: int, max_depth: int, seed: int = 0):
+    from shadelab.api import with_overrides
+    from shadelab.scene import load_scene
+
+    path = next(p for p in SCENES if p.exists())
+    return with_overrides(
+        load_scene(str(path)), resolution=(resolution, resolution), spp=spp, max_depth=max_depth, seed=seed
+    )
+
+
+def with_icosphere(scene, subdivisions: int = 8):
+    """The box plus a white icosphere (20 4^s triangles) resting on the small box."""
+    import trimesh
+
+    from shadelab.scene.types import Mesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=0.3)
+    centre = np.array([0.33, -0.1, 0.38])
+    white = next(i for i, m in enumerate(scene.materials) if m.name == "white")
+    mesh = Mesh(
+        "icosphere",
+        np.asarray(sphere.vertices) + centre,
+        np.asarray(sphere.vertex_normals),
+        np.asarray(sphere.faces),
+        np.full(len(sphere.faces), white, np.int32),
+    )
+    return dataclasses.replace(scene, meshes=scene.meshes + (mesh,))
+
+
+def timed_render(scene, repeats: int = 1, prepared=None):
+    from shadelab.trace import render_trace
+
+    best, result = np.inf, None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        result = render_trace(scene, prepared=prepared)
+        best = min(best, time.perf_counter() - t0)
+    return result, best
+
+
+def mitsuba_module():
+    if "DRJIT_LIBLLVM_PATH" not in os.environ:
+        for candidate in LLVM_CANDIDATES:
+            if os.path.exists(candidate):
+                os.environ["DRJIT_LIBLLVM_PATH"] = candidate
+                break
+    try:
+        import mitsuba as mi
+    except ImportError:
+        return None
+    return mi
+
+
+def mitsuba_render(mi, variant: str, resolution: int, spp: int, max_depth: int, seed: int = 0):
+    """(image (H, W, 3) float32, seconds of the second of two renders) for Mitsuba's own Cornell box."""
+    mi.set_variant(variant)
+    scene_dict = mi.cornell_box()
+    scene_dict["sensor"]["film"]["width"] = resolution
+    scene_dict["sensor"]["film"]["height"] = resolution
+    scene_dict["sensor"]["film"]["rfilter"] = {"type": "box"}
+    scene_dict["sensor"]["sampler"]["sample_count"] = spp
+    scene_dict["integrator"]["max_depth"] = max_depth
+    scene = mi.load_dict(scene_dict)
+    times = []
+    for _ in range(2):
+        t0 = time.perf_counter()
+        image = np.array(mi.render(scene, spp=spp, seed=seed))
+        times.append(time.perf_counter() - t0)
+    return image[..., :3].astype(np.float32), times[-1]
+
+
+def reference_image(args, mi):
+    """High-sample reference at the benchmark resolution, cached."""
+    CACHE.mkdir(parents=True, exist_ok=True)
+    (CACHE / ".gitignore").write_text("*\n")  # cached images stay out of the repository
+    tag = "mitsuba" if mi is not None else "shadelab"
+    path = CACHE / f"cornell-{args.resolution}-{args.max_depth}-{args.ref_spp}spp-{tag}.npy"
+    if path.exists():
+        return np.load(path), path
+    print(f"rendering the {args.ref_spp}-spp reference with {tag} (cached in {path}) ...", flush=True)
+    if mi is not None:
+        variant = "llvm_ad_rgb" if "llvm_ad_rgb" in mi.variants() else "scalar_rgb"
+        image, _ = mitsuba_render(mi, variant, args.resolution, args.ref_spp, args.max_depth, seed=987)
+    else:
+        image = timed_render(cornell_scene(args.resolution, args.ref_spp, args.max_depth, seed=987))[0].image
+    tmp = path.with_suffix(".tmp.npy")
+    np.save(tmp, image.astype(np.float32))
+    os.replace(tmp, path)
+    return image, path
+
+
+def rmse(a, b) -> float:
+    return float(np.sqrt(np.mean((np.asarray(a, np.float64) - np.asarray(b, np.float64)) ** 2)))
+
+
+def make_test_reference() -> None:
+    target = ROOT / "tests" / "data" / "trace" / "cornell-32x32-8192spp.npy"
+    result, seconds = timed_render(cornell_scene(32, 8192, 8, seed=12345))
+    tmp = target.with_suffix(".tmp.npy")
+    np.save(tmp, result.image.astype(np.float32))
+    os.replace(tmp, target)
+    print(f"wrote {target} ({seconds:.1f} s)")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--resolution", type=int, default=256)
+    parser.add_argument("--spp", type=int, default=64)
+    parser.add_argument("--max-depth", type=int, default=8)
+    parser.add_argument("--ref-spp", type=int, default=8192)
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--no-mitsuba", action="store_true")
+    parser.add_argument("--no-scale", action="store_true", help="skip the 1.3M-triangle icosphere")
+    parser.add_argument("--make-test-reference", action="store_true")
+    args = parser.parse_args(argv)
+    if args.make_test_reference:
+        make_test_reference()
+        return 0
+
+    import numba
+
+    print(f"threads: {numba.get_num_threads()}  cpus: {os.cpu_count()}")
+    mi = None if args.no_mitsuba else mitsuba_module()
+    scene = cornell_scene(args.resolution, args.spp, args.max_depth)
+    t0 = time.perf_counter()
+    timed_render(cornell_scene(8, 1, args.max_depth))
+    print(f"first run (compile or cache load): {time.perf_counter() - t0:.2f} s")
+    result, seconds = timed_render(scene, args.repeats)
+    samples = args.resolution**2 * args.spp
+    print(
+        f"shadelab path  {args.resolution}x{args.resolution} {args.spp} spp max_depth {args.max_depth}: "
+        f"{seconds:.3f} s  ({samples / seconds / 1e6:.2f} Msamples/s)"
+    )
+
+    reference, ref_path = reference_image(args, mi)
+    print(f"reference: {ref_path.name}")
+    print(
+        f"shadelab RMSE vs reference: {rmse(result.image, reference):.4f}   "
+        f"mean {result.image.mean():.4f} vs {reference.mean():.4f}"
+    )
+
+    if mi is not None:
+        for variant in ("llvm_ad_rgb", "scalar_rgb"):
+            if variant not in mi.variants():
+                continue
+            try:
+                image, t_mi = mitsuba_render(mi, variant, args.resolution, args.spp, args.max_depth)
+            except Exception as e:  # noqa: BLE001 - Mitsuba's LLVM backend may be unavailable
+                print(f"mitsuba {variant}: failed ({str(e).splitlines()[0]})")
+                continue
+            print(
+                f"mitsuba {variant:12s}: {t_mi:.3f} s  RMSE vs reference {rmse(image, reference):.4f}  "
+                f"mean {image.mean():.4f}"
+            )
+    else:
+        print("mitsuba: not installed (pip install mitsuba)")
+
+    if not args.no_scale:
+        from shadelab.trace.bvh import build_bvh, bvh_stats
+        from shadelab.trace.prepare import prepare_scene
+
+        big = with_icosphere(scene)
+        n_tris = sum(len(m.faces) for m in big.meshes)
+        t0 = time.perf_counter()
+        prepared = prepare_scene(big)
+        t_prepare = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        stats = bvh_stats(build_bvh(prepared.positions, prepared.faces))
+        t_build = time.perf_counter() - t0
+        print(f"BVH: {stats}")
+        _, box_render = timed_render(scene, args.repeats, prepared=prepare_scene(scene))
+        _, big_render = timed_render(big, args.repeats, prepared=prepared)
+        print(
+            f"box + icosphere ({n_tris} triangles): BVH build {t_build:.2f} s (whole scene prep "
+            f"{t_prepare:.2f} s); render {big_render:.3f} s vs {box_render:.3f} s for the plain box: "
+            f"ratio {big_render / box_render:.2f} (with the prep: {(big_render + t_prepare) / seconds:.2f})"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,462 @@
+"""A bounding volume hierarchy over triangles: binned SAH build and stack traversal, all in Numba.
+
+The tree is flattened into arrays. Node ``i`` has the box ``node_bounds[i]`` (min xyz, max xyz).
+An interior node (``node_count[i] == 0``) has its two children at ``node_first[i]`` and
+``node_first[i] + 1``; a leaf holds the triangles ``node_first[i] .. node_first[i] + node_count[i] - 1``
+of the leaf-ordered triangle table ``tri_verts`` (v0, e1 = v1 - v0, e2 = v2 - v0 per row), and
+``tri_face`` maps a leaf-order slot back to the mesh's face index.
+
+The build is top-down: at each node the triangle centroids are dropped into ``N_BINS`` bins along
+each axis, and the split between bins with the lowest surface-area-heuristic cost is taken (or a
+leaf, when that is cheaper). Traversal visits the nearer child first and keeps a small explicit
+stack, so :func:`closest_hit` and :func:`any_hit` can be called from inside other njit kernels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from ..brdf.jit import FASTMATH
+
+N_BINS = 16
+MAX_LEAF = 8  # a node with more triangles is always split
+COST_TRAVERSAL = 1.0
+COST_TRIANGLE = 1.0
+DIR_EPS = 1e-12  # direction components are kept at least this far from 0 so 1/d stays finite
+BIG = 1e30  # "no hit" distance
+
+
+@dataclass(frozen=True)
+class BVH:
+    """A built hierarchy over F triangles with N nodes.
+
+    node_bounds : (N, 6) float64, world-space box (min x, y, z, max x, y, z), metres
+    node_first : (N,) int32, first child (interior) or first triangle slot (leaf)
+    node_count : (N,) int32, 0 for interior nodes, number of triangles for leaves
+    tri_verts : (F, 9) float64, per leaf-order slot: v0, e1 = v1 - v0, e2 = v2 - v0 (world, metres)
+    tri_face : (F,) int32, the face index of each leaf-order slot
+    depth : depth of the deepest leaf (the root is depth 0); traversal stacks need depth + 1 slots
+    """
+
+    node_bounds: np.ndarray
+    node_first: np.ndarray
+    node_count: np.ndarray
+    tri_verts: np.ndarray
+    tri_face: np.ndarray
+    depth: int
+
+    @property
+    def stack_size(self) -> int:
+        """Entries of the int64 traversal stack (closest_hit keeps node ids and distances)."""
+        return 2 * (2 * self.depth + 4)
+
+    def arrays(self):
+        """The arrays the njit queries take, in their argument order."""
+        return self.node_bounds, self.node_first, self.node_count, self.tri_verts
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def _bin_of(c, lo, scale, n_bins):
+    b = int((c - lo) * scale)
+    if b < 0:
+        return 0
+    if b >= n_bins:
+        return n_bins - 1
+    return b
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def _half_area(lo0, lo1, lo2, hi0, hi1, hi2):
+    dx, dy, dz = hi0 - lo0, hi1 - lo1, hi2 - lo2
+    if dx < 0.0 or dy < 0.0 or dz < 0.0:
+        return 0.0
+    return dx * dy + dy * dz + dz * dx
+
+
+@nb.njit(cache=True)
+def _build_tree(tri_lo, tri_hi, centroid):
+    """Binned SAH build. tri_lo, tri_hi, centroid: (F, 3). Returns the node arrays, order, depth."""
+    n_tris = tri_lo.shape[0]
+    max_nodes = max(1, 2 * n_tris - 1)
+    bounds = np.empty((max_nodes, 6))
+    first = np.zeros(max_nodes, np.int32)
+    count = np.zeros(max_nodes, np.int32)
+    order = np.arange(n_tris).astype(np.int32)
+
+    bin_lo = np.empty((N_BINS, 3))
+    bin_hi = np.empty((N_BINS, 3))
+    bin_n = np.empty(N_BINS, np.int64)
+    right_area = np.empty(N_BINS)
+    right_n = np.empty(N_BINS, np.int64)
+    lo, hi, clo, chi = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+
+    stack_node = np.empty(256, np.int64)
+    stack_start = np.empty(256, np.int64)
+    stack_end = np.empty(256, np.int64)
+    stack_depth = np.empty(256, np.int64)
+    sp = 0
+    stack_node[0], stack_start[0], stack_end[0], stack_depth[0] = 0, 0, n_tris, 0
+    sp = 1
+    n_nodes = 1
+    max_depth = 0
+    while sp > 0:
+        sp -= 1
+        node, start, end, depth = stack_node[sp], stack_start[sp], stack_end[sp], stack_depth[sp]
+        max_depth = max(max_depth, depth)
+        for k in range(3):
+            lo[k], hi[k], clo[k], chi[k] = np.inf, -np.inf, np.inf, -np.inf
+        for i in range(start, end):
+            t = order[i]
+            for k in range(3):
+                lo[k] = min(lo[k], tri_lo[t, k])
+                hi[k] = max(hi[k], tri_hi[t, k])
+                clo[k] = min(clo[k], centroid[t, k])
+                chi[k] = max(chi[k], centroid[t, k])
+        for k in range(3):
+            bounds[node, k] = lo[k]
+            bounds[node, 3 + k] = hi[k]
+        n = end - start
+        parent_area = _half_area(lo[0], lo[1], lo[2], hi[0], hi[1], hi[2])
+
+        best_cost = np.inf
+        best_axis = -1
+        best_split = 0
+        n_bins = min(N_BINS, 4 + n // 4)  # small nodes need fewer candidate planes
+        if n > 1:
+            for axis in range(3):
+                extent = chi[axis] - clo[axis]
+                if extent <= 0.0:
+                    continue
+                scale = n_bins * (1.0 - 1e-9) / extent
+                for b in range(n_bins):
+                    bin_n[b] = 0
+                    for k in range(3):
+                        bin_lo[b, k] = np.inf
+                        bin_hi[b, k] = -np.inf
+                for i in range(start, end):
+                    t = order[i]
+                    b = _bin_of(centroid[t, axis], clo[axis], scale, n_bins)
+                    bin_n[b] += 1
+                    for k in range(3):
+                        bin_lo[b, k] = min(bin_lo[b, k], tri_lo[t, k])
+                        bin_hi[b, k] = max(bin_hi[b, k], tri_hi[t, k])
+                # sweep from the right: area and count of bins b .. n_bins-1
+                r0, r1, r2 = np.inf, np.inf, np.inf
+                s0, s1, s2 = -np.inf, -np.inf, -np.inf
+                rn = 0
+                for b in range(n_bins - 1, 0, -1):
+                    r0, r1, r2 = min(r0, bin_lo[b, 0]), min(r1, bin_lo[b, 1]), min(r2, bin_lo[b, 2])
+                    s0, s1, s2 = max(s0, bin_hi[b, 0]), max(s1, bin_hi[b, 1]), max(s2, bin_hi[b, 2])
+                    rn += bin_n[b]
+                    right_area[b] = _half_area(r0, r1, r2, s0, s1, s2)
+                    right_n[b] = rn
+                l0, l1, l2 = np.inf, np.inf, np.inf
+                m0, m1, m2 = -np.inf, -np.inf, -np.inf
+                ln = 0
+                for b in range(n_bins - 1):  # split between bin b and b + 1
+                    l0, l1, l2 = min(l0, bin_lo[b, 0]), min(l1, bin_lo[b, 1]), min(l2, bin_lo[b, 2])
+                    m0, m1, m2 = max(m0, bin_hi[b, 0]), max(m1, bin_hi[b, 1]), max(m2, bin_hi[b, 2])
+                    ln += bin_n[b]
+                    if ln == 0 or right_n[b + 1] == 0:
+                        continue
+                    cost = _half_area(l0, l1, l2, m0, m1, m2) * ln + right_area[b + 1] * right_n[b + 1]
+                    if cost < best_cost:
+                        best_cost = cost
+                        best_axis = axis
+                        best_split = b
+        leaf_cost = COST_TRIANGLE * n
+        split_cost = np.inf
+        if best_axis >= 0:
+            split_cost = COST_TRAVERSAL + COST_TRIANGLE * best_cost / max(parent_area, 1e-300)
+        make_leaf = n == 1 or (n <= MAX_LEAF and leaf_cost <= split_cost) or depth >= 250
+        if make_leaf and n <= 255:
+            first[node] = start
+            count[node] = n
+            continue
+
+        mid = start
+        if best_axis >= 0:
+            extent = chi[best_axis] - clo[best_axis]
+            scale = n_bins * (1.0 - 1e-9) / extent
+            i, j = start, end - 1
+            while i <= j:
+                b = _bin_of(centroid[order[i], best_axis], clo[best_axis], scale, n_bins)
+                if b <= best_split:
+                    i += 1
+                else:
+                    order[i], order[j] = order[j], order[i]
+                    j -= 1
+            mid = i
+        if mid == start or mid == end:  # all centroids coincide: split the list in half
+            mid = start + n // 2
+        left = n_nodes
+        n_nodes += 2
+        first[node] = left
+        count[node] = 0
+        stack_node[sp], stack_start[sp], stack_end[sp], stack_depth[sp] = left + 1, mid, end, depth + 1
+        sp += 1
+        stack_node[sp], stack_start[sp], stack_end[sp], stack_depth[sp] = left, start, mid, depth + 1
+        sp += 1
+    return bounds[:n_nodes].copy(), first[:n_nodes].copy(), count[:n_nodes].copy(), order, max_depth
+
+
+def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
+    """Build a BVH over a triangle mesh.
+
+    positions : (V, 3) float, world space, metres
+    faces : (F, 3) int vertex indices (F >= 1)
+    """
+    positions = np.ascontiguousarray(positions, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    if faces.shape[0] == 0:
+        positions = np.zeros((3, 3))
+        faces = np.array([[0, 1, 2]])  # a degenerate triangle that nothing hits
+    v0, v1, v2 = positions[faces[:, 0]], positions[faces[:, 1]], positions[faces[:, 2]]
+    tri_lo = np.minimum(np.minimum(v0, v1), v2)
+    tri_hi = np.maximum(np.maximum(v0, v1), v2)
+    centroid = (v0 + v1 + v2) / 3.0
+    bounds, first, count, order, depth = _build_tree(tri_lo, tri_hi, centroid)
+    # enlarge boxes by a relative epsilon so flat boxes and rounding never lose a hit
+    pad = 1e-9 * (1.0 + np.abs(bounds).max(axis=1, keepdims=True))
+    bounds[:, :3] -= pad
+    bounds[:, 3:] += pad
+    tri_verts = np.concatenate([v0[order], (v1 - v0)[order], (v2 - v0)[order]], axis=1)
+    return BVH(bounds, first, count, np.ascontiguousarray(tri_verts), order.astype(np.int32), int(depth))
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def safe_inverse(d):
+    """1/d with |d| clamped to at least DIR_EPS (keeps slab tests free of inf * 0)."""
+    if abs(d) < DIR_EPS:
+        d = DIR_EPS if d >= 0.0 else -DIR_EPS
+    return 1.0 / d
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def box_entry(bounds, i, ox, oy, oz, ix, iy, iz, t_max):
+    """Entry distance of the ray (origin o, inverse direction i) into box i, BIG when it misses
+    the box before t_max."""
+    tx0 = (bounds[i, 0] - ox) * ix
+    tx1 = (bounds[i, 3] - ox) * ix
+    ty0 = (bounds[i, 1] - oy) * iy
+    ty1 = (bounds[i, 4] - oy) * iy
+    tz0 = (bounds[i, 2] - oz) * iz
+    tz1 = (bounds[i, 5] - oz) * iz
+    t_near = max(max(min(tx0, tx1), min(ty0, ty1)), max(min(tz0, tz1), 0.0))
+    t_far = min(min(max(tx0, tx1), max(ty0, ty1)), min(max(tz0, tz1), t_max))
+    if t_near <= t_far:
+        return t_near
+    return BIG
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max):
+    """Moller-Trumbore test against leaf slot s for 0 < t < t_max. Returns (t, u, v); t = BIG on a miss.
+
+    Both sides of the triangle are hit; u, v are the barycentric weights of v1 and v2. The tests run
+    on numerators scaled by |det|, so only an accepted hit pays for the division.
+    """
+    e1x, e1y, e1z = tri[s, 3], tri[s, 4], tri[s, 5]
+    e2x, e2y, e2z = tri[s, 6], tri[s, 7], tri[s, 8]
+    px = dy * e2z - dz * e2y
+    py = dz * e2x - dx * e2z
+    pz = dx * e2y - dy * e2x
+    det = e1x * px + e1y * py + e1z * pz
+    sign = 1.0 if det > 0.0 else -1.0
+    det *= sign
+    tx, ty, tz = ox - tri[s, 0], oy - tri[s, 1], oz - tri[s, 2]
+    u = (tx * px + ty * py + tz * pz) * sign
+    qx = ty * e1z - tz * e1y
+    qy = tz * e1x - tx * e1z
+    qz = tx * e1y - ty * e1x
+    v = (dx * qx + dy * qy + dz * qz) * sign
+    t = (e2x * qx + e2y * qy + e2z * qz) * sign
+    # one combined test (bitwise &: no unpredictable early exits)
+    inside = (u >= 0.0) & (v >= 0.0) & (u + v <= det) & (det > 0.0) & (t > 0.0) & (t < t_max * det)
+    if not inside:
+        return BIG, 0.0, 0.0
+    inv = 1.0 / det
+    return t * inv, u * inv, v * inv
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def closest_hit(node_bounds, node_first, node_count, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
+    """Nearest intersection of the ray o + t d, 0 < t < t_max (world, metres; d need not be unit).
+
+    stack : (S,) int64 scratch of at least BVH.stack_size entries (one per thread).
+    Returns (slot, t, u, v): the leaf-order triangle slot (-1 on a miss) and barycentrics.
+    """
+    ix, iy, iz = safe_inverse(dx), safe_inverse(dy), safe_inverse(dz)
+    best_t = t_max
+    best_slot = -1
+    best_u = 0.0
+    best_v = 0.0
+    if box_entry(node_bounds, 0, ox, oy, oz, ix, iy, iz, best_t) == BIG:
+        return -1, best_t, 0.0, 0.0
+    half = stack.shape[0] // 2  # stack[:half] node ids, stack[half:] their entry distances (as bits)
+    entry = stack[half:].view(np.float64)
+    node = 0
+    sp = 0
+    while True:
+        n = node_count[node]
+        if n > 0:
+            f = node_first[node]
+            for s in range(f, f + n):
+                t, u, v = ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, best_t)
+                if t < best_t:
+                    best_t, best_slot, best_u, best_v = t, s, u, v
+        else:
+            left = node_first[node]
+            t_left = box_entry(node_bounds, left, ox, oy, oz, ix, iy, iz, best_t)
+            t_right = box_entry(node_bounds, left + 1, ox, oy, oz, ix, iy, iz, best_t)
+            if t_left < BIG:
+                if t_right < BIG:
+                    if t_left <= t_right:
+                        node = left
+                        stack[sp] = left + 1
+                        entry[sp] = t_right
+                    else:
+                        node = left + 1
+                        stack[sp] = left
+                        entry[sp] = t_left
+                    sp += 1
+                    continue
+                node = left
+                continue
+            if t_right < BIG:
+                node = left + 1
+                continue
+        # pop the next node the ray enters before the current closest hit
+        found = False
+        while sp > 0:
+            sp -= 1
+            if entry[sp] <= best_t:
+                node = stack[sp]
+                found = True
+                break
+        if not found:
+            break
+    return best_slot, best_t, best_u, best_v
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def any_hit(node_bounds, node_first, node_count, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
+    """True when anything blocks the ray o + t d for 0 < t < t_max (a shadow query)."""
+    ix, iy, iz = safe_inverse(dx), safe_inverse(dy), safe_inverse(dz)
+    sp = 0
+    stack[0] = 0
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        node = stack[sp]
+        if box_entry(node_bounds, node, ox, oy, oz, ix, iy, iz, t_max) == BIG:
+            continue
+        n = node_count[node]
+        if n > 0:
+            f = node_first[node]
+            for s in range(f, f + n):
+                t, u, v = ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max)
+                if t < t_max:
+                    return True
+        else:
+            left = node_first[node]
+            stack[sp] = left + 1
+            stack[sp + 1] = left
+            sp += 2
+    return False
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, parallel=True)
+def _closest_batch(
+    node_bounds, node_first, node_count, tri, tri_face, stack_size, o, d, t_max, out_t, out_f, out_uv
+):
+    for i in nb.prange(o.shape[0]):
+        stack = np.empty(stack_size, np.int64)
+        slot, t, u, v = closest_hit(
+            node_bounds,
+            node_first,
+            node_count,
+            tri,
+            stack,
+            o[i, 0],
+            o[i, 1],
+            o[i, 2],
+            d[i, 0],
+            d[i, 1],
+            d[i, 2],
+            t_max[i],
+        )
+        if slot >= 0:
+            out_t[i] = t
+            out_f[i] = tri_face[slot]
+            out_uv[i, 0] = u
+            out_uv[i, 1] = v
+        else:
+            out_t[i] = np.inf
+            out_f[i] = -1
+            out_uv[i, 0] = 0.0
+            out_uv[i, 1] = 0.0
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, parallel=True)
+def _occluded_batch(node_bounds, node_first, node_count, tri, stack_size, o, d, t_max, out):
+    for i in nb.prange(o.shape[0]):
+        stack = np.empty(stack_size, np.int64)
+        out[i] = any_hit(
+            node_bounds,
+            node_first,
+            node_count,
+            tri,
+            stack,
+            o[i, 0],
+            o[i, 1],
+            o[i, 2],
+            d[i, 0],
+            d[i, 1],
+            d[i, 2],
+            t_max[i],
+        )
+
+
+def _rays(origins, directions, t_max):
+    o = np.ascontiguousarray(np.asarray(origins, dtype=np.float64).reshape(-1, 3))
+    d = np.ascontiguousarray(np.asarray(directions, dtype=np.float64).reshape(-1, 3))
+    tm = np.broadcast_to(np.asarray(np.inf if t_max is None else t_max, dtype=np.float64), o.shape[:1])
+    return o, d, np.ascontiguousarray(np.minimum(tm, BIG))
+
+
+def intersect(bvh: BVH, origins, directions, t_max=None):
+    """Closest hits of a batch of rays from Python.
+
+    origins, directions : (N, 3) world space (directions need not be unit; t is in units of |d|)
+    t_max : scalar or (N,) upper bound on t, default inf
+    Returns t (N,) float64 (inf on a miss), face (N,) int32 (-1 on a miss), uv (N, 2) barycentrics
+    of vertices 1 and 2 of the face.
+    """
+    o, d, tm = _rays(origins, directions, t_max)
+    n = o.shape[0]
+    t, f, uv = np.empty(n), np.empty(n, np.int32), np.empty((n, 2))
+    _closest_batch(*bvh.arrays(), bvh.tri_face, bvh.stack_size, o, d, tm, t, f, uv)
+    return t, f, uv
+
+
+def occluded(bvh: BVH, origins, directions, t_max=None) -> np.ndarray:
+    """(N,) bool: does any triangle cross the ray for 0 < t < t_max (shadow rays)."""
+    o, d, tm = _rays(origins, directions, t_max)
+    out = np.empty(o.shape[0], np.bool_)
+    _occluded_batch(*bvh.arrays(), bvh.stack_size, o, d, tm, out)
+    return out
+
+
+def bvh_stats(bvh: BVH) -> dict:
+    """Node count, leaf count, depth and mean triangles per leaf (for docs and benchmarks)."""
+    leaves = bvh.node_count > 0
+    return {
+        "nodes": int(bvh.node_count.size),
+        "leaves": int(leaves.sum()),
+        "depth": bvh.depth,
+        "tris_per_leaf": float(bvh.node_count[leaves].mean()),
+    }

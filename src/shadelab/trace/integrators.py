@@ -1,0 +1,245 @@
+"""The two integrators as njit functions of one camera path: Whitted ray tracing and path tracing.
+
+Both return the radiance (W/(sr m^2), linear RGB) carried back along one camera ray, plus the
+first-hit albedo and shading normal (auxiliary buffers for denoisers). Random numbers come from
+:mod:`shadelab.trace.rng`: dimensions 0 and 1 jitter the pixel, then each path vertex ``depth``
+uses dimensions ``2 + 6 depth + (0: emitter pick, 1-2: point on the emitter, 3-4: BRDF sample,
+5: Russian roulette)``.
+
+Depth is counted as Mitsuba counts it: ``max_depth`` = 1 shows only emitters seen directly,
+2 adds direct light, and so on; ``max_depth <= 0`` means no limit (Russian roulette ends paths).
+Rays that escape the scene return ``background`` when the path so far was the camera ray or delta
+bounces only, and the ambient surround radiance La after a non-delta bounce.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+
+from ..brdf import record as R
+from ..brdf.frame import to_local, to_world
+from ..brdf.jit import FASTMATH
+from ..brdf.kernels import brdf_ambient, brdf_sample
+from .rng import uniform
+from .surface import (
+    area_light_sample,
+    hit_point,
+    material_record,
+    offset_origin,
+    point_lights,
+    power_heuristic,
+    shading_frame,
+    trace_closest,
+)
+
+STRATEGY_MIS = 0  # next-event estimation and BRDF sampling combined with the power heuristic
+STRATEGY_LIGHT = 1  # emitters reached only by next-event estimation (and after delta bounces)
+STRATEGY_BRDF = 2  # emitters reached only by BRDF-sampled rays
+STRATEGIES = {"mis": STRATEGY_MIS, "light": STRATEGY_LIGHT, "brdf": STRATEGY_BRDF}
+
+WHITTED = 0
+PATH = 1
+
+MAX_BOUNCES = 1 << 16  # safety net for max_depth <= 0 in a scene where Russian roulette never ends a path
+DIMS_PER_VERTEX = 6
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def interaction(ks, slot, u, v, d, scratch):
+    """Resolve a hit for a ray of unit direction d.
+
+    Returns (f, m, rec, p, ng, ns, wo, reflects, emits): face, material, its (textured) record, the
+    point, geometric and shading normals turned to the side they are used on (two-sided materials
+    toward the viewer; glass keeps its outward normals), wo = -d, and whether the face reflects and
+    emits toward the viewer (a one-sided back face does neither).
+    """
+    f, p, ng, ns = hit_point(ks, slot, u, v)
+    m = ks.face_material[f]
+    rec = material_record(ks, m, f, u, v, scratch)
+    wo = (-d[0], -d[1], -d[2])
+    front = ng[0] * wo[0] + ng[1] * wo[1] + ng[2] * wo[2] > 0.0
+    emits = front or ks.two_sided[m]
+    reflects = emits or rec[R.MODEL] == R.DIELECTRIC
+    if not front and ks.two_sided[m]:
+        ng = (-ng[0], -ng[1], -ng[2])
+        ns = (-ns[0], -ns[1], -ns[2])
+    return f, m, rec, p, ng, ns, wo, reflects, emits
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
+    """Unidirectional path tracing with next-event estimation and MIS (see module docstring).
+
+    Returns (L rgb, albedo rgb, normal xyz) for the camera ray o + t d (d unit, world space).
+    """
+    lr, lg, lb = 0.0, 0.0, 0.0
+    tr, tg, tb = 1.0, 1.0, 1.0
+    al = (0.0, 0.0, 0.0)
+    nrm = (0.0, 0.0, 0.0)
+    depth_limit = max_depth if max_depth > 0 else MAX_BOUNCES
+    has_emitters = ks.emit_faces.shape[0] > 0
+    prev_pdf = 1.0
+    prev_delta = True
+    delta_chain = True
+    depth = 0
+    while True:
+        slot, t, u, v = trace_closest(ks, stack, o, d)
+        if slot < 0:
+            env = ks.background if delta_chain else ks.ambient
+            lr += tr * env[0]
+            lg += tg * env[1]
+            lb += tb * env[2]
+            break
+        f, m, rec, p, ng, ns, wo, reflects, emits = interaction(ks, slot, u, v, d, scratch)
+        tf, bf, nf = shading_frame(ns)
+        wo_local = to_local(tf, bf, nf, wo)
+        if depth == 0:
+            nrm = ns
+            if reflects:
+                al = brdf_ambient(rec, ks.blob, abs(wo_local[2]))
+        if not reflects:
+            break
+        e = (ks.emission[m, 0], ks.emission[m, 1], ks.emission[m, 2])
+        if emits and (e[0] > 0.0 or e[1] > 0.0 or e[2] > 0.0):
+            w = 1.0
+            if not prev_delta:
+                if strategy == STRATEGY_LIGHT:
+                    w = 0.0
+                elif strategy == STRATEGY_MIS:
+                    cos_l = abs(ng[0] * wo[0] + ng[1] * wo[1] + ng[2] * wo[2])
+                    pdf_light = ks.face_light_pdf[f] * t * t / max(cos_l, 1e-300)
+                    w = power_heuristic(prev_pdf, pdf_light)
+            lr += tr * e[0] * w
+            lg += tg * e[1] * w
+            lb += tb * e[2] * w
+        if depth + 1 >= depth_limit:
+            break
+        base = 2 + DIMS_PER_VERTEX * depth
+        if rec[R.IS_DELTA] == 0.0:
+            if ks.lights.shape[0] > 0:
+                dr, dg, db = point_lights(ks, stack, rec, p, ng, tf, bf, nf, wo_local)
+                lr += tr * dr
+                lg += tg * dg
+                lb += tb * db
+            if has_emitters and strategy != STRATEGY_BRDF:
+                c, pdf_light, pdf_brdf = area_light_sample(
+                    ks,
+                    stack,
+                    rec,
+                    p,
+                    ng,
+                    tf,
+                    bf,
+                    nf,
+                    wo_local,
+                    uniform(key, base),
+                    uniform(key, base + 1),
+                    uniform(key, base + 2),
+                )
+                w = power_heuristic(pdf_light, pdf_brdf) if strategy == STRATEGY_MIS else 1.0
+                lr += tr * c[0] * w
+                lg += tg * c[1] * w
+                lb += tb * c[2] * w
+        wi_local, weight, pdf, is_delta = brdf_sample(
+            rec, ks.blob, wo_local, uniform(key, base + 3), uniform(key, base + 4)
+        )
+        if not pdf > 0.0:
+            break
+        tr *= weight[0]
+        tg *= weight[1]
+        tb *= weight[2]
+        if tr == 0.0 and tg == 0.0 and tb == 0.0:
+            break
+        wi = to_world(tf, bf, nf, wi_local)
+        o = offset_origin(p, ng, wi)
+        d = wi
+        prev_pdf = pdf
+        prev_delta = is_delta
+        delta_chain = delta_chain and is_delta
+        depth += 1
+        if depth >= rr_depth:
+            q = min(max(tr, max(tg, tb)), 0.95)
+            if uniform(key, base + 5) >= q:
+                break
+            tr /= q
+            tg /= q
+            tb /= q
+    return (lr, lg, lb), al, nrm
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def whitted_radiance(ks, stack, scratch, key, o, d, max_depth):
+    """Whitted ray tracing: follow delta bounces (mirror, glass: one Fresnel-weighted branch per
+    sample), and at the first non-delta surface add its direct light from point, spot and directional
+    lights and one emitter sample (shadow rays), plus ka La. Returns (L, albedo, normal)."""
+    lr, lg, lb = 0.0, 0.0, 0.0
+    tr, tg, tb = 1.0, 1.0, 1.0
+    al = (0.0, 0.0, 0.0)
+    nrm = (0.0, 0.0, 0.0)
+    depth_limit = max_depth if max_depth > 0 else MAX_BOUNCES
+    has_emitters = ks.emit_faces.shape[0] > 0
+    depth = 0
+    while True:
+        slot, t, u, v = trace_closest(ks, stack, o, d)
+        if slot < 0:
+            lr += tr * ks.background[0]
+            lg += tg * ks.background[1]
+            lb += tb * ks.background[2]
+            break
+        f, m, rec, p, ng, ns, wo, reflects, emits = interaction(ks, slot, u, v, d, scratch)
+        tf, bf, nf = shading_frame(ns)
+        wo_local = to_local(tf, bf, nf, wo)
+        if depth == 0:
+            nrm = ns
+            if reflects:
+                al = brdf_ambient(rec, ks.blob, abs(wo_local[2]))
+        if not reflects:
+            break
+        e = (ks.emission[m, 0], ks.emission[m, 1], ks.emission[m, 2])
+        if emits:
+            lr += tr * e[0]
+            lg += tg * e[1]
+            lb += tb * e[2]
+        if depth + 1 >= depth_limit:
+            break
+        base = 2 + DIMS_PER_VERTEX * depth
+        if rec[R.IS_DELTA] == 0.0:
+            dr, dg, db = point_lights(ks, stack, rec, p, ng, tf, bf, nf, wo_local)
+            if has_emitters:
+                c, pdf_light, pdf_brdf = area_light_sample(
+                    ks,
+                    stack,
+                    rec,
+                    p,
+                    ng,
+                    tf,
+                    bf,
+                    nf,
+                    wo_local,
+                    uniform(key, base),
+                    uniform(key, base + 1),
+                    uniform(key, base + 2),
+                )
+                dr += c[0]
+                dg += c[1]
+                db += c[2]
+            ka = brdf_ambient(rec, ks.blob, abs(wo_local[2]))
+            lr += tr * (dr + ka[0] * ks.ambient[0])
+            lg += tg * (dg + ka[1] * ks.ambient[1])
+            lb += tb * (db + ka[2] * ks.ambient[2])
+            break
+        wi_local, weight, pdf, is_delta = brdf_sample(
+            rec, ks.blob, wo_local, uniform(key, base + 3), uniform(key, base + 4)
+        )
+        if not pdf > 0.0:
+            break
+        tr *= weight[0]
+        tg *= weight[1]
+        tb *= weight[2]
+        if tr == 0.0 and tg == 0.0 and tb == 0.0:
+            break
+        wi = to_world(tf, bf, nf, wi_local)
+        o = offset_origin(p, ng, wi)
+        d = wi
+        depth += 1
+    return (lr, lg, lb), al, nrm

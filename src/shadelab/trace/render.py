@@ -1,0 +1,194 @@
+"""Progressive rendering: passes of a few samples per pixel through one parallel megakernel.
+
+Each pass traces samples ``s_begin .. s_end - 1`` of every pixel and adds them, in sample order,
+into float64 accumulators, so the image depends only on the seed (not on the thread count or the
+pass sizes). Rows are spread over threads with ``prange``. Ctrl-C between passes (a compiled pass
+cannot be interrupted) ends the render with the samples finished so far.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from ..brdf.jit import FASTMATH
+from ..brdf.record import RECORD_SIZE
+from ..errors import ShadelabError
+from ..scene.types import Scene
+from .integrators import PATH, STRATEGIES, WHITTED, path_radiance, whitted_radiance
+from .prepare import TraceScene, kernel_scene, prepare_scene
+from .rng import path_key, uniform
+from .surface import camera_ray, camera_record
+
+
+@dataclass(frozen=True)
+class TraceResult:
+    """A traced image and its auxiliary buffers (H, W = camera resolution, row 0 at the top).
+
+    image : (H, W, 3) float32 linear radiance W/(sr m^2), the mean of ``spp`` samples per pixel
+    spp : samples per pixel actually taken (fewer than requested after Ctrl-C)
+    variance : (H, W, 3) float32 variance of the pixel mean (sample variance / spp), or None (spp < 2)
+    albedo : (H, W, 3) float32 mean first-hit reflectance (brdf_ambient), or None
+    normal : (H, W, 3) float32 mean first-hit world shading normal (not renormalised), or None
+    interrupted : True when Ctrl-C stopped the render early
+    seconds : wall-clock time of the passes (compilation included on a first run)
+    """
+
+    image: np.ndarray
+    spp: int
+    variance: np.ndarray | None = None
+    albedo: np.ndarray | None = None
+    normal: np.ndarray | None = None
+    interrupted: bool = False
+    seconds: float = 0.0
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, parallel=True)
+def render_pass(
+    ks,
+    cam,
+    width,
+    height,
+    integrator,
+    max_depth,
+    rr_depth,
+    strategy,
+    seed,
+    stack_size,
+    s_begin,
+    s_end,
+    acc,
+    acc2,
+    acc_albedo,
+    acc_normal,
+    done,
+):
+    """Add samples s_begin .. s_end - 1 of every pixel to the accumulators, all (H, W, 3) float64:
+    acc (radiance sum), acc2 (sum of squares), acc_albedo, acc_normal; then set done[0] = s_end."""
+    step = 1
+    for candidate in (97, 89, 83, 79, 73, 71, 67, 61, 59, 53):
+        if height % candidate != 0:
+            step = candidate
+            break
+    for k in nb.prange(height):
+        y = (k * step) % height  # interleave rows so both halves of the image share the threads
+        stack = np.empty(stack_size, np.int64)
+        scratch = np.empty(RECORD_SIZE)
+        for x in range(width):
+            pixel = y * width + x
+            for s in range(s_begin, s_end):
+                key = path_key(seed, pixel, s)
+                o, d = camera_ray(cam, width, height, x, y, uniform(key, 0), uniform(key, 1))
+                if integrator == WHITTED:
+                    c, a, n = whitted_radiance(ks, stack, scratch, key, o, d, max_depth)
+                else:
+                    c, a, n = path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy)
+                for j in range(3):
+                    v = c[j]
+                    if not (v >= 0.0 and v < 1e30):  # NaN / inf / negative samples are dropped
+                        v = 0.0
+                    acc[y, x, j] += v
+                    acc2[y, x, j] += v * v
+                    acc_albedo[y, x, j] += a[j]
+                    acc_normal[y, x, j] += n[j]
+    done[0] = s_end
+
+
+def _progress_bar(enabled: bool, total: int):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="sample", unit_scale=True, desc="trace", leave=False)
+
+
+def render_trace(
+    scene: Scene, progress: bool = False, strategy: str = "mis", prepared: TraceScene | None = None
+) -> TraceResult:
+    """Render ``scene`` with its ``[render]`` integrator ("whitted" or "path").
+
+    strategy : "mis" (default), "light" or "brdf": how the path tracer reaches area emitters (an
+        internal switch for testing that all three converge to the same image).
+    prepared : ``prepare_scene(scene)`` when the caller already has it (skips the BVH build).
+    Returns a :class:`TraceResult`; on Ctrl-C, the image of the samples finished so far.
+    """
+    settings = scene.render
+    if settings.integrator not in ("whitted", "path"):
+        raise ShadelabError(
+            f"[render] integrator = {settings.integrator!r}: the tracer does 'whitted' or 'path'"
+        )
+    if strategy not in STRATEGIES:
+        raise ShadelabError(f"strategy = {strategy!r}: expected one of {', '.join(STRATEGIES)}")
+    if int(settings.spp) < 1:
+        raise ShadelabError(f"[render] spp = {settings.spp!r}: expected an integer >= 1")
+    width, height = (int(v) for v in scene.camera.resolution)
+    if width < 1 or height < 1:
+        raise ShadelabError(f"[camera] resolution = {scene.camera.resolution!r}: expected two integers >= 1")
+
+    started = time.perf_counter()
+    ts = prepare_scene(scene) if prepared is None else prepared
+    ks = kernel_scene(ts)
+    cam = camera_record(scene.camera)
+    integrator = WHITTED if settings.integrator == "whitted" else PATH
+    spp = int(settings.spp)
+    shape = (height, width, 3)
+    acc, acc2 = np.zeros(shape), np.zeros(shape)
+    acc_albedo, acc_normal = np.zeros(shape), np.zeros(shape)
+    done = np.zeros(1, np.int64)
+    bar = _progress_bar(progress, spp * width * height)
+    interrupted = False
+    try:
+        batch = 1
+        while done[0] < spp:
+            t0 = time.perf_counter()
+            s_begin = int(done[0])
+            s_end = min(spp, s_begin + batch)
+            render_pass(
+                ks,
+                cam,
+                width,
+                height,
+                integrator,
+                int(settings.max_depth),
+                int(settings.rr_depth),
+                STRATEGIES[strategy],
+                int(settings.seed) & 0xFFFFFFFFFFFF,
+                ts.bvh.stack_size,
+                s_begin,
+                s_end,
+                acc,
+                acc2,
+                acc_albedo,
+                acc_normal,
+                done,
+            )
+            if bar is not None:
+                bar.update((s_end - s_begin) * width * height)
+            elapsed = time.perf_counter() - t0
+            # aim for passes of about half a second (the pass size does not change the image)
+            batch = int(min(max(1, batch * 0.5 / max(elapsed, 1e-3)), max(1, 2 * batch), 64))
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if bar is not None:
+            bar.close()
+    n = int(done[0])
+    if n == 0:
+        zeros = np.zeros(shape, np.float32)
+        return TraceResult(zeros, 0, None, None, None, interrupted, time.perf_counter() - started)
+    mean = acc / n
+    variance = None
+    if n >= 2:
+        variance = (np.maximum(acc2 / n - mean * mean, 0.0) * (n / (n - 1)) / n).astype(np.float32)
+    return TraceResult(
+        image=mean.astype(np.float32),
+        spp=n,
+        variance=variance,
+        albedo=(acc_albedo / n).astype(np.float32),
+        normal=(acc_normal / n).astype(np.float32),
+        interrupted=interrupted,
+        seconds=time.perf_counter() - started,
+    )

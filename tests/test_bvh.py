@@ -1,0 +1,118 @@
+"""The BVH against brute force and Embree; shadow queries; self-intersection avoidance."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from shadelab.trace import brute_force_intersect, build_bvh, embree_intersect, intersect, occluded
+from shadelab.trace.surface import offset_origin
+
+HERE = Path(__file__).resolve().parent
+BUNNIES = (
+    HERE.parent.parent / "shared" / "data" / "meshes" / "stanford-bunny.obj",  # 69k triangles
+    HERE / "data" / "meshes" / "bun_zipper_res4.ply",  # the coarsest Stanford bunny, always present
+)
+
+
+def random_rays(rng, center, radius, n):
+    """Rays from a shell around ``center`` toward random points near it: (origins, directions)."""
+    origins = center + rng.normal(size=(n, 3)) * radius
+    targets = center + rng.normal(size=(n, 3)) * radius * 0.3
+    return origins, targets - origins
+
+
+@pytest.fixture(scope="module")
+def bunny():
+    path = next(p for p in BUNNIES if p.exists())
+    mesh = trimesh.load(path, process=False)
+    return np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
+
+
+def test_bvh_matches_brute_force_on_random_triangles():
+    rng = np.random.default_rng(0)
+    centers = rng.uniform(-1, 1, size=(300, 1, 3))
+    positions = (centers + rng.normal(scale=0.15, size=(300, 3, 3))).reshape(-1, 3)
+    faces = np.arange(900).reshape(-1, 3)
+    o, d = random_rays(rng, np.zeros(3), 1.5, 4000)
+    t_ref, f_ref, uv_ref = brute_force_intersect(positions, faces, o, d)
+    t, f, uv = intersect(build_bvh(positions, faces), o, d)
+    assert 0.3 < (f_ref >= 0).mean() < 0.99
+    np.testing.assert_array_equal(f, f_ref)
+    hit = f >= 0
+    np.testing.assert_allclose(t[hit], t_ref[hit], rtol=1e-12)
+    np.testing.assert_allclose(uv[hit], uv_ref[hit], atol=1e-12)
+    assert np.all(np.isinf(t[~hit]))
+
+
+def test_bvh_structure_covers_every_face_once(bunny):
+    positions, faces = bunny
+    bvh = build_bvh(positions, faces)
+    assert sorted(bvh.tri_face.tolist()) == list(range(len(faces)))
+    leaves = bvh.node_count > 0
+    assert bvh.node_count[leaves].sum() == len(faces)
+    # every leaf box contains its triangles
+    for node in np.flatnonzero(leaves)[::50]:
+        first, n = bvh.node_first[node], bvh.node_count[node]
+        verts = positions[faces[bvh.tri_face[first : first + n]]].reshape(-1, 3)
+        assert np.all(verts >= bvh.node_bounds[node, :3]) and np.all(verts <= bvh.node_bounds[node, 3:])
+    # every interior box contains its children's boxes
+    inner = np.flatnonzero(~leaves)
+    for child in (bvh.node_first[inner], bvh.node_first[inner] + 1):
+        assert np.all(bvh.node_bounds[child, :3] >= bvh.node_bounds[inner, :3])
+        assert np.all(bvh.node_bounds[child, 3:] <= bvh.node_bounds[inner, 3:])
+    assert bvh.depth < 64
+
+
+def test_bvh_closest_hits_agree_with_embree_on_the_bunny(bunny):
+    positions, faces = bunny
+    rng = np.random.default_rng(1)
+    center = positions.mean(axis=0)
+    radius = float(np.linalg.norm(positions.max(0) - positions.min(0)))
+    o, d = random_rays(rng, center, radius * 0.5, 20000)
+    t, f, _ = intersect(build_bvh(positions, faces), o, d)
+    t_e, f_e, _, _ = embree_intersect(positions, faces, o, d)
+    assert 0.3 < (f_e >= 0).mean() < 0.95
+    # Embree is single precision: rays grazing an edge may pick a neighbour; the distance agrees
+    assert (f == f_e).mean() > 0.998
+    both = (f >= 0) & (f_e >= 0)
+    assert ((f >= 0) != (f_e >= 0)).mean() < 1e-3
+    np.testing.assert_allclose(t[both], t_e[both], rtol=1e-4, atol=1e-6)
+
+
+def test_shadow_queries(bunny):
+    positions, faces = bunny
+    bvh = build_bvh(positions, faces)
+    rng = np.random.default_rng(2)
+    center = positions.mean(axis=0)
+    o, d = random_rays(rng, center, 0.1, 5000)
+    t, f, _ = intersect(bvh, o, d)
+    hit = f >= 0
+    assert hit.any() and (~hit).any()
+    assert not occluded(bvh, o[hit], d[hit], t[hit] * (1 - 1e-6)).any()
+    assert occluded(bvh, o[hit], d[hit], t[hit] * (1 + 1e-6)).all()
+    assert not occluded(bvh, o[~hit], d[~hit]).any()
+
+
+def test_rays_leaving_a_surface_do_not_hit_it_again():
+    sphere = trimesh.creation.icosphere(subdivisions=5, radius=3.0)
+    positions, faces = np.asarray(sphere.vertices), np.asarray(sphere.faces)
+    positions = positions + np.array([100.0, -50.0, 20.0])  # far from the origin: larger rounding errors
+    bvh = build_bvh(positions, faces)
+    rng = np.random.default_rng(3)
+    n = 20000
+    face = rng.integers(0, len(faces), n)
+    b = rng.dirichlet(np.ones(3), n)
+    p = np.einsum("nk,nkj->nj", b, positions[faces[face]])
+    ng = np.asarray(sphere.face_normals)[face]
+    w = rng.normal(size=(n, 3))
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    grazing = ng * 1e-4 * np.sign(np.sum(w * ng, axis=1, keepdims=True))
+    w = w - ng * np.sum(w * ng, axis=1, keepdims=True) + grazing  # nearly tangent directions, both sides
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    origins = np.array([offset_origin(tuple(p[i]), tuple(ng[i]), tuple(w[i])) for i in range(n)])
+    t, f, _ = intersect(bvh, origins, w)
+    outward = np.sum(w * ng, axis=1) > 0
+    assert not (f[outward] >= 0).any(), "a ray leaving a convex surface hit it"
+    assert (f[~outward] >= 0).all() and not (f[~outward] == face[~outward]).any()
