@@ -9,14 +9,23 @@ isotropic). Distribution ids and shadowing ids are those of :mod:`shadelab.brdf.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numba as nb
+import numpy as np
 
 from . import record as R
 from .jit import JIT
 
 INV_PI = 1.0 / math.pi
 INV_SQRT_PI = 1.0 / math.sqrt(math.pi)
+
+# Grid of the Blinn-Phong masking correction (see shadelab.brdf.blinn_phong_table): alpha_i = i / 16,
+# mu_j = (j + 1/2) / 32. Below BP_ALPHAS[1] the correction is 1 (Beckmann's Lambda is exact enough).
+BP_ALPHAS = np.arange(17) / 16.0
+BP_MUS = (np.arange(32) + 0.5) / 32.0
+_BP_TABLE_FILE = Path(__file__).resolve().parent.parent / "data" / "blinn_phong_g1_ratio.npy"
+BP_G1_RATIO = np.load(_BP_TABLE_FILE) if _BP_TABLE_FILE.exists() else np.ones((17, 32))
 
 
 # ----------------------------------------------------------------------------- distributions D(m)
@@ -101,11 +110,30 @@ def beckmann_lambda(w, ax, ay):
 
 
 @nb.njit(**JIT)
+def blinn_phong_lambda(w, alpha):
+    """Smith's Lambda for the Blinn-Phong D: Beckmann's G1 times the tabulated exact / Beckmann ratio."""
+    lam = beckmann_lambda(w, alpha, alpha)
+    x = min(max(alpha * 16.0, 0.0), 16.0)
+    i = min(int(x), 15)
+    s = x - i
+    y = min(max(w[2] * 32.0 - 0.5, 0.0), 31.0)
+    j = min(int(y), 30)
+    t = y - j
+    ratio = (1.0 - s) * ((1.0 - t) * BP_G1_RATIO[i, j] + t * BP_G1_RATIO[i, j + 1]) + s * (
+        (1.0 - t) * BP_G1_RATIO[i + 1, j] + t * BP_G1_RATIO[i + 1, j + 1]
+    )
+    g1 = min(ratio / (1.0 + lam), 1.0)
+    return 1.0 / max(g1, 1e-300) - 1.0
+
+
+@nb.njit(**JIT)
 def smith_lambda(dist, w, ax, ay):
-    """Lambda(w) of distribution ``dist`` (Blinn-Phong uses Beckmann's with the same alpha)."""
+    """Lambda(w) of distribution ``dist``."""
     if dist == R.DIST_GGX:
         return ggx_lambda(w, ax, ay)
-    return beckmann_lambda(w, ax, ay)
+    if dist == R.DIST_BECKMANN:
+        return beckmann_lambda(w, ax, ay)
+    return blinn_phong_lambda(w, ax)
 
 
 @nb.njit(**JIT)
@@ -333,4 +361,4 @@ def single_scatter_scalar(dist, shadow, wi, wo, ax, ay):
     if d <= 0.0:
         return 0.0, m
     g = shadowing_g(shadow, dist, wi, wo, m, ax, ay)
-    return d * g / (4.0 * wi[2] * wo[2]), m
+    return d * g / max(4.0 * wi[2] * wo[2], 1e-300), m  # the product underflows below z ~ 1e-154

@@ -6,7 +6,9 @@ average, the missing energy is returned by the lobe
     f_ms(wi, wo) = (1 - E(mu_i)) (1 - E(mu_o)) / (pi (1 - E_avg)) * F_ms,
     F_ms = F_avg^2 E_avg / (1 - F_avg (1 - E_avg)),
 which makes a white (F = 1) conductor's albedo exactly 1. The table E(mu) lives in the record
-(E_TABLE, midpoints mu_j = (j + 1/2) / N_MU), computed once per parameter set by :mod:`shadelab.brdf.tables`.
+(E_TABLE), computed once per parameter set by :mod:`shadelab.brdf.tables`, on the grid
+mu_j = x_j^2, x_j = j / (N_MU - 1): uniform in sqrt(mu), so that it is fine near grazing where E(mu)
+changes fastest (the first entry is evaluated at mu = 1e-4).
 """
 
 from __future__ import annotations
@@ -23,13 +25,9 @@ INV_PI = 1.0 / math.pi
 
 @nb.njit(**JIT)
 def energy_lookup(rec, mu):
-    """E(mu) interpolated linearly in the record's E_TABLE (clamped at the ends)."""
-    x = mu * R.N_MU - 0.5
-    if x <= 0.0:
-        return rec[R.E_TABLE]
-    if x >= R.N_MU - 1:
-        return rec[R.E_TABLE + R.N_MU - 1]
-    i = int(x)
+    """E(mu) interpolated linearly in sqrt(mu) in the record's E_TABLE (clamped at the ends)."""
+    x = math.sqrt(min(max(mu, 0.0), 1.0)) * (R.N_MU - 1)
+    i = min(int(x), R.N_MU - 2)
     t = x - i
     return (1.0 - t) * rec[R.E_TABLE + i] + t * rec[R.E_TABLE + i + 1]
 

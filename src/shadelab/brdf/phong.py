@@ -3,7 +3,10 @@
 Classic (the lecture): L = Li (kd (s.n) + ks (r.v)^ke), i.e. f = kd + ks (r.v)^ke / (s.n): neither
 reciprocal (the 1/(s.n) factor) nor energy conserving. Normalized (modified Phong, Lafortune and Willems
 1994): f = kd / pi + ks (ke + 2) / (2 pi) (r.v)^ke, reciprocal and energy conserving for kd + ks <= 1.
-Blinn-Phong replaces (r.v) by (n.h), normalised by (ke + 8) / (8 pi).
+Blinn-Phong replaces (r.v) by (n.h). Its normalised form is often quoted with (ke + 8) / (8 pi)
+(Real-Time Rendering), an approximation that reflects up to 7.5 % more than it receives (ke = 10,
+measured); shadelab uses the exact factor (ke + 2)(ke + 4) / (8 pi (2^(-ke/2) + ke)), which makes the
+albedo at normal incidence exactly ks and tends to (ke + 8) / (8 pi) for large ke.
 """
 
 from __future__ import annotations
@@ -32,6 +35,12 @@ def phong_highlight(rec, wi, wo):
 
 
 @nb.njit(**JIT)
+def blinn_phong_normalization(e):
+    """(e + 2)(e + 4) / (8 pi (2^(-e/2) + e)): makes ks (n.h)^e reflect exactly ks at normal incidence."""
+    return (e + 2.0) * (e + 4.0) * 0.125 * INV_PI / (2.0 ** (-0.5 * e) + e)
+
+
+@nb.njit(**JIT)
 def phong_eval(rec, wi, wo):
     """f_r of (Blinn-)Phong, classic or normalized (rec[NORMALIZED])."""
     if wi[2] <= 0.0 or wo[2] <= 0.0:
@@ -43,7 +52,7 @@ def phong_eval(rec, wi, wo):
         if int(rec[R.MODEL]) == R.PHONG:
             s = h * (e + 2.0) * 0.5 * INV_PI
         else:
-            s = h * (e + 8.0) * 0.125 * INV_PI
+            s = h * blinn_phong_normalization(e)
         return (
             rec[a] * INV_PI + rec[b] * s,
             rec[a + 1] * INV_PI + rec[b + 1] * s,

@@ -81,9 +81,10 @@ KA = 26  # 26..28 ambient reflectance (Phong: ka, default kd); others use ALBEDO
 FAVG = 29  # 29..31 cosine-weighted average Fresnel (Kulla-Conty)
 IS_DELTA = 32  # 1.0: the whole BRDF is a delta lobe (mirror, glass, alpha below ALPHA_MIN)
 HAS_KA = 33  # 1.0: KA was given (Phong-style ambient); else ambient uses ALBEDO_TABLE
+F0_DIELECTRIC = 34  # metallic-roughness: the dielectric F0 = 0.16 reflectance^2
 
 N_MU = 32
-E_TABLE = 40  # 40..71 : E(mu) of the specular layer with F = 1 (conductor) or its own F (plastic)
+E_TABLE = 40  # 40..71 : E(mu_j) of the specular layer, mu_j = (j / (N_MU - 1))^2 (see multiscatter.py)
 N_ALBEDO = 16
 ALBEDO_TABLE = 72  # 72..119 : directional albedo E(mu) RGB of the whole BRDF, (N_ALBEDO, 3) row-major
 

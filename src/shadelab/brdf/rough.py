@@ -5,7 +5,8 @@
   coat lets through, (1 - E_s(mu_i)) (1 - E_s(mu_o)) / (1 - E_s,avg), so that albedo <= 1 keeps the sum <= 1
   (and the model reciprocal);
 - ``metallic-roughness``: the glTF / Filament parameterisation, Schlick F0 = mix(0.16 reflectance^2,
-  base_color, metallic), diffuse (1 - metallic) base_color / pi weighted by 1 - F(v.h).
+  base_color, metallic), diffuse (1 - metallic) base_color / pi weighted like plastic's base by the
+  energy the dielectric coat (F0 = 0.16 reflectance^2) lets through.
 """
 
 from __future__ import annotations
@@ -63,20 +64,20 @@ def plastic_eval(rec, wi, wo):
 
 @nb.njit(**JIT)
 def metallic_roughness_eval(rec, wi, wo):
-    """glTF metallic-roughness: GGX specular with Schlick F0, plus (1 - metallic)(1 - F(v.h)) base / pi."""
+    """glTF metallic-roughness as mix(dielectric, metal, metallic): one GGX lobe with Schlick
+    F0 = mix(0.16 reflectance^2, base_color, metallic), plus (1 - metallic) base_color / pi weighted by the
+    energy the dielectric coat lets through (as in ``plastic``)."""
     if wi[2] <= 0.0 or wo[2] <= 0.0:
         return 0.0, 0.0, 0.0
     s, m = single_scatter_scalar(
         R.DIST_GGX, R.SHADOW_SMITH_CORRELATED, wi, wo, rec[R.ALPHA_U], rec[R.ALPHA_V]
     )
-    c = wo[0] * m[0] + wo[1] * m[1] + wo[2] * m[2]
-    kd = (1.0 - rec[R.METALLIC]) * INV_PI
+    c = wi[0] * m[0] + wi[1] * m[1] + wi[2] * m[2]
+    w = (1.0 - energy_lookup(rec, wi[2])) * (1.0 - energy_lookup(rec, wo[2])) / max(1.0 - rec[R.EAVG], 1e-9)
+    kd = (1.0 - rec[R.METALLIC]) * INV_PI * w
     a, f = R.COLOR_A, R.FRESNEL_A
-    f0 = schlick(rec[f], c)
-    f1 = schlick(rec[f + 1], c)
-    f2 = schlick(rec[f + 2], c)
     return (
-        f0 * s + (1.0 - f0) * kd * rec[a],
-        f1 * s + (1.0 - f1) * kd * rec[a + 1],
-        f2 * s + (1.0 - f2) * kd * rec[a + 2],
+        schlick(rec[f], c) * s + kd * rec[a],
+        schlick(rec[f + 1], c) * s + kd * rec[a + 1],
+        schlick(rec[f + 2], c) * s + kd * rec[a + 2],
     )

@@ -222,7 +222,8 @@ def _build(spec: dict, base_dir: str | None) -> tuple[np.ndarray, np.ndarray]:
         rec[R.METALLIC] = metallic
         rec[R.ALPHA_U] = rec[R.ALPHA_V] = max(roughness * roughness, R.ALPHA_MIN)
         rec[R.FRESNEL_TYPE] = R.FRESNEL_SCHLICK
-        rec[R.FRESNEL_A : R.FRESNEL_A + 3] = (1.0 - metallic) * 0.16 * reflectance**2 + metallic * base
+        rec[R.F0_DIELECTRIC] = 0.16 * reflectance**2
+        rec[R.FRESNEL_A : R.FRESNEL_A + 3] = (1.0 - metallic) * rec[R.F0_DIELECTRIC] + metallic * base
     elif name == "measured":
         from .merl import read_merl
 

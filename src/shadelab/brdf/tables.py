@@ -1,7 +1,8 @@
 """Tables a record carries, computed once per parameter set with the record's own compiled kernels:
 
 - E_TABLE / EAVG: directional albedo E(mu) of the single-scattering microfacet lobe (F = 1 for the
-  Kulla-Conty compensation of ``microfacet``; the coat's own dielectric Fresnel for ``plastic``);
+  Kulla-Conty compensation of ``microfacet``; the coat's own dielectric Fresnel for ``plastic``; the
+  dielectric F0 = 0.16 reflectance^2 for ``metallic-roughness``);
 - FAVG: the cosine-weighted average Fresnel 2 int F(mu) mu dmu (Kulla-Conty's colour term);
 - ALBEDO_TABLE: the whole BRDF's directional albedo E(mu) in RGB, the ambient reflectance of the local
   model.
@@ -49,11 +50,11 @@ def _fill_energy(rec, spec_rec, blob, strata):
     n = R.N_MU
     acc = 0.0
     for j in range(n):
-        mu = (j + 0.5) / n
-        e = directional_albedo_rgb(spec_rec, blob, mu, strata)[0]
+        x = j / (n - 1)
+        e = directional_albedo_rgb(spec_rec, blob, max(x * x, 1e-4), strata)[0]
         rec[R.E_TABLE + j] = e
-        acc += e * mu
-    rec[R.EAVG] = 2.0 * acc / n
+        acc += e * x * x * x * (0.5 if j == 0 or j == n - 1 else 1.0)
+    rec[R.EAVG] = 4.0 * acc / (n - 1)  # 2 int E(mu) mu dmu with mu = x^2, trapezoid rule in x
 
 
 @nb.njit(**JIT)
@@ -88,12 +89,17 @@ def fill_tables(rec: np.ndarray, blob: np.ndarray | None = None) -> np.ndarray:
     """Complete a record's tables in place (microfacet, plastic: E, EAVG, FAVG; all: ALBEDO_TABLE)."""
     blob = np.zeros(1) if blob is None or blob.size == 0 else blob
     model = int(rec[R.MODEL])
-    if model in (R.MICROFACET, R.PLASTIC) and not rec[R.IS_DELTA]:
+    if model in (R.MICROFACET, R.PLASTIC, R.METALLIC_ROUGHNESS) and not rec[R.IS_DELTA]:
         spec = rec.copy()
         spec[R.MODEL] = R.MICROFACET
         spec[R.MULTISCATTER] = 0.0
         if model == R.MICROFACET:
             spec[R.FRESNEL_TYPE] = R.FRESNEL_NONE
+        elif model == R.METALLIC_ROUGHNESS:  # the dielectric part's coat: GGX, Schlick with grey F0
+            spec[R.DIST] = R.DIST_GGX
+            spec[R.SHADOW] = R.SHADOW_SMITH_CORRELATED
+            spec[R.FRESNEL_TYPE] = R.FRESNEL_SCHLICK
+            spec[R.FRESNEL_A : R.FRESNEL_A + 3] = rec[R.F0_DIELECTRIC]
         _fill_energy(rec, spec, blob, STRATA)
         _fill_favg(rec)
     if not rec[R.HAS_KA]:
