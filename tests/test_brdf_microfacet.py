@@ -175,3 +175,18 @@ def test_blinn_phong_exponent_matches_beckmann_alpha():
     assert M.blinn_phong_exponent(1.0) == 0.0
     assert M.blinn_phong_exponent(0.1) == pytest.approx(198.0)
     assert M.blinn_phong_d((0.0, 0.0, 1.0), 0.1) == pytest.approx(200.0 / (2 * math.pi))
+
+
+def test_blinn_phong_masking_table_matches_its_definition():
+    """The shipped correction table equals a fresh computation from Smith's identity (rough rows)."""
+    from shadelab.brdf import blinn_phong_table as bpt
+    from shadelab.brdf.microfacet import BP_ALPHAS, BP_G1_RATIO, BP_MUS, beckmann_lambda
+
+    for i in (8, 12, 16):  # alpha 0.5, 0.75, 1
+        alpha = BP_ALPHAS[i]
+        for j in (0, 10, 20, 31):
+            mu = BP_MUS[j]
+            exact = mu / bpt.projected_area(alpha, mu, 256, 128)
+            beckmann = 1.0 / (1.0 + beckmann_lambda((np.sqrt(1 - mu * mu), 0.0, mu), alpha, alpha))
+            assert BP_G1_RATIO[i, j] == pytest.approx(exact / beckmann, rel=2e-3)
+    assert np.all(BP_G1_RATIO[0] == 1.0) and np.all((BP_G1_RATIO > 0.3) & (BP_G1_RATIO <= 1.0 + 1e-6))
