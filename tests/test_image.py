@@ -270,3 +270,14 @@ def test_labelled_grid_layout():
     assert (grid.sum(axis=2) < 200).sum() > 20
     with pytest.raises(ShadelabError, match="1 row labels for 2 rows"):
         labelled_grid([[red], [red]], ["x"], None)
+
+
+def test_written_files_get_the_usual_permissions(tmp_path):
+    """mkstemp creates 0600 files; outputs must be readable like any other file (0666 minus umask)."""
+    mask = os.umask(0o022)
+    try:
+        path = tmp_path / "perm.png"
+        save_image(path, np.full((4, 4, 3), 0.5, np.float32))
+        assert path.stat().st_mode & 0o777 == 0o644
+    finally:
+        os.umask(mask)

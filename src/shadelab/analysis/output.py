@@ -1,25 +1,17 @@
-"""Writing output files atomically (a temporary file in the same folder, then os.replace)."""
+"""Writing output files atomically (see :mod:`shadelab.atomic`), creating their folder first."""
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
+
+from ..atomic import write_atomically
 
 
 def write_atomic(path: Path, write) -> Path:
     """Call ``write(tmp_path)`` to produce the file, then move it onto ``path``; returns ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_atomically(path, write)
     return path
 
 

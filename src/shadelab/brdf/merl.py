@@ -20,13 +20,12 @@ into with ``rec[MEASURED_OFFSET]``. :func:`merl_eval` interpolates it (compiled,
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numba as nb
 import numpy as np
 
+from ..atomic import write_atomically
 from ..errors import ShadelabError
 from .jit import JIT
 
@@ -289,16 +288,13 @@ def write_merl(path, blob_or_callable) -> None:
     blob = tabulate(blob_or_callable) if callable(blob_or_callable) else blob_or_callable
     blob = _check_blob(blob, str(path))
     raw = blob.reshape(3, TABLE_SIZE) / np.asarray(SCALES)[:, None]
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
+
+    def write(tmp: str) -> None:
+        with open(tmp, "wb") as f:
             f.write(np.asarray(DIMS, dtype="<i4").tobytes())
             f.write(raw.astype("<f8").tobytes())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+
+    write_atomically(path, write)
 
 
 def read_merl(path) -> np.ndarray:

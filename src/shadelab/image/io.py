@@ -13,12 +13,11 @@ By extension:
 from __future__ import annotations
 
 import os
-import tempfile
 import warnings
-from collections.abc import Callable
 
 import numpy as np
 
+from ..atomic import write_atomically
 from ..errors import ShadelabError
 from . import png16
 from .srgb import srgb_decode, srgb_encode
@@ -41,29 +40,6 @@ def _as_rgb(image, path) -> np.ndarray:
     if not np.issubdtype(a.dtype, np.number):
         raise ShadelabError(f"{os.fspath(path)}: image of dtype {a.dtype}: expected numbers")
     return np.ascontiguousarray(np.broadcast_to(a, a.shape[:2] + (3,)), dtype=np.float32)
-
-
-def _write_atomically(path, write: Callable[[str], None]) -> None:
-    """Call ``write(temp_path)`` for a temporary file beside ``path`` and move it onto ``path``."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise ShadelabError(f"cannot write {path!r}: folder {folder!r} does not exist")
-    if os.path.isdir(path):
-        raise ShadelabError(f"cannot write {path!r}: it is a folder")
-    try:
-        fd, temp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=_extension(path))
-    except OSError as e:
-        raise ShadelabError(f"cannot write {path!r}: {e.strerror or e}") from None
-    os.close(fd)
-    try:
-        write(temp)
-        os.replace(temp, path)
-    except OSError as e:
-        raise ShadelabError(f"cannot write {path!r}: {e.strerror or e}") from None
-    finally:
-        if os.path.exists(temp):
-            os.remove(temp)
 
 
 def to_display(image, tonemap: str = "clamp", exposure: float = 1.0) -> np.ndarray:
@@ -102,14 +78,14 @@ def save_image(path, image, tonemap: str = "clamp", exposure: float = 1.0, bit_d
             from PIL import Image
 
             pixels = Image.fromarray(np.round(display * 255.0).astype(np.uint8), "RGB")
-            _write_atomically(path, lambda temp: pixels.save(temp, format="PNG"))
+            write_atomically(path, lambda temp: pixels.save(temp, format="PNG"))
         else:
             data = png16.encode_png16(np.round(display * 65535.0).astype(np.uint16))
-            _write_atomically(path, lambda temp: _write_bytes(temp, data))
+            write_atomically(path, lambda temp: _write_bytes(temp, data))
     elif ext == ".exr":
-        _write_atomically(path, lambda temp: _write_exr(temp, {"RGB": rgb}))
+        write_atomically(path, lambda temp: _write_exr(temp, {"RGB": rgb}))
     else:
-        _write_atomically(path, lambda temp: _write_npy(temp, rgb))
+        write_atomically(path, lambda temp: _write_npy(temp, rgb))
 
 
 def save_channels(path, channels: dict) -> None:
@@ -138,7 +114,7 @@ def save_channels(path, channels: dict) -> None:
             )
         shape = a.shape[:2]
         layers["RGB" if name.lower() == "rgb" else name] = np.ascontiguousarray(a)
-    _write_atomically(path, lambda temp: _write_exr(temp, layers))
+    write_atomically(path, lambda temp: _write_exr(temp, layers))
 
 
 def _write_bytes(path: str, data: bytes) -> None:
