@@ -6,6 +6,7 @@ import math
 
 import numba as nb
 
+from .frame import orthonormal_basis, to_world
 from .jit import JIT
 
 INV_PI = 1.0 / math.pi
@@ -25,15 +26,8 @@ def cosine_power_around(axis, exponent, u1, u2):
     cos_a = u1 ** (1.0 / (exponent + 1.0))
     sin_a = math.sqrt(max(0.0, 1.0 - cos_a * cos_a))
     phi = 2.0 * math.pi * u2
-    lx, ly, lz = sin_a * math.cos(phi), sin_a * math.sin(phi), cos_a
-    # rotate (lx, ly, lz) from +z to ``axis`` with a branchless orthonormal basis
-    nx, ny, nz = axis
-    sign = math.copysign(1.0, nz)
-    a = -1.0 / (sign + nz)
-    b = nx * ny * a
-    tx, ty, tz = 1.0 + sign * nx * nx * a, sign * b, -sign * nx
-    bx, by, bz = b, sign + ny * ny * a, -ny
-    return (lx * tx + ly * bx + lz * nx, lx * ty + ly * by + lz * ny, lx * tz + ly * bz + lz * nz)
+    t, b = orthonormal_basis(axis[0], axis[1], axis[2])
+    return to_world(t, b, axis, (sin_a * math.cos(phi), sin_a * math.sin(phi), cos_a))
 
 
 @nb.njit(**JIT)
