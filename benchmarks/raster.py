@@ -1,7 +1,7 @@
 """Rasterizer speed: ms per 1024 x 1024 frame (after the first, compiled one), Phong shading, one point
 light + ambient, Blinn-Phong and GGX microfacet BRDFs, on icospheres of 1.3M and 20k triangles and the
 Stanford bunny, each filling about half the frame. Runs OpenGL (Mesa llvmpipe through moderngl + EGL)
-side by side when moderngl is installed.
+side by side when moderngl is installed, alternating frames so that both see the same machine load.
 
     python benchmarks/raster.py [--size 1024] [--frames 5] [--only sphere20k,bunny,sphere1.3M] [--no-peer]
 
@@ -70,18 +70,11 @@ def make_scene(tm: trimesh.Trimesh, brdf: dict, size: int) -> Scene:
     return Scene(camera, (Material("m", from_spec(brdf)),), (mesh,), lights, RenderSettings(shading="phong"))
 
 
-def time_shadelab(scene: Scene, frames: int) -> tuple[float, float]:
+def shadelab_frame(scene: Scene):
+    """A callable rendering one frame of ``scene`` with shadelab."""
     from shadelab.raster import render_raster
 
-    t0 = time.perf_counter()
-    render_raster(scene)
-    first = time.perf_counter() - t0
-    times = []
-    for _ in range(frames):
-        t0 = time.perf_counter()
-        render_raster(scene)
-        times.append(time.perf_counter() - t0)
-    return first, float(np.median(times))
+    return lambda: render_raster(scene)
 
 
 VERTEX_SHADER = """
@@ -106,7 +99,8 @@ void main() {
 """
 
 
-def time_moderngl(scene: Scene, frames: int) -> float | None:
+def moderngl_frame(scene: Scene):
+    """A callable rendering one frame of ``scene`` with OpenGL (llvmpipe), or None without moderngl."""
     try:
         import moderngl
     except ImportError:
@@ -145,14 +139,7 @@ def time_moderngl(scene: Scene, frames: int) -> float | None:
         vao.render()
         fbo.read(components=3, dtype="f4")
 
-    frame()
-    times = []
-    for _ in range(frames):
-        t0 = time.perf_counter()
-        frame()
-        times.append(time.perf_counter() - t0)
-    ctx.release()
-    return float(np.median(times))
+    return frame, ctx
 
 
 def main(argv=None) -> int:
@@ -185,9 +172,27 @@ def main(argv=None) -> int:
         tm = load_mesh(name)
         for brdf_name, brdf in BRDFS.items():
             scene = make_scene(tm, brdf, args.size)
-            first, ms = time_shadelab(scene, args.frames)
-            peer = time_moderngl(scene, args.frames) if peer_ok and brdf_name == "blinn-phong" else None
-            peer_txt = f"{peer * 1e3:15.1f}" if peer is not None else f"{'-':>15}"
+            ours = shadelab_frame(scene)
+            t0 = time.perf_counter()
+            ours()
+            first = time.perf_counter() - t0
+            peer = moderngl_frame(scene) if peer_ok and brdf_name == "blinn-phong" else None
+            if peer is not None:
+                peer[0]()
+            # frames alternate between the two renderers, so that both see the same machine load
+            ours_t, peer_t = [], []
+            for _ in range(args.frames):
+                t0 = time.perf_counter()
+                ours()
+                ours_t.append(time.perf_counter() - t0)
+                if peer is not None:
+                    t0 = time.perf_counter()
+                    peer[0]()
+                    peer_t.append(time.perf_counter() - t0)
+            if peer is not None:
+                peer[1].release()
+            ms = float(np.median(ours_t))
+            peer_txt = f"{np.median(peer_t) * 1e3:15.1f}" if peer_t else f"{'-':>15}"
             print(
                 f"{name:<12}{len(tm.faces):>10}  {brdf_name:<12}{first:10.2f}{ms * 1e3:15.1f}{peer_txt}",
                 flush=True,

@@ -361,3 +361,82 @@ def test_fast_shading_matches_the_plain_reference(mode):
     expected = reference_shade(sc, r.fragments)
     assert (r.face_id == 80).any()  # the card (face 80, after the sphere's 80) is visible
     np.testing.assert_allclose(r.image, expected, rtol=1e-4, atol=1e-6)
+
+
+def _lighting(sc):
+    from shadelab.raster.geometry import raster_inputs
+    from shadelab.raster.pipeline import lighting_stage, view_axes
+    from shadelab.raster.shadows import empty_occluder
+
+    r = render_raster(sc)
+    return r, lighting_stage(raster_inputs(sc), r.fragments, sc, empty_occluder(), view_axes(sc.camera))
+
+
+def test_gouraud_lights_each_vertex_material_pair_once_and_blends_those_colours():
+    # two triangles of different materials share the edge 1-2: 4 vertices, 6 (vertex, material) points
+    p = np.array([[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [-1.0, 1.0, 0.0], [1.0, 1.0, 0.0]])
+    n = np.array([[-0.4, -0.3, 1.0], [0.5, -0.2, 1.0], [-0.1, 0.6, 1.0], [0.3, 0.3, 1.0]])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    faces = np.array([[0, 1, 2], [2, 1, 3]])
+    m = mesh(p, faces, normals=n)
+    m = dataclasses.replace(m, face_material=np.array([0, 1], dtype=np.int32))
+    light_pos = np.array([0.4, 0.7, 2.0])
+    light = Light("point", np.full(3, 3.0), position=light_pos)
+    cam = persp_camera((40, 40), position=(0.2, 0.1, 4.0), look_at=(0, 0, 0))
+    sc = scene([m], [lambert(0.8), lambert(0.3)], [light], camera=cam, shading="gouraud")
+    r, lighting = _lighting(sc)
+    assert lighting.evaluations == 6
+    to_light = light_pos - p
+    d2 = (to_light**2).sum(axis=1)
+    irradiance = 3.0 / d2 * np.maximum((n * to_light).sum(axis=1) / np.sqrt(d2), 0.0)
+    for f, albedo in ((0, 0.8), (1, 0.3)):
+        covered = r.face_id == f
+        assert covered.sum() > 100
+        colours = lighting.front_light[lighting.corner_point[f], 1]
+        np.testing.assert_allclose(colours, albedo / math.pi * irradiance[faces[f]], rtol=1e-6)
+        b = r.fragments.bary[covered]
+        weights = np.c_[1.0 - b.sum(axis=1), b]
+        np.testing.assert_allclose(r.image[covered][:, 1], weights @ colours, rtol=1e-5)
+
+
+def test_flat_shading_lights_each_visible_face_once():
+    light = Light("point", np.full(3, 20.0), position=np.array([2.0, 3.0, 4.0]))
+    sc = scene([_sphere(1)], [lambert(0.7)], [light], camera=persp_camera((48, 48)), shading="flat")
+    r, lighting = _lighting(sc)
+    visible = np.unique(r.face_id[r.face_id >= 0])
+    assert 0 < lighting.evaluations == len(visible) < 80
+    for f in visible:
+        np.testing.assert_allclose(r.image[r.face_id == f][:, 0], lighting.face_light[f, 0], rtol=1e-6)
+
+
+@pytest.mark.parametrize("cull_backfaces", [False, True])
+def test_fused_triangle_setup_matches_the_stepwise_stages(cull_backfaces):
+    from shadelab.raster.geometry import merged_geometry
+    from shadelab.raster.pipeline import screen_stage, screen_stage_stepwise
+
+    # a floor reaching behind the camera (near-plane clipping), far off screen (guard band) and a sphere
+    floor = mesh([[-9e4, -1, 10], [9e4, -1, 10], [9e4, -1, -30], [-9e4, -1, -30]], [[0, 1, 2], [0, 2, 3]])
+    s = trimesh.creation.icosphere(subdivisions=2)
+    sphere = mesh(s.vertices, s.faces, normals=s.vertex_normals)
+    sc = scene([floor, sphere], [lambert(0.5)], camera=persp_camera((48, 40), near=0.1))
+    sc = with_render(sc, cull_backfaces=cull_backfaces)
+    geom = merged_geometry(sc)
+    fused, stepwise = screen_stage(geom, sc, 48, 40), screen_stage_stepwise(geom, sc, 48, 40)
+    assert len(fused.clipped_face) > 0 and fused.alive.sum() > 100
+    for name in ("screen", "clipped_screen", "clipped_weights", "clipped_face", "alive", "bounds"):
+        np.testing.assert_array_equal(getattr(fused, name), getattr(stepwise, name), err_msg=name)
+
+
+def test_span_start_agrees_with_testing_every_sample():
+    from shadelab.raster.rasterize import EDGE_STEP, span_start
+
+    rng = np.random.default_rng(7)
+    for _ in range(3000):
+        # exact edge values: multiples of EDGE_STEP, as the snapped screen coordinates give
+        e = float(rng.integers(-(2**24), 2**20)) * EDGE_STEP
+        step = float(rng.integers(-(2**18), 2**18)) / 256.0
+        bias = float(rng.choice([0.0, EDGE_STEP]))
+        n_max = int(rng.integers(0, 64))
+        passing = [n for n in range(n_max + 1) if e + n * step >= bias]
+        expected = passing[0] if passing else n_max + 1
+        assert span_start(e, step, bias, n_max) == expected, (e, step, bias, n_max)

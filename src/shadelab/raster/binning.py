@@ -14,6 +14,7 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import PARALLEL_JIT
+from .buffers import frame_buffer, growable_buffer
 
 TILE = 32  # samples per tile side
 CHUNKS = 64
@@ -69,13 +70,14 @@ def bin_stage(alive, bounds, width: int, height: int) -> TileBins:
     sample tiles of the width x height grid."""
     tiles_x, tiles_y = -(-width // TILE), -(-height // TILE)
     n_tiles = tiles_x * tiles_y
-    counts = np.zeros((CHUNKS, n_tiles), dtype=np.int64)
+    counts = frame_buffer("bin_counts", (CHUNKS, n_tiles), np.int64)
+    counts[:] = 0
     _count(alive, bounds, tiles_x, counts)
     per_tile = counts.sum(axis=0)
     start = np.zeros(n_tiles + 1, dtype=np.int64)
     np.cumsum(per_tile, out=start[1:])
     # offsets[c, k]: where chunk c writes its first id in tile k
     offsets = start[:-1][None, :] + np.cumsum(counts, axis=0) - counts
-    ids = np.empty(start[-1], dtype=np.int64)
+    ids = growable_buffer("bin_ids", (int(start[-1]),), np.int64)
     _fill(alive, bounds, tiles_x, np.ascontiguousarray(offsets), ids)
     return TileBins(start=start, ids=ids, tiles_x=tiles_x, tiles_y=tiles_y)

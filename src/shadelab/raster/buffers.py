@@ -30,3 +30,32 @@ def frame_buffer(name: str, shape: tuple[int, ...], dtype) -> np.ndarray:
     buf = np.empty(shape, dtype=dtype)
     _pool[name] = buf
     return buf
+
+
+def growable_buffer(name: str, shape: tuple[int, ...], dtype) -> np.ndarray:
+    """An uninitialised array of ``shape``: the first shape[0] rows of last frame's ``name`` buffer if
+    that is free, long enough and has the same row shape (a slice holds a reference to its buffer, so
+    the check above still sees whether it is in use)."""
+    buf = _pool.get(name)
+    if (
+        buf is not None
+        and buf.shape[0] >= shape[0]
+        and buf.shape[1:] == tuple(shape[1:])
+        and buf.dtype == dtype
+        and sys.getrefcount(buf) <= _FREE_REFCOUNT
+    ):
+        return buf[: shape[0]]
+    buf = np.empty((max(shape[0], 1), *shape[1:]), dtype=dtype)
+    _pool[name] = buf
+    return buf[: shape[0]]
+
+
+def grow_buffer(name: str, prefix: np.ndarray, length: int) -> np.ndarray:
+    """``prefix`` (from :func:`growable_buffer`) lengthened to ``length`` rows, keeping its contents."""
+    base = prefix.base if prefix.base is not None else prefix
+    if base is _pool.get(name) and base.shape[0] >= length:
+        return base[:length]
+    grown = np.empty((length, *prefix.shape[1:]), dtype=prefix.dtype)
+    grown[: prefix.shape[0]] = prefix
+    _pool[name] = grown
+    return grown

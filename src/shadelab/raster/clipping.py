@@ -18,6 +18,7 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import JIT, PARALLEL_JIT
+from .buffers import frame_buffer
 
 CULLED = 0
 INSIDE = 1
@@ -159,13 +160,21 @@ def clip_stage(clip: np.ndarray, faces: np.ndarray, width: int, height: int) -> 
     clip : (V, 4) clip coordinates; faces : (F, 3) vertex indices; width, height : sample grid size.
     """
     planes = guard_planes(width, height)
-    codes = np.empty(clip.shape[0], dtype=np.int64)
+    codes = frame_buffer("outcodes", (clip.shape[0],), np.int64)
     vertex_outcodes(clip, planes, codes)
-    face_state = np.empty(faces.shape[0], dtype=np.int8)
+    face_state = frame_buffer("face_state", (faces.shape[0],), np.int8)
     classify_faces(codes, faces, face_state)
     todo = np.flatnonzero(face_state == NEEDS_CLIP)
+    return ClippedTriangles(face_state, *clip_listed_faces(clip, faces, todo, planes))
+
+
+def clip_listed_faces(clip: np.ndarray, faces: np.ndarray, todo: np.ndarray, planes: np.ndarray):
+    """Clip the faces ``todo`` (K,) by ``planes`` (see :func:`guard_planes`) and fan them into triangles.
+
+    Returns clip (C, 3, 4), weights (C, 3, 3) and face (C,) as in :class:`ClippedTriangles`.
+    """
     cap = len(todo) * (MAX_POLYGON - 2)
     out_clip, out_weights = np.empty((cap, 3, 4)), np.empty((cap, 3, 3))
     out_face = np.empty(cap, dtype=np.int64)
     n = _clip_faces(clip, faces, todo, planes, out_clip, out_weights, out_face) if len(todo) else 0
-    return ClippedTriangles(face_state, out_clip[:n], out_weights[:n], out_face[:n])
+    return out_clip[:n], out_weights[:n], out_face[:n]

@@ -7,6 +7,7 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import PARALLEL_JIT
+from .buffers import frame_buffer
 from .clipping import INSIDE
 from .corners import corner, sample_bounds, signed_area2
 
@@ -35,7 +36,7 @@ def cull_stage(faces, face_state, screen, clipped_screen, width: int, height: in
     (jmin, jmax, imin, imax) of each alive triangle's bounding box, clamped to the grid.
     """
     n = faces.shape[0] + clipped_screen.shape[0]
-    alive = np.empty(n, dtype=np.bool_)
-    bounds = np.empty((n, 4), dtype=np.int32)
+    alive = frame_buffer("alive", (n,), np.bool_)
+    bounds = frame_buffer("bounds", (n, 4), np.int32)
     _cull(faces, face_state, screen, clipped_screen, width, height, bool(cull_backfaces), alive, bounds)
     return alive, bounds

@@ -17,6 +17,7 @@ from ..scene.lights import ambient_radiance, pack_lights
 from ..scene.types import Scene
 
 _last_merge: list = []  # [(meshes, materials, MergedGeometry)], at most one entry
+_last_derived: list = []  # [MergedGeometry, {name: what per_geometry computed from it}]
 
 
 @dataclass(frozen=True)
@@ -47,3 +48,13 @@ def raster_inputs(scene: Scene) -> RasterInputs:
         lights=np.ascontiguousarray(pack_lights(scene.lights), dtype=np.float64),
         ambient=np.asarray(ambient_radiance(scene.lights), dtype=np.float64),
     )
+
+
+def per_geometry(geom: MergedGeometry, name: str, compute):
+    """``compute()``, reused while ``geom`` is the same object as last time (name tells results apart)."""
+    if not (_last_derived and _last_derived[0] is geom):
+        _last_derived[:] = [geom, {}]
+    derived = _last_derived[1]
+    if name not in derived:
+        derived[name] = compute()
+    return derived[name]

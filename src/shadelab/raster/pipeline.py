@@ -10,6 +10,7 @@ Each stage is one function taking and returning explicit data (see :mod:`shadela
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 
 import numpy as np
 from tqdm import tqdm
@@ -18,17 +19,29 @@ from ..errors import ShadelabError
 from ..scene.geometry import MergedGeometry
 from ..scene.types import Scene
 from .binning import bin_stage
-from .buffers import frame_buffer
-from .clipping import clip_stage
+from .buffers import frame_buffer, grow_buffer, growable_buffer
+from .clipping import NEEDS_CLIP, clip_listed_faces, clip_stage, guard_planes
 from .culling import cull_stage
-from .geometry import RasterInputs, raster_inputs
+from .geometry import RasterInputs, per_geometry, raster_inputs
 from .rasterize import raster_stage
 from .resolve import box_filter, centre_samples, sample_grid
-from .shading import SHADING_MODES, shade_samples
+from .setup import cull_clipped, project_vertices, setup_faces
+from .shading import (
+    FLAT,
+    GOURAUD,
+    SHADING_MODES,
+    mark_visible_faces,
+    shade_faces,
+    shade_points,
+    shade_samples,
+    shading_points,
+    zero_base_records,
+)
 from .shadows import build_occluder, empty_occluder
-from .transform import vertex_stage
+from .threads import dynamic_schedule, threads_for
+from .transform import projection_matrix, vertex_stage
 from .types import Fragments, RasterResult, ScreenTriangles, ShadedSamples
-from .viewport import viewport_stage
+from .viewport import corners_to_screen, viewport_stage
 
 MAX_GRID_SIDE = 16384  # samples per side; keeps the snapped edge functions exact
 BYTES_PER_SAMPLE = 60  # face id, barycentrics, depth (8 bytes each) + colour, depth, normal (float32)
@@ -78,6 +91,46 @@ def check_settings(scene: Scene) -> tuple[int, int, int, int, int]:
 
 def screen_stage(geom: MergedGeometry, scene: Scene, grid_w: int, grid_h: int) -> ScreenTriangles:
     """Vertex stage, clipping, viewport and culling: world-space faces -> rasterizable triangles."""
+    with threads_for(max(len(geom.positions), len(geom.faces))):
+        return _screen_stage(geom, scene, grid_w, grid_h)
+
+
+def _screen_stage(geom: MergedGeometry, scene: Scene, grid_w: int, grid_h: int) -> ScreenTriangles:
+    camera = scene.camera
+    world_to_clip = projection_matrix(camera) @ camera.world_to_camera()
+    planes = guard_planes(grid_w, grid_h)
+    n_vertices, n_faces = geom.positions.shape[0], geom.faces.shape[0]
+    clip = frame_buffer("clip", (n_vertices, 4), np.float64)
+    codes = frame_buffer("outcodes", (n_vertices,), np.int64)
+    screen = frame_buffer("screen", (n_vertices, 4), np.float64)
+    positions = np.ascontiguousarray(geom.positions, dtype=np.float64)
+    project_vertices(positions, world_to_clip, planes, float(grid_w), float(grid_h), clip, codes, screen)
+    face_state = frame_buffer("face_state", (n_faces,), np.int8)
+    alive = growable_buffer("alive", (n_faces,), np.bool_)
+    bounds = growable_buffer("bounds", (n_faces, 4), np.int32)
+    cull = bool(scene.render.cull_backfaces)
+    n_clip = setup_faces(geom.faces, codes, screen, grid_w, grid_h, cull, face_state, alive, bounds)
+    todo = np.flatnonzero(face_state == NEEDS_CLIP) if n_clip else np.zeros(0, np.int64)
+    clipped_clip, clipped_weights, clipped_face = clip_listed_faces(clip, geom.faces, todo, planes)
+    clipped_screen = corners_to_screen(clipped_clip, grid_w, grid_h)
+    alive = grow_buffer("alive", alive, n_faces + len(clipped_face))
+    bounds = grow_buffer("bounds", bounds, n_faces + len(clipped_face))
+    cull_clipped(n_faces, clipped_screen, grid_w, grid_h, cull, alive, bounds)
+    return ScreenTriangles(
+        screen=screen,
+        clipped_screen=clipped_screen,
+        clipped_weights=clipped_weights,
+        clipped_face=clipped_face,
+        alive=alive,
+        bounds=bounds,
+        width=grid_w,
+        height=grid_h,
+    )
+
+
+def screen_stage_stepwise(geom: MergedGeometry, scene: Scene, grid_w: int, grid_h: int) -> ScreenTriangles:
+    """:func:`screen_stage` one step at a time (vertex stage, clipping, viewport, culling): the readable
+    reference of the fused passes in :mod:`.setup`."""
     clip = vertex_stage(geom.positions, scene.camera).clip
     clipped = clip_stage(clip, geom.faces, grid_w, grid_h)
     screen, clipped_screen = viewport_stage(clip, clipped.clip, grid_w, grid_h)
@@ -99,21 +152,109 @@ def screen_stage(geom: MergedGeometry, scene: Scene, grid_w: int, grid_h: int) -
 def rasterize_scene(geom: MergedGeometry, scene: Scene, grid_w: int, grid_h: int) -> Fragments:
     """The visibility buffer of the scene on a grid_w x grid_h sample grid."""
     triangles = screen_stage(geom, scene, grid_w, grid_h)
-    bins = bin_stage(triangles.alive, triangles.bounds, grid_w, grid_h)
+    with threads_for(len(triangles.alive)):
+        bins = bin_stage(triangles.alive, triangles.bounds, grid_w, grid_h)
     return raster_stage(triangles, geom.faces, bins)
+
+
+@dataclass(frozen=True)
+class Lighting:
+    """Where FLAT and GOURAUD shading evaluated the lighting (empty arrays where a mode needs none).
+
+    face_side : (F,) int8 1 where the face's front faces the viewer, 0 where not (visible faces only)
+    face_light : (F, 6) float64 FLAT: per face (L, L0), radiance W/(sr m^2) with the material's base
+        colour and with a zero one (see :func:`shading._light_point`)
+    corner_point : (F, 3) int64 GOURAUD: the shading point of each face corner
+    front_light, back_light : (S, 6) float64 GOURAUD: (L, L0) per shading point, front / flipped normal
+    evaluations : how many points were lit (FLAT: visible faces; GOURAUD: needed points x sides)
+    """
+
+    face_side: np.ndarray
+    face_light: np.ndarray
+    corner_point: np.ndarray
+    front_light: np.ndarray
+    back_light: np.ndarray
+    evaluations: int
+
+
+def lighting_stage(inputs: RasterInputs, fragments: Fragments, scene: Scene, occ, camera_axes) -> Lighting:
+    """FLAT: light each visible face once; GOURAUD: light each shading point of a visible face once."""
+    geom = inputs.merged
+    mode = SHADING_MODES[scene.render.shading]
+    n_faces = geom.faces.shape[0]
+    empty6 = np.zeros((0, 6))
+    if mode not in (FLAT, GOURAUD):
+        return Lighting(np.zeros(0, np.int8), empty6, np.zeros((0, 3), np.int64), empty6, empty6, 0)
+    visible = np.zeros(n_faces, dtype=np.uint8)
+    with dynamic_schedule(16):
+        mark_visible_faces(fragments.face_id, visible)
+    records0 = zero_base_records(geom.records)
+    ortho = scene.camera.projection == "orthographic"
+    shadows, offset = bool(scene.render.shadows), SHADOW_OFFSET * _extent(geom)
+    face_side = np.zeros(n_faces, dtype=np.int8)
+    face_light = np.zeros((n_faces, 6)) if mode == FLAT else empty6
+    if mode == GOURAUD:
+        corner_point, point_vertex, point_material = per_geometry(
+            geom, "points", lambda: shading_points(geom.faces, geom.face_material)
+        )
+    else:
+        corner_point, point_vertex = np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
+    needed = np.zeros(point_vertex.shape[0], dtype=np.uint8)
+    common = (geom.records, records0, geom.blob, geom.two_sided, geom.texture_table, inputs.lights)
+    common += (inputs.ambient, occ.bounds, occ.links, occ.triangles, shadows, offset, camera_axes, ortho)
+    with threads_for(n_faces):
+        lit = shade_faces(
+            mode, visible, geom.positions, geom.faces, geom.face_material, geom.face_normals, corner_point,
+            *common, face_side, face_light, needed,
+        )  # fmt: skip
+    front_light = back_light = empty6
+    if mode == GOURAUD:
+        front_light = np.zeros((point_vertex.shape[0], 6))
+        back_light = np.zeros((point_vertex.shape[0], 6)) if geom.two_sided.any() else front_light
+        with threads_for(len(point_vertex)):
+            lit = shade_points(
+                needed,
+                point_vertex,
+                point_material,
+                geom.positions,
+                geom.normals,
+                *common,
+                front_light,
+                back_light,
+            )
+    return Lighting(face_side, face_light, corner_point, front_light, back_light, int(lit))
+
+
+def view_axes(camera) -> np.ndarray:
+    """(6,) the camera position (world, metres), then its unit view axis (forward)."""
+    return np.concatenate([np.asarray(camera.position, float), -camera.basis()[2]])
+
+
+def _extent(geom: MergedGeometry) -> float:
+    """The scene's size, metres: the longest side of its bounding box (computed once per geometry)."""
+    return per_geometry(
+        geom, "extent", lambda: float(np.ptp(geom.positions, axis=0).max()) if len(geom.positions) else 1.0
+    )
 
 
 def shade_stage(inputs: RasterInputs, fragments: Fragments, scene: Scene) -> ShadedSamples:
     """Shade every sample of the visibility buffer in the scene's shading mode (see :mod:`.shading`)."""
     geom = inputs.merged
     camera = scene.camera
-    camera_axes = np.concatenate([np.asarray(camera.position, float), -camera.basis()[2]])
-    extent = float(np.ptp(geom.positions, axis=0).max()) if len(geom.positions) else 1.0
+    camera_axes = view_axes(camera)
     occ = build_occluder(geom.positions, geom.faces) if scene.render.shadows else empty_occluder()
+    lighting = lighting_stage(inputs, fragments, scene, occ, camera_axes)
     grid_h, grid_w = fragments.face_id.shape
     color = frame_buffer("color", (grid_h, grid_w, 3), np.float32)
     depth = frame_buffer("depth", (grid_h, grid_w), np.float32)
     normal = frame_buffer("normal", (grid_h, grid_w, 3), np.float32)
+    with dynamic_schedule():
+        _shade_samples(inputs, fragments, scene, occ, camera_axes, lighting, color, depth, normal)
+    return ShadedSamples(color=color, depth=depth, normal=normal)
+
+
+def _shade_samples(inputs, fragments, scene, occ, camera_axes, lighting, color, depth, normal) -> None:
+    geom, camera = inputs.merged, scene.camera
     shade_samples(
         SHADING_MODES[scene.render.shading],
         fragments.face_id,
@@ -136,15 +277,19 @@ def shade_stage(inputs: RasterInputs, fragments: Fragments, scene: Scene) -> Sha
         occ.links,
         occ.triangles,
         bool(scene.render.shadows),
-        SHADOW_OFFSET * extent,
+        SHADOW_OFFSET * _extent(geom),
         camera_axes,
         camera.projection == "orthographic",
         np.broadcast_to(np.asarray(scene.background, dtype=np.float64), 3).copy(),
+        lighting.face_side,
+        lighting.face_light,
+        lighting.corner_point,
+        lighting.front_light,
+        lighting.back_light,
         color,
         depth,
         normal,
     )
-    return ShadedSamples(color=color, depth=depth, normal=normal)
 
 
 def resolve_stage(shaded: ShadedSamples, fragments: Fragments, sx: int, sy: int) -> RasterResult:

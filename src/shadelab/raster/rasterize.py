@@ -9,13 +9,15 @@ b_k = (l_k / w_k) / sum_j (l_j / w_j).
 
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
 
 from ..brdf.jit import JIT, PARALLEL_JIT
 from .binning import TILE, TileBins
 from .buffers import frame_buffer
-from .corners import corner, sample_bounds, signed_area2
+from .corners import corner, signed_area2
 from .types import Fragments, ScreenTriangles
 from .viewport import SUBPIXEL
 
@@ -36,6 +38,29 @@ def edge_function(ax, ay, bx, by, px, py):
     return (bx - ax) * (py - ay) - (by - ay) * (px - ax)
 
 
+@nb.njit(inline="always", **JIT)
+def span_start(e, step, bias, n_max):
+    """The smallest n in 0..n_max with e + n step >= bias (an edge function e stepping by ``step`` per
+    sample passes the fill rule's ``bias``), or n_max + 1 when there is none.
+
+    The division only estimates n; the result is then checked with the exact edge values (multiples of
+    EDGE_STEP, so e + n step is exact), so it agrees with testing every sample.
+    """
+    if e >= bias:
+        return 0
+    if step <= 0.0:
+        return n_max + 1
+    estimate = math.ceil((bias - e) / step)
+    if estimate > n_max + 1:
+        return n_max + 1
+    n = int(estimate)
+    if n > 0 and e + (n - 1) * step >= bias:
+        n -= 1
+    elif e + n * step < bias:
+        n += 1
+    return min(n, n_max + 1)
+
+
 @nb.njit(inline="always", **JIT)  # inlined into the tile loop: about 30% faster on tiny triangles
 def _raster_triangle(
     t,
@@ -49,10 +74,16 @@ def _raster_triangle(
     tj1,
     ti0,
     ti1,
+    bounds,
     face_id,
     bary,
     depth,
 ):
+    # the triangle's sample box (from culling) clipped to the tile; empty: no corner is even read
+    jmin, jmax = max(bounds[t, 0], tj0), min(bounds[t, 1], tj1)
+    imin, imax = max(bounds[t, 2], ti0), min(bounds[t, 3], ti1)
+    if jmin > jmax or imin > imax:
+        return
     x0, y0, z0, iw0 = corner(t, 0, n_faces, faces, screen, clipped_screen)
     x1, y1, z1, iw1 = corner(t, 1, n_faces, faces, screen, clipped_screen)
     x2, y2, z2, iw2 = corner(t, 2, n_faces, faces, screen, clipped_screen)
@@ -70,10 +101,6 @@ def _raster_triangle(
         x1, y1, z1, iw1, x2, y2, z2, iw2 = x2, y2, z2, iw2, x1, y1, z1, iw1
         w11, w12, w21, w22 = w21, w22, w11, w12
         area2 = -area2
-    jmin, jmax, imin, imax = sample_bounds(x0, y0, x1, y1, x2, y2, tj1 + 1, ti1 + 1)
-    jmin, imin = max(jmin, tj0), max(imin, ti0)
-    if jmin > jmax or imin > imax:
-        return
     bias0 = 0.0 if is_top_left(x1, y1, x2, y2) else EDGE_STEP
     bias1 = 0.0 if is_top_left(x2, y2, x0, y0) else EDGE_STEP
     bias2 = 0.0 if is_top_left(x0, y0, x1, y1) else EDGE_STEP
@@ -85,18 +112,26 @@ def _raster_triangle(
         e0 = edge_function(x1, y1, x2, y2, px, py)
         e1 = edge_function(x2, y2, x0, y0, px, py)
         e2 = edge_function(x0, y0, x1, y1, px, py)
-        for j in range(jmin, jmax + 1):
-            if e0 >= bias0 and e1 >= bias1 and e2 >= bias2:
-                l0, l1, l2 = e0 * inv_area2, e1 * inv_area2, e2 * inv_area2
-                z = l0 * z0 + l1 * z1 + l2 * z2
-                if z < depth[i, j] and z <= 1.0:
-                    q0, q1, q2 = l0 * iw0, l1 * iw1, l2 * iw2
-                    inv_q = 1.0 / (q0 + q1 + q2)
-                    b0, b1, b2 = q0 * inv_q, q1 * inv_q, q2 * inv_q
-                    depth[i, j] = z
-                    face_id[i, j] = f
-                    bary[i, j, 0] = b0 * w01 + b1 * w11 + b2 * w21
-                    bary[i, j, 1] = b0 * w02 + b1 * w12 + b2 * w22
+        # the inside samples of a row are one run (a convex shape): jump to its start, stop at its end
+        n_max = jmax - jmin
+        n = max(span_start(e0, step0, bias0, n_max), span_start(e1, step1, bias1, n_max))
+        n = max(n, span_start(e2, step2, bias2, n_max))
+        if n > n_max:
+            continue
+        e0, e1, e2 = e0 + n * step0, e1 + n * step1, e2 + n * step2
+        for j in range(jmin + n, jmax + 1):
+            if not (e0 >= bias0 and e1 >= bias1 and e2 >= bias2):
+                break
+            l0, l1, l2 = e0 * inv_area2, e1 * inv_area2, e2 * inv_area2
+            z = l0 * z0 + l1 * z1 + l2 * z2
+            if z < depth[i, j] and z <= 1.0:
+                q0, q1, q2 = l0 * iw0, l1 * iw1, l2 * iw2
+                inv_q = 1.0 / (q0 + q1 + q2)
+                b0, b1, b2 = q0 * inv_q, q1 * inv_q, q2 * inv_q
+                depth[i, j] = z
+                face_id[i, j] = f
+                bary[i, j, 0] = b0 * w01 + b1 * w11 + b2 * w21
+                bary[i, j, 1] = b0 * w02 + b1 * w12 + b2 * w22
             e0 += step0
             e1 += step1
             e2 += step2
@@ -104,7 +139,18 @@ def _raster_triangle(
 
 @nb.njit(**PARALLEL_JIT)
 def _raster_tiles(
-    start, ids, tiles_x, faces, screen, clipped_screen, clipped_weights, clipped_face, face_id, bary, depth
+    start,
+    ids,
+    tiles_x,
+    faces,
+    screen,
+    clipped_screen,
+    clipped_weights,
+    clipped_face,
+    bounds,
+    face_id,
+    bary,
+    depth,
 ):
     height, width = depth.shape
     n_faces = faces.shape[0]
@@ -132,6 +178,7 @@ def _raster_tiles(
                     tj1,
                     ti0,
                     ti1,
+                    bounds,
                     face_id,
                     bary,
                     depth,
@@ -153,6 +200,7 @@ def raster_stage(triangles: ScreenTriangles, faces: np.ndarray, bins: TileBins) 
         triangles.clipped_screen,
         triangles.clipped_weights,
         triangles.clipped_face,
+        triangles.bounds,
         face_id,
         bary,
         depth,

@@ -7,11 +7,14 @@ One lighting function (:func:`local_illumination`) serves all three modes,
 with f_r and ka from the compiled BRDF kernels and E_j, wi_j from the lights. The modes differ only in
 where it is evaluated:
 
-* FLAT: once per face, at its centroid, with the geometric normal;
-* GOURAUD: at the face's three vertices with their vertex normals; the colours are blended with the
-  perspective-correct barycentrics (evaluated for the visible faces only, which equals shading every
-  vertex once per face corner);
+* FLAT: once per visible face (:func:`shade_faces`), at its centroid, with the geometric normal;
+* GOURAUD: once per shading point (:func:`shade_points`) -- a (vertex, material) pair, so that a vertex
+  shared by faces of different materials gets each material's colour -- with the vertex normal, for the
+  points of visible faces; the samples blend their face's three point colours with the
+  perspective-correct barycentrics;
 * PHONG: normal and position interpolated, the normal renormalised, lighting at every sample.
+
+A texture modulates every sample in every mode (see :func:`_light_point`).
 
 Facing: a face whose geometric normal points away from the viewer is a back face. Two-sided materials
 flip the normals to face the viewer (smooth glass keeps them); one-sided materials are black from behind.
@@ -93,92 +96,6 @@ def local_illumination(
 
 
 @nb.njit(**JIT)
-def textured_illumination(
-    rec,
-    rec0,
-    textured,
-    tr,
-    tg,
-    tb,
-    blob,
-    lights,
-    ambient,
-    bvh_bounds,
-    bvh_links,
-    bvh_triangles,
-    shadows,
-    offset,
-    px,
-    py,
-    pz,
-    nx,
-    ny,
-    nz,
-    gx,
-    gy,
-    gz,
-    vx,
-    vy,
-    vz,
-):
-    """local_illumination with the base colour scaled by the texel (tr, tg, tb) of the current sample.
-
-    The reflected radiance is affine in each channel of the base colour, L(t c) = L(0) + t (L(c) - L(0)),
-    so lighting evaluated at a vertex or centroid can still be modulated by the texture at every sample.
-    rec0 : rec with COLOR_A..COLOR_A+2 set to 0 (read only when ``textured``).
-    """
-    r, g, b = local_illumination(
-        rec,
-        blob,
-        lights,
-        ambient,
-        bvh_bounds,
-        bvh_links,
-        bvh_triangles,
-        shadows,
-        offset,
-        px,
-        py,
-        pz,
-        nx,
-        ny,
-        nz,
-        gx,
-        gy,
-        gz,
-        vx,
-        vy,
-        vz,
-    )
-    if not textured:
-        return r, g, b
-    r0, g0, b0 = local_illumination(
-        rec0,
-        blob,
-        lights,
-        ambient,
-        bvh_bounds,
-        bvh_links,
-        bvh_triangles,
-        shadows,
-        offset,
-        px,
-        py,
-        pz,
-        nx,
-        ny,
-        nz,
-        gx,
-        gy,
-        gz,
-        vx,
-        vy,
-        vz,
-    )
-    return r0 + tr * (r - r0), g0 + tg * (g - g0), b0 + tb * (b - b0)
-
-
-@nb.njit(**JIT)
 def view_direction(px, py, pz, camera, orthographic):
     """Unit direction from p toward the viewer; camera : (6,) position, then the view axis (forward)."""
     if orthographic:
@@ -205,6 +122,327 @@ def _textured_record(scratch, m, u, v, records, texture_info, texels):
     scratch[R.COLOR_A] *= tr
     scratch[R.COLOR_A + 1] *= tg
     scratch[R.COLOR_A + 2] *= tb
+
+
+@nb.njit(**JIT)
+def _light_point(
+    rec,
+    rec0,
+    textured,
+    blob,
+    lights,
+    ambient,
+    bvh_bounds,
+    bvh_links,
+    bvh_triangles,
+    shadows,
+    offset,
+    camera,
+    orthographic,
+    px,
+    py,
+    pz,
+    nx,
+    ny,
+    nz,
+    gx,
+    gy,
+    gz,
+    out,
+    row,
+):
+    """Light one shading point and store (L, L0) in out[row, 0:6]; returns 1 (one point lit).
+
+    The reflected radiance is affine in each channel of the base colour, L(t c) = L0 + t (L(c) - L0)
+    with L0 = L(0), so lighting evaluated at a vertex or centroid can still be modulated by the texel t
+    of every sample. L0 (from rec0: the record with a zero base colour) is only evaluated when
+    ``textured``, else stored as 0. p, n, g : point, shading and geometric normal (world, unit normals).
+    """
+    vx, vy, vz = view_direction(px, py, pz, camera, orthographic)
+    r, g, b = local_illumination(
+        rec,
+        blob,
+        lights,
+        ambient,
+        bvh_bounds,
+        bvh_links,
+        bvh_triangles,
+        shadows,
+        offset,
+        px,
+        py,
+        pz,
+        nx,
+        ny,
+        nz,
+        gx,
+        gy,
+        gz,
+        vx,
+        vy,
+        vz,
+    )
+    out[row, 0], out[row, 1], out[row, 2] = r, g, b
+    if textured:
+        r, g, b = local_illumination(
+            rec0,
+            blob,
+            lights,
+            ambient,
+            bvh_bounds,
+            bvh_links,
+            bvh_triangles,
+            shadows,
+            offset,
+            px,
+            py,
+            pz,
+            nx,
+            ny,
+            nz,
+            gx,
+            gy,
+            gz,
+            vx,
+            vy,
+            vz,
+        )
+    else:
+        r, g, b = 0.0, 0.0, 0.0
+    out[row, 3], out[row, 4], out[row, 5] = r, g, b
+    return 1
+
+
+@nb.njit(**PARALLEL_JIT)
+def mark_visible_faces(face_id, visible):
+    """visible[f] = 1 for every face f that owns a sample of face_id (Hs, Ws); visible (F,) uint8 = 0."""
+    for i in nb.prange(face_id.shape[0]):
+        for j in range(face_id.shape[1]):
+            f = face_id[i, j]
+            if f >= 0:
+                visible[f] = 1  # threads may store the same 1 concurrently: harmless
+
+
+def zero_base_records(records: np.ndarray) -> np.ndarray:
+    """(M, RECORD_SIZE) copy of the BRDF records with the base colour set to 0 (see _light_point)."""
+    records0 = records.copy()
+    records0[:, R.COLOR_A : R.COLOR_A + 3] = 0.0
+    return records0
+
+
+@nb.njit(**PARALLEL_JIT)
+def shade_faces(
+    mode,
+    visible,
+    positions,
+    faces,
+    face_material,
+    face_normals,
+    corner_point,
+    records,
+    records0,
+    blob,
+    two_sided,
+    texture_info,
+    lights,
+    ambient,
+    bvh_bounds,
+    bvh_links,
+    bvh_triangles,
+    shadows,
+    offset,
+    camera,
+    orthographic,
+    face_side,
+    face_light,
+    point_needed,
+):
+    """Per visible face (visible (F,) uint8): its facing, and for FLAT its lighting, once per face.
+
+    face_side (F,) int8 <- 1 when the face's front (the side of face_normals) faces the viewer, else 0
+    (a plane faces the same way from all its points). FLAT: face_light (F, 6) <- (L, L0) at the centroid
+    with the geometric normal (flipped toward the viewer on two-sided back faces, 0 on one-sided ones).
+    GOURAUD: point_needed[corner_point[f, k]] <- 1 (corner_point (F, 3), see :func:`shading_points`).
+    Returns the number of points lit (lighting evaluations).
+    """
+    n_faces = faces.shape[0]
+    lit = np.zeros(ROW_GROUPS, dtype=np.int64)
+    for c in nb.prange(ROW_GROUPS):
+        local_records, local_records0, local_lights = records.copy(), records0.copy(), lights.copy()
+        count = 0
+        for f in range(c * n_faces // ROW_GROUPS, (c + 1) * n_faces // ROW_GROUPS):
+            if visible[f] == 0:
+                continue
+            v0, v1, v2 = faces[f, 0], faces[f, 1], faces[f, 2]
+            qx = (positions[v0, 0] + positions[v1, 0] + positions[v2, 0]) / 3.0
+            qy = (positions[v0, 1] + positions[v1, 1] + positions[v2, 1]) / 3.0
+            qz = (positions[v0, 2] + positions[v1, 2] + positions[v2, 2]) / 3.0
+            gx, gy, gz = face_normals[f, 0], face_normals[f, 1], face_normals[f, 2]
+            vx, vy, vz = view_direction(qx, qy, qz, camera, orthographic)
+            front = gx * vx + gy * vy + gz * vz > 0.0
+            face_side[f] = 1 if front else 0
+            if mode == GOURAUD:
+                for k in range(3):
+                    point_needed[corner_point[f, k]] = 1
+                continue
+            m = face_material[f]
+            if not front and not two_sided[m]:
+                for k in range(6):
+                    face_light[f, k] = 0.0
+                continue
+            sign = -1.0 if not front and records[m, R.MODEL] != R.DIELECTRIC else 1.0
+            gx, gy, gz = sign * gx, sign * gy, sign * gz
+            count += _light_point(
+                local_records[m],
+                local_records0[m],
+                texture_info[m, 1] > 0,
+                blob,
+                local_lights,
+                ambient,
+                bvh_bounds,
+                bvh_links,
+                bvh_triangles,
+                shadows,
+                offset,
+                camera,
+                orthographic,
+                qx,
+                qy,
+                qz,
+                gx,
+                gy,
+                gz,
+                gx,
+                gy,
+                gz,
+                face_light,
+                f,
+            )
+        lit[c] = count
+    return lit.sum()
+
+
+@nb.njit(**PARALLEL_JIT)
+def shade_points(
+    point_needed,
+    point_vertex,
+    point_material,
+    positions,
+    normals,
+    records,
+    records0,
+    blob,
+    two_sided,
+    texture_info,
+    lights,
+    ambient,
+    bvh_bounds,
+    bvh_links,
+    bvh_triangles,
+    shadows,
+    offset,
+    camera,
+    orthographic,
+    front_light,
+    back_light,
+):
+    """GOURAUD: light every needed shading point (a (vertex, material) pair, see :func:`shading_points`)
+    once, with its vertex normal (which also offsets shadow rays).
+
+    point_needed (S,) uint8; point_vertex, point_material (S,) int64. front_light (S, 6) <- (L, L0) of
+    the front side; back_light (S, 6) <- the same with the normal flipped, for two-sided materials
+    (smooth glass keeps the normal). Returns the number of points lit.
+    """
+    n_points = point_vertex.shape[0]
+    lit = np.zeros(ROW_GROUPS, dtype=np.int64)
+    for c in nb.prange(ROW_GROUPS):
+        local_records, local_records0, local_lights = records.copy(), records0.copy(), lights.copy()
+        count = 0
+        for s in range(c * n_points // ROW_GROUPS, (c + 1) * n_points // ROW_GROUPS):
+            if point_needed[s] == 0:
+                continue
+            v, m = point_vertex[s], point_material[s]
+            px, py, pz = positions[v, 0], positions[v, 1], positions[v, 2]
+            nx, ny, nz = normals[v, 0], normals[v, 1], normals[v, 2]
+            textured = texture_info[m, 1] > 0
+            rec, rec0 = local_records[m], local_records0[m]
+            count += _light_point(
+                rec,
+                rec0,
+                textured,
+                blob,
+                local_lights,
+                ambient,
+                bvh_bounds,
+                bvh_links,
+                bvh_triangles,
+                shadows,
+                offset,
+                camera,
+                orthographic,
+                px,
+                py,
+                pz,
+                nx,
+                ny,
+                nz,
+                nx,
+                ny,
+                nz,
+                front_light,
+                s,
+            )
+            if two_sided[m]:
+                sign = 1.0 if records[m, R.MODEL] == R.DIELECTRIC else -1.0
+                nx, ny, nz = sign * nx, sign * ny, sign * nz
+                count += _light_point(
+                    rec,
+                    rec0,
+                    textured,
+                    blob,
+                    local_lights,
+                    ambient,
+                    bvh_bounds,
+                    bvh_links,
+                    bvh_triangles,
+                    shadows,
+                    offset,
+                    camera,
+                    orthographic,
+                    px,
+                    py,
+                    pz,
+                    nx,
+                    ny,
+                    nz,
+                    nx,
+                    ny,
+                    nz,
+                    back_light,
+                    s,
+                )
+        lit[c] = count
+    return lit.sum()
+
+
+def shading_points(faces: np.ndarray, face_material: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Gouraud's shading points: the distinct (vertex, material) pairs of the faces' corners.
+
+    A vertex shared by faces of different materials needs each material's colour, so it becomes one
+    point per material. faces (F, 3), face_material (F,). Returns corner_point (F, 3) int64 (the point
+    of each face corner), point_vertex (S,) int64 and point_material (S,) int64.
+    """
+    n_materials = int(face_material.max()) + 1 if len(face_material) else 1
+    keys = faces.astype(np.int64) * n_materials + face_material.astype(np.int64)[:, None]
+    if n_materials == 1:
+        unique, inverse = np.arange(int(faces.max()) + 1 if faces.size else 0), keys
+    else:
+        unique, inverse = np.unique(keys.ravel(), return_inverse=True)
+    return (
+        np.ascontiguousarray(inverse.reshape(faces.shape), dtype=np.int64),
+        unique // n_materials,
+        unique % n_materials,
+    )
 
 
 @nb.njit(**PARALLEL_JIT)
@@ -234,6 +472,11 @@ def shade_samples(
     camera,
     orthographic,
     background,
+    face_side,
+    face_light,
+    corner_point,
+    front_light,
+    back_light,
     color,
     depth,
     normal,
@@ -242,7 +485,10 @@ def shade_samples(
 
     face_id (Hs, Ws), bary (Hs, Ws, 2): the :class:`~shadelab.raster.types.Fragments`; mesh arrays as in
     :class:`~shadelab.scene.geometry.MergedGeometry` (texture_info = its texture_table);
-    camera (6,): position and unit view axis.
+    camera (6,): position and unit view axis. PHONG lights every sample; FLAT reads face_side and
+    face_light (from :func:`shade_faces`), GOURAUD face_side and, through corner_point (F, 3), the point
+    colours front_light / back_light (S, 6) (from :func:`shade_points`), blended with the perspective-
+    correct barycentrics. The texture modulates every sample in every mode.
     Writes color (Hs, Ws, 3) radiance, depth (Hs, Ws) view-axis distance in metres, normal (Hs, Ws, 3).
     """
     n_rows = face_id.shape[0]
@@ -278,7 +524,10 @@ def shade_samples(
                 )
                 gx, gy, gz = face_normals[f, 0], face_normals[f, 1], face_normals[f, 2]
                 vx, vy, vz = view_direction(px, py, pz, camera, orthographic)
-                front = gx * vx + gy * vy + gz * vz > 0.0
+                if mode == PHONG:
+                    front = gx * vx + gy * vy + gz * vz > 0.0
+                else:
+                    front = face_side[f] == 1
                 sign = 1.0
                 if not front:
                     if not two_sided[m]:
@@ -294,87 +543,45 @@ def shade_samples(
                     if records[m, R.MODEL] != R.DIELECTRIC:
                         sign = -1.0
                 gx, gy, gz = sign * gx, sign * gy, sign * gz
-                r, g, b = 0.0, 0.0, 0.0
                 if mode == FLAT or mode == GOURAUD:
-                    # lighting at the centroid or the corners; the texture still modulates every sample
-                    tr, tg, tb = 1.0, 1.0, 1.0
+                    # (L, L0): lighting from the face or its corners' points, interpolated
+                    if mode == FLAT:
+                        lr, lg, lb = face_light[f, 0], face_light[f, 1], face_light[f, 2]
+                        zr, zg, zb = face_light[f, 3], face_light[f, 4], face_light[f, 5]
+                        nx, ny, nz = gx, gy, gz
+                    else:
+                        s0, s1, s2 = corner_point[f, 0], corner_point[f, 1], corner_point[f, 2]
+                        side = front_light if front else back_light
+                        lr = b0 * side[s0, 0] + b1 * side[s1, 0] + b2 * side[s2, 0]
+                        lg = b0 * side[s0, 1] + b1 * side[s1, 1] + b2 * side[s2, 1]
+                        lb = b0 * side[s0, 2] + b1 * side[s1, 2] + b2 * side[s2, 2]
+                        zr = b0 * side[s0, 3] + b1 * side[s1, 3] + b2 * side[s2, 3]
+                        zg = b0 * side[s0, 4] + b1 * side[s1, 4] + b2 * side[s2, 4]
+                        zb = b0 * side[s0, 5] + b1 * side[s1, 5] + b2 * side[s2, 5]
+                        nx, ny, nz = _unit(
+                            sign * (b0 * normals[v0, 0] + b1 * normals[v1, 0] + b2 * normals[v2, 0]),
+                            sign * (b0 * normals[v0, 1] + b1 * normals[v1, 1] + b2 * normals[v2, 1]),
+                            sign * (b0 * normals[v0, 2] + b1 * normals[v1, 2] + b2 * normals[v2, 2]),
+                        )
                     if textured:
                         u = b0 * uvs[v0, 0] + b1 * uvs[v1, 0] + b2 * uvs[v2, 0]
                         v = b0 * uvs[v0, 1] + b1 * uvs[v1, 1] + b2 * uvs[v2, 1]
                         tr, tg, tb = sample_texture(
                             texels, texture_info[m, 0], texture_info[m, 1], texture_info[m, 2], u, v
                         )
-                        scratch[:] = plain
-                        scratch[R.COLOR_A] = 0.0
-                        scratch[R.COLOR_A + 1] = 0.0
-                        scratch[R.COLOR_A + 2] = 0.0
-                    points = 1 if mode == FLAT else 3
-                    for k in range(points):
-                        if mode == FLAT:
-                            wk = 1.0
-                            qx = (positions[v0, 0] + positions[v1, 0] + positions[v2, 0]) / 3.0
-                            qy = (positions[v0, 1] + positions[v1, 1] + positions[v2, 1]) / 3.0
-                            qz = (positions[v0, 2] + positions[v1, 2] + positions[v2, 2]) / 3.0
-                            qnx, qny, qnz = gx, gy, gz
-                        else:
-                            vk = faces[f, k]
-                            wk = b0 if k == 0 else (b1 if k == 1 else b2)
-                            qx, qy, qz = positions[vk, 0], positions[vk, 1], positions[vk, 2]
-                            qnx, qny, qnz = (
-                                sign * normals[vk, 0],
-                                sign * normals[vk, 1],
-                                sign * normals[vk, 2],
-                            )
-                        wx, wy, wz = view_direction(qx, qy, qz, camera, orthographic)
-                        kr, kg, kb = textured_illumination(
-                            plain,
-                            scratch,
-                            textured,
-                            tr,
-                            tg,
-                            tb,
-                            blob,
-                            local_lights,
-                            ambient,
-                            bvh_bounds,
-                            bvh_links,
-                            bvh_triangles,
-                            shadows,
-                            offset,
-                            qx,
-                            qy,
-                            qz,
-                            qnx,
-                            qny,
-                            qnz,
-                            gx,
-                            gy,
-                            gz,
-                            wx,
-                            wy,
-                            wz,
-                        )
-                        r += wk * kr
-                        g += wk * kg
-                        b += wk * kb
-                if mode == FLAT:
-                    nx, ny, nz = gx, gy, gz
-                elif mode == GOURAUD:
-                    nx, ny, nz = _unit(
-                        sign * (b0 * normals[v0, 0] + b1 * normals[v1, 0] + b2 * normals[v2, 0]),
-                        sign * (b0 * normals[v0, 1] + b1 * normals[v1, 1] + b2 * normals[v2, 1]),
-                        sign * (b0 * normals[v0, 2] + b1 * normals[v1, 2] + b2 * normals[v2, 2]),
-                    )
+                        r, g, b = zr + tr * (lr - zr), zg + tg * (lg - zg), zb + tb * (lb - zb)
+                    else:
+                        r, g, b = lr, lg, lb
                 else:
                     nx, ny, nz = _unit(
                         sign * (b0 * normals[v0, 0] + b1 * normals[v1, 0] + b2 * normals[v2, 0]),
                         sign * (b0 * normals[v0, 1] + b1 * normals[v1, 1] + b2 * normals[v2, 1]),
                         sign * (b0 * normals[v0, 2] + b1 * normals[v1, 2] + b2 * normals[v2, 2]),
                     )
-                    u = b0 * uvs[v0, 0] + b1 * uvs[v1, 0] + b2 * uvs[v2, 0]
-                    v = b0 * uvs[v0, 1] + b1 * uvs[v1, 1] + b2 * uvs[v2, 1]
                     rec = plain
                     if textured:
+                        u = b0 * uvs[v0, 0] + b1 * uvs[v1, 0] + b2 * uvs[v2, 0]
+                        v = b0 * uvs[v0, 1] + b1 * uvs[v1, 1] + b2 * uvs[v2, 1]
                         _textured_record(scratch, m, u, v, local_records, texture_info, texels)
                         rec = scratch
                     r, g, b = local_illumination(

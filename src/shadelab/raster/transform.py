@@ -15,6 +15,7 @@ import numpy as np
 from ..brdf.jit import PARALLEL_JIT
 from ..errors import ShadelabError
 from ..scene.types import Camera
+from .buffers import frame_buffer
 from .types import ClipVertices
 
 
@@ -78,7 +79,7 @@ def vertex_stage(positions: np.ndarray, camera: Camera) -> ClipVertices:
     world_to_camera = camera.world_to_camera()
     world_to_clip = projection_matrix(camera) @ world_to_camera
     n = positions.shape[0]
-    clip, view_depth = np.empty((n, 4)), np.empty(n)
+    clip, view_depth = frame_buffer("clip", (n, 4), np.float64), frame_buffer("view_depth", (n,), np.float64)
     _transform_vertices(
         np.ascontiguousarray(positions, dtype=np.float64), world_to_clip, world_to_camera, clip, view_depth
     )

@@ -12,6 +12,7 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import JIT, PARALLEL_JIT
+from .buffers import frame_buffer
 
 SUBPIXEL = 256.0
 
@@ -53,8 +54,13 @@ def viewport_stage(clip: np.ndarray, clipped_clip: np.ndarray, width: int, heigh
 
     Returns screen (V, 4) and clipped_screen (C, 3, 4): x, y (samples, y down), z_ndc, 1/w.
     """
-    screen = np.empty((clip.shape[0], 4))
+    screen = frame_buffer("screen", (clip.shape[0], 4), np.float64)
     _vertices_to_screen(clip, float(width), float(height), screen)
+    return screen, corners_to_screen(clipped_clip, width, height)
+
+
+def corners_to_screen(clipped_clip: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Clipped-triangle corners (C, 3, 4) clip space -> (C, 3, 4) screen coordinates (see to_screen)."""
     clipped_screen = np.empty((clipped_clip.shape[0], 3, 4))
     _corners_to_screen(clipped_clip, float(width), float(height), clipped_screen)
-    return screen, clipped_screen
+    return clipped_screen
