@@ -440,3 +440,16 @@ def test_span_start_agrees_with_testing_every_sample():
         passing = [n for n in range(n_max + 1) if e + n * step >= bias]
         expected = passing[0] if passing else n_max + 1
         assert span_start(e, step, bias, n_max) == expected, (e, step, bias, n_max)
+
+
+@pytest.mark.parametrize("mode", ["gouraud", "phong"])
+def test_normals_facing_away_from_the_viewer_are_still_lit(mode):
+    """Near a silhouette an interpolated normal can face away from the viewer while its face faces it.
+    The local model L = kd E cos still lights it (a BRDF alone would give 0: black notches)."""
+    n = np.array([0.0, 0.6, -0.8])  # tilted away from the camera on +z, toward the light
+    q = quad(uvs=False)
+    q = dataclasses.replace(q, normals=np.tile(n, (4, 1)))
+    toward_light = np.array([0.0, 0.6, -0.8])
+    sc = scene([q], [lambert(0.5)], [directional(-toward_light, irradiance=2.0)], shading=mode)
+    image = render_raster(sc).image
+    np.testing.assert_allclose(image[16, 16], 0.5 / np.pi * 2.0 * 1.0, rtol=1e-5)

@@ -119,6 +119,8 @@ def _reference_light(brdf, lights, ambient, p, n, v) -> np.ndarray:
     t, b = orthonormal_basis(*n)
     frame = (t, b, tuple(n))
     wo = np.array(to_local(*frame, tuple(v)))
+    if wo[2] < 1e-4 and not brdf.is_delta:  # view below an interpolated normal: onto the horizon
+        wo = np.array([*(wo[:2] * np.sqrt((1 - 1e-8) / np.dot(wo[:2], wo[:2]))), 1e-4])
     blob = brdf.blob if brdf.blob.size else np.zeros(1)
     total = np.array(brdf_ambient(brdf.record, blob, wo[2])) * ambient
     for rec in lights:

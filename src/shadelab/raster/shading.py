@@ -42,6 +42,25 @@ SHADING_MODES = {"flat": FLAT, "gouraud": GOURAUD, "phong": PHONG}
 ROW_GROUPS = 64
 
 
+MIN_VIEW_COS = 1e-4
+
+
+@nb.njit(**JIT)
+def onto_horizon(w):
+    """Local direction w moved up to z = MIN_VIEW_COS, keeping its azimuth.
+
+    An interpolated (vertex or Phong) normal can face away from the viewer near the silhouette of a
+    front face; the lecture's local model L = ka La + Li (kd s.n + ks (r.v)^ke) does not depend on
+    the sign of n.v there, while a BRDF is 0 for a view below its horizon (black notches). Back faces of
+    one-sided materials never get here: they are black before lighting.
+    """
+    s2 = w[0] * w[0] + w[1] * w[1]
+    if s2 <= 0.0:
+        return (0.0, 0.0, 1.0)
+    k = math.sqrt((1.0 - MIN_VIEW_COS * MIN_VIEW_COS) / s2)
+    return (w[0] * k, w[1] * k, MIN_VIEW_COS)
+
+
 @nb.njit(inline="always", **JIT)  # inlined into the shading loops (measurably faster)
 def local_illumination(
     rec,
@@ -76,6 +95,8 @@ def local_illumination(
     t, b = orthonormal_basis(nx, ny, nz)
     n = (nx, ny, nz)
     wo = to_local(t, b, n, (vx, vy, vz))
+    if wo[2] < MIN_VIEW_COS and rec[R.MODEL] != R.DIELECTRIC:
+        wo = onto_horizon(wo)
     ka_r, ka_g, ka_b = brdf_ambient(rec, blob, wo[2])
     r, g, bl = ka_r * ambient[0], ka_g * ambient[1], ka_b * ambient[2]
     for j in range(lights.shape[0]):
