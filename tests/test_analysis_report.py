@@ -3,10 +3,7 @@
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import math
-import sys
-import types
 
 import pytest
 from PIL import Image
@@ -133,12 +130,8 @@ def test_albedo_command_prints_rows(capsys):
 
 
 @pytest.fixture
-def cli_main(monkeypatch):
-    """shadelab.cli.main; the render/compare commands are stubbed while their module is missing."""
-    if importlib.util.find_spec("shadelab.commands") is None:
-        stub = types.ModuleType("shadelab.commands")
-        stub.add_render_parser = stub.add_compare_parser = lambda sub: None
-        monkeypatch.setitem(sys.modules, "shadelab.commands", stub)
+def cli_main():
+    """The real ``shadelab`` entry point."""
     from shadelab.cli import main
 
     return main
