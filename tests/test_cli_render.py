@@ -146,3 +146,24 @@ def test_output_path_that_is_a_folder_is_refused(tmp_path):
     (tmp_path / "d.png").mkdir()
     result = _run("render", _sphere_scene(), "-o", str(tmp_path / "d.png"))
     assert result.returncode == 2 and "is a folder" in result.stderr and len(result.stderr.splitlines()) == 1
+
+
+def test_render_aux_writes_the_auxiliary_buffers(tmp_path):
+    """--aux: depth, normal and face id of a raster render as EXR layers, read back."""
+    import OpenEXR
+
+    from shadelab.cli import main
+
+    out = tmp_path / "sphere.png"
+    scene = Path(__file__).parent.parent / "examples" / "scenes" / "shading-modes" / "scene.toml"
+    assert main(["render", str(scene), "-o", str(out), "--width", "32", "--height", "32", "--aux"]) == 0
+    with OpenEXR.File(str(tmp_path / "sphere.aux.exr")) as f:
+        channels = f.channels()
+        names = set(channels)
+        face_id = np.asarray(channels["face_id"].pixels)
+        depth = np.asarray(channels["depth"].pixels)
+    assert {"depth", "face_id"} <= names
+    assert (face_id >= 0).sum() > 100 and (face_id == -1).sum() > 100
+    covered = face_id >= 0
+    # the unit sphere seen from 4 m: depths between 3 and 4 where covered, 0 (was inf) elsewhere
+    assert np.all((depth[covered] > 2.9) & (depth[covered] < 4.0)) and np.all(depth[~covered] == 0)

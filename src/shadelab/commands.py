@@ -41,6 +41,12 @@ def add_render_parser(sub) -> None:
     p.add_argument("--shading", help="flat | gouraud | phong (raster only)")
     p.add_argument("--brdf", help="replace every material's BRDF: a model or preset name, or a JSON spec")
     p.add_argument("--integrator", help="raster | whitted | path")
+    p.add_argument(
+        "--aux",
+        action="store_true",
+        help="also write OUT's auxiliary buffers to STEM.aux.exr: depth, normal, face id (raster); "
+        "variance, albedo, normal (tracers)",
+    )
     p.set_defaults(func=run_render)
 
 
@@ -151,8 +157,36 @@ def run_render(args) -> int:
     result = render_outputs(scene, progress=True, **overrides)
     seconds = time.perf_counter() - start
     save_image(args.output, result.image, tonemap=settings.tonemap)
+    if getattr(result, "interrupted", False):
+        print(f"interrupted: wrote the {result.spp} samples per pixel finished so far")
     print(f"rendered in {seconds:.2f} s -> {args.output}")
+    if args.aux:
+        print(f"auxiliary buffers -> {write_aux(args.output, result)}")
     return 0
+
+
+def aux_path(output: str) -> str:
+    """``out.png`` -> ``out.aux.exr``."""
+    return os.path.splitext(output)[0] + ".aux.exr"
+
+
+def write_aux(output: str, result) -> str:
+    """Write a render result's auxiliary buffers as EXR layers beside ``output``; returns the path.
+
+    Raster: depth (metres along the view axis; background written as 0), normal, face_id (-1 =
+    background). Tracers: variance of the pixel mean, first-hit albedo and normal.
+    """
+    from .image import save_channels
+
+    channels = {"RGB": result.image}
+    for name in ("depth", "normal", "face_id", "variance", "albedo"):
+        value = getattr(result, name, None)
+        if value is not None:
+            value = np.asarray(value, dtype=np.float32)
+            channels[name] = np.where(np.isfinite(value), value, 0.0)
+    path = aux_path(output)
+    save_channels(path, channels)
+    return path
 
 
 def _terms_variants(scene):
