@@ -31,7 +31,7 @@ _configure_numba_cache()
 
 
 def load_scene(path, **kw):
-    """Load a TOML scene or a mesh file (OBJ, PLY, STL, OFF, glTF/GLB) -> :class:`shadelab.scene.types.Scene`."""
+    """A :class:`~shadelab.scene.types.Scene` from a TOML scene or a mesh file (OBJ, PLY, STL, OFF, glTF)."""
     from .scene import load_scene as _load
 
     return _load(path, **kw)

@@ -99,7 +99,10 @@ def ggx_lambda(w, ax, ay):
 
 @nb.njit(**JIT)
 def beckmann_lambda(w, ax, ay):
-    """Smith's Lambda for Beckmann, exact: (erf(a) - 1) / 2 + exp(-a^2) / (2 a sqrt(pi)), a = 1/(alpha tan)."""
+    """Smith's Lambda for Beckmann, exact: (erf(a) - 1) / 2 + exp(-a^2) / (2 a sqrt(pi)).
+
+    a = 1 / (alpha tan theta).
+    """
     at2 = _alpha_tan2(w, ax, ay)
     if at2 <= 1e-20:
         return 0.0

@@ -123,7 +123,8 @@ def _fresnel_into(rec: np.ndarray, fresnel, where: str) -> None:
     kind = fresnel.get("type")
     if kind not in FRESNEL_TYPES:
         raise ShadelabError(
-            f"{where}fresnel.type = {kind!r}: unknown{_suggest(kind, FRESNEL_TYPES)}; known: {', '.join(FRESNEL_TYPES)}"
+            f"{where}fresnel.type = {kind!r}: unknown{_suggest(kind, FRESNEL_TYPES)}; "
+            f"known: {', '.join(FRESNEL_TYPES)}"
         )
     _check_keys(fresnel, FRESNEL_TYPES[kind], f"{where}fresnel ({kind}): ")
     w = f"{where}fresnel."

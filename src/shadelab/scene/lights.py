@@ -79,8 +79,15 @@ def light_incidence(rec, px, py, pz):
     """
     kind = int(rec[KIND])
     if kind == DIRECTIONAL:
-        return (-rec[DIRECTION], -rec[DIRECTION + 1], -rec[DIRECTION + 2],
-                rec[VALUE], rec[VALUE + 1], rec[VALUE + 2], np.inf)
+        return (
+            -rec[DIRECTION],
+            -rec[DIRECTION + 1],
+            -rec[DIRECTION + 2],
+            rec[VALUE],
+            rec[VALUE + 1],
+            rec[VALUE + 2],
+            np.inf,
+        )
     dx = rec[POSITION] - px
     dy = rec[POSITION + 1] - py
     dz = rec[POSITION + 2] - pz
