@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ..brdf.jit import FASTMATH
+from ..brdf.jit import JIT, PARALLEL_JIT
 
 N_BINS = 16
 MAX_LEAF = 8  # a node with more triangles is always split
@@ -50,7 +50,7 @@ class BVH:
 
     @property
     def stack_size(self) -> int:
-        """Entries of the int64 traversal stack (closest_hit keeps node ids and distances)."""
+        """Entries of the float64 traversal stack (closest_hit keeps node ids and entry distances)."""
         return 2 * (2 * self.depth + 4)
 
     def arrays(self):
@@ -58,7 +58,7 @@ class BVH:
         return self.node_bounds, self.node_first, self.node_count, self.tri_verts
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def _bin_of(c, lo, scale, n_bins):
     b = int((c - lo) * scale)
     if b < 0:
@@ -68,7 +68,7 @@ def _bin_of(c, lo, scale, n_bins):
     return b
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT)
 def _half_area(lo0, lo1, lo2, hi0, hi1, hi2):
     dx, dy, dz = hi0 - lo0, hi1 - lo1, hi2 - lo2
     if dx < 0.0 or dy < 0.0 or dz < 0.0:
@@ -227,7 +227,7 @@ def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
     return BVH(bounds, first, count, np.ascontiguousarray(tri_verts), order.astype(np.int32), int(depth))
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def safe_inverse(d):
     """1/d with |d| clamped to at least DIR_EPS (keeps slab tests free of inf * 0)."""
     if abs(d) < DIR_EPS:
@@ -235,7 +235,7 @@ def safe_inverse(d):
     return 1.0 / d
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def box_entry(bounds, i, ox, oy, oz, ix, iy, iz, t_max):
     """Entry distance of the ray (origin o, inverse direction i) into box i, BIG when it misses
     the box before t_max."""
@@ -252,7 +252,7 @@ def box_entry(bounds, i, ox, oy, oz, ix, iy, iz, t_max):
     return BIG
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max):
     """Moller-Trumbore test against leaf slot s for 0 < t < t_max. Returns (t, u, v); t = BIG on a miss.
 
@@ -282,11 +282,12 @@ def ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max):
     return t * inv, u * inv, v * inv
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT, inline="always")
 def closest_hit(node_bounds, node_first, node_count, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
     """Nearest intersection of the ray o + t d, 0 < t < t_max (world, metres; d need not be unit).
 
-    stack : (S,) int64 scratch of at least BVH.stack_size entries (one per thread).
+    stack : (S,) float64 scratch of at least BVH.stack_size entries (one per thread): pairs of
+        (node id, entry distance); a node id is exact in float64 up to 2^53 nodes.
     Returns (slot, t, u, v): the leaf-order triangle slot (-1 on a miss) and barycentrics.
     """
     ix, iy, iz = safe_inverse(dx), safe_inverse(dy), safe_inverse(dz)
@@ -296,8 +297,6 @@ def closest_hit(node_bounds, node_first, node_count, tri, stack, ox, oy, oz, dx,
     best_v = 0.0
     if box_entry(node_bounds, 0, ox, oy, oz, ix, iy, iz, best_t) == BIG:
         return -1, best_t, 0.0, 0.0
-    half = stack.shape[0] // 2  # stack[:half] node ids, stack[half:] their entry distances (as bits)
-    entry = stack[half:].view(np.float64)
     node = 0
     sp = 0
     while True:
@@ -317,12 +316,12 @@ def closest_hit(node_bounds, node_first, node_count, tri, stack, ox, oy, oz, dx,
                     if t_left <= t_right:
                         node = left
                         stack[sp] = left + 1
-                        entry[sp] = t_right
+                        stack[sp + 1] = t_right
                     else:
                         node = left + 1
                         stack[sp] = left
-                        entry[sp] = t_left
-                    sp += 1
+                        stack[sp + 1] = t_left
+                    sp += 2
                     continue
                 node = left
                 continue
@@ -332,9 +331,9 @@ def closest_hit(node_bounds, node_first, node_count, tri, stack, ox, oy, oz, dx,
         # pop the next node the ray enters before the current closest hit
         found = False
         while sp > 0:
-            sp -= 1
-            if entry[sp] <= best_t:
-                node = stack[sp]
+            sp -= 2
+            if stack[sp + 1] <= best_t:
+                node = int(stack[sp])
                 found = True
                 break
         if not found:
@@ -342,16 +341,15 @@ def closest_hit(node_bounds, node_first, node_count, tri, stack, ox, oy, oz, dx,
     return best_slot, best_t, best_u, best_v
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT, inline="always")
 def any_hit(node_bounds, node_first, node_count, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
     """True when anything blocks the ray o + t d for 0 < t < t_max (a shadow query)."""
     ix, iy, iz = safe_inverse(dx), safe_inverse(dy), safe_inverse(dz)
-    sp = 0
     stack[0] = 0
     sp = 1
     while sp > 0:
         sp -= 1
-        node = stack[sp]
+        node = int(stack[sp])
         if box_entry(node_bounds, node, ox, oy, oz, ix, iy, iz, t_max) == BIG:
             continue
         n = node_count[node]
@@ -369,12 +367,12 @@ def any_hit(node_bounds, node_first, node_count, tri, stack, ox, oy, oz, dx, dy,
     return False
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, parallel=True)
+@nb.njit(**PARALLEL_JIT)
 def _closest_batch(
     node_bounds, node_first, node_count, tri, tri_face, stack_size, o, d, t_max, out_t, out_f, out_uv
 ):
     for i in nb.prange(o.shape[0]):
-        stack = np.empty(stack_size, np.int64)
+        stack = np.empty(stack_size)
         slot, t, u, v = closest_hit(
             node_bounds,
             node_first,
@@ -401,10 +399,10 @@ def _closest_batch(
             out_uv[i, 1] = 0.0
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, parallel=True)
+@nb.njit(**PARALLEL_JIT)
 def _occluded_batch(node_bounds, node_first, node_count, tri, stack_size, o, d, t_max, out):
     for i in nb.prange(o.shape[0]):
-        stack = np.empty(stack_size, np.int64)
+        stack = np.empty(stack_size)
         out[i] = any_hit(
             node_bounds,
             node_first,

@@ -18,7 +18,7 @@ import numba as nb
 
 from ..brdf import record as R
 from ..brdf.frame import to_local, to_world
-from ..brdf.jit import FASTMATH
+from ..brdf.jit import JIT
 from ..brdf.kernels import brdf_ambient, brdf_sample
 from .rng import uniform
 from .surface import (
@@ -44,7 +44,7 @@ MAX_BOUNCES = 1 << 16  # safety net for max_depth <= 0 in a scene where Russian 
 DIMS_PER_VERTEX = 6
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def interaction(ks, slot, u, v, d, scratch):
     """Resolve a hit for a ray of unit direction d.
 
@@ -66,7 +66,7 @@ def interaction(ks, slot, u, v, d, scratch):
     return f, m, rec, p, ng, ns, wo, reflects, emits
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
     """Unidirectional path tracing with next-event estimation and MIS (see module docstring).
 
@@ -167,7 +167,7 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
     return (lr, lg, lb), al, nrm
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def whitted_radiance(ks, stack, scratch, key, o, d, max_depth):
     """Whitted ray tracing: follow delta bounces (mirror, glass: one Fresnel-weighted branch per
     sample), and at the first non-delta surface add its direct light from point, spot and directional

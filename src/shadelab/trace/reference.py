@@ -10,11 +10,11 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..brdf.jit import FASTMATH
+from ..brdf.jit import PARALLEL_JIT
 from .bvh import BIG, ray_triangle
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, parallel=True)
+@nb.njit(**PARALLEL_JIT)
 def _brute_force(tri, o, d, out_t, out_f, out_uv):
     for i in nb.prange(o.shape[0]):
         best_t, best_f, best_u, best_v = BIG, -1, 0.0, 0.0

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ..brdf.jit import FASTMATH
+from ..brdf.jit import PARALLEL_JIT
 from ..brdf.record import RECORD_SIZE
 from ..errors import ShadelabError
 from ..scene.types import Scene
@@ -46,7 +46,7 @@ class TraceResult:
     seconds: float = 0.0
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, parallel=True)
+@nb.njit(**PARALLEL_JIT)
 def render_pass(
     ks,
     cam,
@@ -75,8 +75,9 @@ def render_pass(
             break
     for k in nb.prange(height):
         y = (k * step) % height  # interleave rows so both halves of the image share the threads
-        stack = np.empty(stack_size, np.int64)
-        scratch = np.empty(RECORD_SIZE)
+        stack = np.empty(stack_size)
+        scratch = np.empty(RECORD_SIZE + 1)  # see surface.material_record
+        scratch[RECORD_SIZE] = -1.0
         for x in range(width):
             pixel = y * width + x
             for s in range(s_begin, s_end):
@@ -140,6 +141,7 @@ def render_trace(
     done = np.zeros(1, np.int64)
     bar = _progress_bar(progress, spp * width * height)
     interrupted = False
+    previous_chunk = nb.set_parallel_chunksize(2)  # rows a few at a time: balances busy cores
     try:
         batch = 1
         while done[0] < spp:
@@ -173,6 +175,7 @@ def render_trace(
     except KeyboardInterrupt:
         interrupted = True
     finally:
+        nb.set_parallel_chunksize(previous_chunk)
         if bar is not None:
             bar.close()
     n = int(done[0])

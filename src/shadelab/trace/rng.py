@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..brdf.jit import FASTMATH
+from ..brdf.jit import JIT
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -23,7 +23,7 @@ _S11 = np.uint64(11)
 _INV_2_53 = 1.0 / 9007199254740992.0
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def mix64(z):
     """SplitMix64 finaliser: a bijective avalanche hash of a uint64."""
     z = (z ^ (z >> _S30)) * _M1
@@ -31,7 +31,7 @@ def mix64(z):
     return z ^ (z >> _S31)
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def path_key(seed, pixel, sample):
     """uint64 key of one camera path: hash of (seed, pixel index y * W + x, sample index)."""
     h = mix64(np.uint64(seed) * _GOLDEN + np.uint64(0x632BE59BD9B4E019))
@@ -39,7 +39,7 @@ def path_key(seed, pixel, sample):
     return mix64(h ^ (np.uint64(sample) * _M2))
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def uniform(key, dim):
     """Uniform float64 in [0, 1) for dimension ``dim`` (>= 0) of the path with ``key``."""
     z = mix64(key + (np.uint64(dim) + np.uint64(1)) * _GOLDEN)

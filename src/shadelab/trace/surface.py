@@ -18,7 +18,7 @@ import numpy as np
 
 from ..brdf import record as R
 from ..brdf.frame import normalize, orthonormal_basis, to_local
-from ..brdf.jit import FASTMATH
+from ..brdf.jit import JIT
 from ..brdf.kernels import brdf_eval, brdf_pdf
 from ..scene.lights import light_incidence
 from .bvh import BIG, any_hit, closest_hit
@@ -54,7 +54,7 @@ def camera_record(camera) -> np.ndarray:
     return rec
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT, inline="always")
 def camera_ray(cam, width, height, x, y, jx, jy):
     """Ray through image point (x + jx, y + jy) (pixels, row 0 at the top): (origin, unit direction)."""
     sx = (2.0 * (x + jx) / width - 1.0) * cam[CAM_HALF_HEIGHT] * cam[CAM_ASPECT]
@@ -77,7 +77,7 @@ def camera_ray(cam, width, height, x, y, jx, jy):
     return (px, py, pz), d
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def offset_origin(p, n, w):
     """p moved off its surface along geometric normal n, to the side direction w points to."""
     scale = OFFSET_EPS * (1.0 + max(abs(p[0]), max(abs(p[1]), abs(p[2]))))
@@ -86,7 +86,7 @@ def offset_origin(p, n, w):
     return (p[0] + scale * n[0], p[1] + scale * n[1], p[2] + scale * n[2])
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def trace_closest(ks, stack, o, d):
     """(slot, t, u, v) of the nearest hit along o + t d, slot -1 on a miss."""
     return closest_hit(
@@ -105,7 +105,7 @@ def trace_closest(ks, stack, o, d):
     )
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def unoccluded(ks, stack, o, d, t_max):
     """True when nothing lies on o + t d for 0 < t < t_max."""
     return not any_hit(
@@ -124,7 +124,7 @@ def unoccluded(ks, stack, o, d, t_max):
     )
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def hit_point(ks, slot, u, v):
     """Face index, position, geometric normal (front side) and shading normal (same side) of a hit."""
     f = ks.tri_face[slot]
@@ -153,13 +153,21 @@ def hit_point(ks, slot, u, v):
     return f, p, ng, ns
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def material_record(ks, m, f, u, v, scratch):
     """The record of material m at barycentrics (u, v) of face f: textured materials get their base
-    colour multiplied by the nearest texel, in the per-thread ``scratch`` record."""
-    for k in range(ks.records.shape[1]):  # a copy: a view would touch the shared reference count
-        scratch[k] = ks.records[m, k]
+    colour multiplied by the nearest texel, in the per-thread ``scratch`` record.
+
+    scratch : (RECORD_SIZE + 1,) float64; the last entry is the id of the untextured material whose
+        record the rest holds (-1: none), so a path that stays on one material copies it once.
+    """
+    n = ks.records.shape[1]
     offset = ks.texture_info[m, 0]
+    if offset < 0 and scratch[n] == m:
+        return scratch
+    for k in range(n):  # a copy: a view would touch the shared reference count
+        scratch[k] = ks.records[m, k]
+    scratch[n] = m if offset < 0 else -1.0
     if offset < 0:
         return scratch
     w = 1.0 - u - v
@@ -176,7 +184,7 @@ def material_record(ks, m, f, u, v, scratch):
     return scratch
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT, inline="always")
 def point_lights(ks, stack, rec, p, ng, t, b, ns, wo_local):
     """Radiance reflected toward wo from the point, spot and directional lights, with shadow rays."""
     r = 0.0
@@ -201,7 +209,7 @@ def point_lights(ks, stack, rec, p, ng, t, b, ns, wo_local):
     return r, g, bl
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def pick_emitter(ks, u):
     """Index into emit_faces of the emissive triangle whose CDF interval contains u."""
     lo = 0
@@ -215,7 +223,7 @@ def pick_emitter(ks, u):
     return lo
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(**JIT, inline="always")
 def area_light_sample(ks, stack, rec, p, ng, t, b, ns, wo_local, u0, u1, u2):
     """One light sample on the emissive triangles (next-event estimation).
 
@@ -264,7 +272,7 @@ def area_light_sample(ks, stack, rec, p, ng, t, b, ns, wo_local, u0, u1, u2):
     return (fr[0] * e[m, 0] * s, fr[1] * e[m, 1] * s, fr[2] * e[m, 2] * s), pdf_light, pdf_brdf
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def power_heuristic(pa, pb):
     """MIS weight of strategy a (pdfs pa, pb of the two strategies for the same sample)."""
     a2 = pa * pa
@@ -272,7 +280,7 @@ def power_heuristic(pa, pb):
     return a2 / s if s > 0.0 else 0.0
 
 
-@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+@nb.njit(**JIT, inline="always")
 def shading_frame(ns):
     """(t, b, n) orthonormal shading frame around unit normal ns."""
     t, b = orthonormal_basis(ns[0], ns[1], ns[2])
