@@ -19,7 +19,7 @@ from .fresnel import schlick
 from .jit import JIT
 from .lambert import lambert_eval
 from .merl import merl_eval
-from .microfacet import blinn_phong_exponent, half_vector, reflect, reflected_pdf, sample_normal
+from .microfacet import half_vector, reflect, reflected_pdf, sample_normal
 from .multiscatter import compensation_probability, energy_lookup
 from .phong import phong_eval
 from .rough import metallic_roughness_eval, microfacet_eval, plastic_eval
@@ -174,4 +174,4 @@ def brdf_ambient(rec, blob, mu_o):
     )
 
 
-__all__ = ["brdf_eval", "brdf_pdf", "brdf_sample", "brdf_ambient", "blinn_phong_exponent"]
+__all__ = ["brdf_eval", "brdf_pdf", "brdf_sample", "brdf_ambient"]

@@ -387,35 +387,10 @@ def shade_points(
             nx, ny, nz = normals[v, 0], normals[v, 1], normals[v, 2]
             textured = texture_info[m, 1] > 0
             rec, rec0 = local_records[m], local_records0[m]
-            count += _light_point(
-                rec,
-                rec0,
-                textured,
-                blob,
-                local_lights,
-                ambient,
-                bvh_bounds,
-                bvh_links,
-                bvh_triangles,
-                shadows,
-                offset,
-                camera,
-                orthographic,
-                px,
-                py,
-                pz,
-                nx,
-                ny,
-                nz,
-                nx,
-                ny,
-                nz,
-                front_light,
-                s,
-            )
-            if two_sided[m]:
-                sign = 1.0 if records[m, R.MODEL] == R.DIELECTRIC else -1.0
-                nx, ny, nz = sign * nx, sign * ny, sign * nz
+            # two-sided materials are lit a second time with the flipped normal, for their back faces
+            for side in range(2 if two_sided[m] else 1):
+                if side == 1 and records[m, R.MODEL] != R.DIELECTRIC:
+                    nx, ny, nz = -nx, -ny, -nz
                 count += _light_point(
                     rec,
                     rec0,
@@ -439,7 +414,7 @@ def shade_points(
                     nx,
                     ny,
                     nz,
-                    back_light,
+                    front_light if side == 0 else back_light,
                     s,
                 )
         lit[c] = count
