@@ -116,3 +116,37 @@ def test_rays_leaving_a_surface_do_not_hit_it_again():
     outward = np.sum(w * ng, axis=1) > 0
     assert not (f[outward] >= 0).any(), "a ray leaving a convex surface hit it"
     assert (f[~outward] >= 0).all() and not (f[~outward] == face[~outward]).any()
+
+
+def test_traversal_rows_hold_each_childs_box_rounded_outward(bunny):
+    bvh = build_bvh(*bunny)
+    inner = np.flatnonzero(bvh.node_count == 0)
+    assert bvh.nodes.shape == (len(inner), 16) and bvh.nodes.ctypes.data % 64 == 0
+    assert np.shares_memory(bvh.nodes, bvh.links)
+    for c in range(2):
+        child = bvh.node_first[inner] + c
+        box = bvh.nodes[:, 6 * c : 6 * c + 6].astype(np.float64)
+        assert np.all(box[:, :3] <= bvh.node_bounds[child, :3])
+        assert np.all(box[:, 3:] >= bvh.node_bounds[child, 3:])
+        assert np.abs(box - bvh.node_bounds[child]).max() < 1e-6 * np.abs(bvh.node_bounds).max()
+        ref, n = bvh.links[:, 12 + 2 * c], bvh.links[:, 13 + 2 * c]
+        leaf = bvh.node_count[child] > 0
+        np.testing.assert_array_equal(ref < 0, leaf)
+        np.testing.assert_array_equal(-ref[leaf] - 1, bvh.node_first[child][leaf])
+        np.testing.assert_array_equal(n[leaf], bvh.node_count[child][leaf])
+        # an interior child's row is the row of that node
+        np.testing.assert_array_equal(inner[ref[~leaf]], child[~leaf])
+
+
+def test_a_single_triangle_tree_is_hit_and_casts_shadows():
+    positions = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    bvh = build_bvh(positions, np.array([[0, 1, 2]]))
+    assert bvh.nodes.shape == (1, 16)  # a root row over the leaf and an empty one
+    o = np.array([[0.25, 0.25, 1.0], [2.0, 2.0, 1.0]])
+    d = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, -1.0]])
+    t, f, uv = intersect(bvh, o, d)
+    assert f.tolist() == [0, -1]
+    np.testing.assert_allclose(t[0], 1.0)
+    np.testing.assert_allclose(uv[0], [0.25, 0.25])
+    assert occluded(bvh, o, d).tolist() == [True, False]
+    assert occluded(bvh, o, d, 0.5).tolist() == [False, False]

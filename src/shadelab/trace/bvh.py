@@ -1,15 +1,22 @@
 """A bounding volume hierarchy over triangles: binned SAH build and stack traversal, all in Numba.
 
-The tree is flattened into arrays. Node ``i`` has the box ``node_bounds[i]`` (min xyz, max xyz).
-An interior node (``node_count[i] == 0``) has its two children at ``node_first[i]`` and
-``node_first[i] + 1``; a leaf holds the triangles ``node_first[i] .. node_first[i] + node_count[i] - 1``
-of the leaf-ordered triangle table ``tri_verts`` (v0, e1 = v1 - v0, e2 = v2 - v0 per row), and
-``tri_face`` maps a leaf-order slot back to the mesh's face index.
+The build output is a binary tree flattened into arrays. Node ``i`` has the box ``node_bounds[i]``
+(min xyz, max xyz). An interior node (``node_count[i] == 0``) has its two children at
+``node_first[i]`` and ``node_first[i] + 1``; a leaf holds the triangles
+``node_first[i] .. node_first[i] + node_count[i] - 1`` of the leaf-ordered triangle table
+``tri_verts`` (v0, e1 = v1 - v0, e2 = v2 - v0 per row), and ``tri_face`` maps a leaf-order slot back
+to the mesh's face index.
 
 The build is top-down: at each node the triangle centroids are dropped into ``N_BINS`` bins along
 each axis, and the split between bins with the lowest surface-area-heuristic cost is taken (or a
-leaf, when that is cheaper). Traversal visits the nearer child first and keeps a small explicit
-stack, so :func:`closest_hit` and :func:`any_hit` can be called from inside other njit kernels.
+leaf, when that is cheaper).
+
+Traversal reads a second layout of the same tree, made for it (:func:`pack_nodes`): one 64-byte
+row per *interior* node that holds the boxes of both its children (float32, rounded outward) and
+their links. A visit then reads one cache line instead of four places in three arrays, and a leaf
+child is intersected from its parent's row without a visit of its own. The nearer child is visited
+first and a small explicit stack keeps the other, so :func:`closest_hit` and :func:`any_hit` can be
+called from inside other njit kernels.
 """
 
 from __future__ import annotations
@@ -39,6 +46,8 @@ class BVH:
     tri_verts : (F, 9) float64, per leaf-order slot: v0, e1 = v1 - v0, e2 = v2 - v0 (world, metres)
     tri_face : (F,) int32, the face index of each leaf-order slot
     depth : depth of the deepest leaf (the root is depth 0); traversal stacks need depth + 1 slots
+    nodes, links : (M, 16) float32 and int32 views of one 64-byte-aligned buffer, the traversal
+        layout of the M interior nodes (see :func:`pack_nodes`)
     """
 
     node_bounds: np.ndarray
@@ -47,6 +56,8 @@ class BVH:
     tri_verts: np.ndarray
     tri_face: np.ndarray
     depth: int
+    nodes: np.ndarray
+    links: np.ndarray
 
     @property
     def stack_size(self) -> int:
@@ -55,7 +66,7 @@ class BVH:
 
     def arrays(self):
         """The arrays the njit queries take, in their argument order."""
-        return self.node_bounds, self.node_first, self.node_count, self.tri_verts
+        return self.nodes, self.links, self.tri_verts
 
 
 @nb.njit(**JIT)
@@ -224,7 +235,51 @@ def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
     bounds[:, :3] -= pad
     bounds[:, 3:] += pad
     tri_verts = np.concatenate([v0[order], (v1 - v0)[order], (v2 - v0)[order]], axis=1)
-    return BVH(bounds, first, count, np.ascontiguousarray(tri_verts), order.astype(np.int32), int(depth))
+    nodes, links = pack_nodes(bounds, first, count)
+    return BVH(
+        bounds, first, count, np.ascontiguousarray(tri_verts), order.astype(np.int32), int(depth), nodes, links
+    )
+
+
+def _outward_float32(bounds: np.ndarray) -> np.ndarray:
+    """(N, 6) boxes (min xyz, max xyz) as float32, each side rounded outward (never smaller)."""
+    out = bounds.astype(np.float32)
+    lo, hi = out[:, :3], out[:, 3:]
+    lo[...] = np.where(lo > bounds[:, :3], np.nextafter(lo, np.float32(-np.inf)), lo)
+    hi[...] = np.where(hi < bounds[:, 3:], np.nextafter(hi, np.float32(np.inf)), hi)
+    return out
+
+
+def pack_nodes(bounds: np.ndarray, first: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The traversal layout of a built tree: one row of 16 four-byte slots per interior node.
+
+    Row r (the root is row 0): slots 0-5 the box of child 0 and 6-11 the box of child 1 (float32, rounded
+    outward), then, read as int32, slots 12-13 (ref, n) of child 0 and 14-15 of child 1. ref >= 0 is the
+    row of an interior child; ref < 0 a leaf of the n triangles from slot -ref - 1. A tree that is a
+    single leaf gets a root row whose second child is an empty leaf.
+    Returns (nodes (M, 16) float32, links (M, 16) int32), two views of one 64-byte-aligned buffer.
+    """
+    interior = np.flatnonzero(count == 0)
+    if interior.size == 0:  # the root is a leaf: put it under a root row beside an empty leaf (row -1)
+        bounds = np.concatenate([bounds[:1], bounds[:1], bounds[:1]])
+        first = np.array([1, first[0], 0], np.int32)
+        count = np.array([0, count[0], 0], np.int32)
+        interior = np.array([0])
+    row_of = np.full(len(count), -1, np.int64)
+    row_of[interior] = np.arange(interior.size)
+    m = interior.size
+    raw = np.empty(m * 16 + 16, np.float32)
+    skip = (-raw.ctypes.data % 64) // 4  # start the rows on a cache-line boundary
+    nodes = raw[skip : skip + m * 16].reshape(m, 16)
+    links = nodes.view(np.int32)
+    boxes = _outward_float32(bounds)
+    for c in range(2):
+        child = first[interior] + c
+        nodes[:, 6 * c : 6 * c + 6] = boxes[child]
+        leaf = count[child] > 0
+        links[:, 12 + 2 * c] = np.where(leaf, -first[child].astype(np.int64) - 1, row_of[child])
+        links[:, 13 + 2 * c] = np.where(leaf, count[child], 0)
+    return nodes, links
 
 
 @nb.njit(**JIT, inline="always")
@@ -236,15 +291,16 @@ def safe_inverse(d):
 
 
 @nb.njit(**JIT, inline="always")
-def box_entry(bounds, i, ox, oy, oz, ix, iy, iz, t_max):
-    """Entry distance of the ray (origin o, inverse direction i) into box i, BIG when it misses
-    the box before t_max."""
-    tx0 = (bounds[i, 0] - ox) * ix
-    tx1 = (bounds[i, 3] - ox) * ix
-    ty0 = (bounds[i, 1] - oy) * iy
-    ty1 = (bounds[i, 4] - oy) * iy
-    tz0 = (bounds[i, 2] - oz) * iz
-    tz1 = (bounds[i, 5] - oz) * iz
+def child_entry(nodes, row, c, ox, oy, oz, ix, iy, iz, t_max):
+    """Entry distance of the ray (origin o, inverse direction i) into the box of child c (0 or 1) of
+    interior row ``row``, BIG when it misses the box before t_max."""
+    k = 6 * c
+    tx0 = (nodes[row, k] - ox) * ix
+    tx1 = (nodes[row, k + 3] - ox) * ix
+    ty0 = (nodes[row, k + 1] - oy) * iy
+    ty1 = (nodes[row, k + 4] - oy) * iy
+    tz0 = (nodes[row, k + 2] - oz) * iz
+    tz1 = (nodes[row, k + 5] - oz) * iz
     t_near = max(max(min(tx0, tx1), min(ty0, ty1)), max(min(tz0, tz1), 0.0))
     t_far = min(min(max(tx0, tx1), max(ty0, ty1)), min(max(tz0, tz1), t_max))
     if t_near <= t_far:
@@ -283,11 +339,12 @@ def ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max):
 
 
 @nb.njit(**JIT, inline="always")
-def closest_hit(node_bounds, node_first, node_count, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
+def closest_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
     """Nearest intersection of the ray o + t d, 0 < t < t_max (world, metres; d need not be unit).
 
+    nodes, links : the traversal layout (:func:`pack_nodes`); tri : (F, 9) leaf-order triangles.
     stack : (S,) float64 scratch of at least BVH.stack_size entries (one per thread): pairs of
-        (node id, entry distance); a node id is exact in float64 up to 2^53 nodes.
+        (row, entry distance); a row number is exact in float64 up to 2^53 rows.
     Returns (slot, t, u, v): the leaf-order triangle slot (-1 on a miss) and barycentrics.
     """
     ix, iy, iz = safe_inverse(dx), safe_inverse(dy), safe_inverse(dz)
@@ -295,45 +352,49 @@ def closest_hit(node_bounds, node_first, node_count, tri, stack, ox, oy, oz, dx,
     best_slot = -1
     best_u = 0.0
     best_v = 0.0
-    if box_entry(node_bounds, 0, ox, oy, oz, ix, iy, iz, best_t) == BIG:
-        return -1, best_t, 0.0, 0.0
-    node = 0
+    row = 0
     sp = 0
     while True:
-        n = node_count[node]
-        if n > 0:
-            f = node_first[node]
-            for s in range(f, f + n):
+        t0 = child_entry(nodes, row, 0, ox, oy, oz, ix, iy, iz, best_t)
+        t1 = child_entry(nodes, row, 1, ox, oy, oz, ix, iy, iz, best_t)
+        ref0, ref1 = links[row, 12], links[row, 14]
+        if ref0 < 0 and t0 < BIG:
+            f = -ref0 - 1
+            for s in range(f, f + links[row, 13]):
                 t, u, v = ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, best_t)
                 if t < best_t:
                     best_t, best_slot, best_u, best_v = t, s, u, v
-        else:
-            left = node_first[node]
-            t_left = box_entry(node_bounds, left, ox, oy, oz, ix, iy, iz, best_t)
-            t_right = box_entry(node_bounds, left + 1, ox, oy, oz, ix, iy, iz, best_t)
-            if t_left < BIG:
-                if t_right < BIG:
-                    if t_left <= t_right:
-                        node = left
-                        stack[sp] = left + 1
-                        stack[sp + 1] = t_right
-                    else:
-                        node = left + 1
-                        stack[sp] = left
-                        stack[sp + 1] = t_left
-                    sp += 2
-                    continue
-                node = left
-                continue
-            if t_right < BIG:
-                node = left + 1
-                continue
-        # pop the next node the ray enters before the current closest hit
+        if ref1 < 0 and t1 < BIG:
+            f = -ref1 - 1
+            for s in range(f, f + links[row, 15]):
+                t, u, v = ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, best_t)
+                if t < best_t:
+                    best_t, best_slot, best_u, best_v = t, s, u, v
+        go0 = ref0 >= 0 and t0 < BIG and t0 <= best_t
+        go1 = ref1 >= 0 and t1 < BIG and t1 <= best_t
+        if go0 and go1:
+            if t0 <= t1:
+                row = ref0
+                stack[sp] = ref1
+                stack[sp + 1] = t1
+            else:
+                row = ref1
+                stack[sp] = ref0
+                stack[sp + 1] = t0
+            sp += 2
+            continue
+        if go0:
+            row = ref0
+            continue
+        if go1:
+            row = ref1
+            continue
+        # pop the next row the ray enters before the current closest hit
         found = False
         while sp > 0:
             sp -= 2
             if stack[sp + 1] <= best_t:
-                node = int(stack[sp])
+                row = int(stack[sp])
                 found = True
                 break
         if not found:
@@ -342,41 +403,49 @@ def closest_hit(node_bounds, node_first, node_count, tri, stack, ox, oy, oz, dx,
 
 
 @nb.njit(**JIT, inline="always")
-def any_hit(node_bounds, node_first, node_count, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
+def any_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
     """True when anything blocks the ray o + t d for 0 < t < t_max (a shadow query)."""
     ix, iy, iz = safe_inverse(dx), safe_inverse(dy), safe_inverse(dz)
-    stack[0] = 0
-    sp = 1
-    while sp > 0:
-        sp -= 1
-        node = int(stack[sp])
-        if box_entry(node_bounds, node, ox, oy, oz, ix, iy, iz, t_max) == BIG:
-            continue
-        n = node_count[node]
-        if n > 0:
-            f = node_first[node]
-            for s in range(f, f + n):
-                t, u, v = ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max)
-                if t < t_max:
+    row = 0
+    sp = 0
+    while True:
+        t0 = child_entry(nodes, row, 0, ox, oy, oz, ix, iy, iz, t_max)
+        t1 = child_entry(nodes, row, 1, ox, oy, oz, ix, iy, iz, t_max)
+        ref0, ref1 = links[row, 12], links[row, 14]
+        if ref0 < 0 and t0 < BIG:
+            f = -ref0 - 1
+            for s in range(f, f + links[row, 13]):
+                if ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max)[0] < t_max:
                     return True
-        else:
-            left = node_first[node]
-            stack[sp] = left + 1
-            stack[sp + 1] = left
-            sp += 2
-    return False
+        if ref1 < 0 and t1 < BIG:
+            f = -ref1 - 1
+            for s in range(f, f + links[row, 15]):
+                if ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max)[0] < t_max:
+                    return True
+        go0 = ref0 >= 0 and t0 < BIG
+        go1 = ref1 >= 0 and t1 < BIG
+        if go0:
+            row = ref0
+            if go1:
+                stack[sp] = ref1
+                sp += 1
+            continue
+        if go1:
+            row = ref1
+            continue
+        if sp == 0:
+            return False
+        sp -= 1
+        row = int(stack[sp])
 
 
 @nb.njit(**PARALLEL_JIT)
-def _closest_batch(
-    node_bounds, node_first, node_count, tri, tri_face, stack_size, o, d, t_max, out_t, out_f, out_uv
-):
+def _closest_batch(nodes, links, tri, tri_face, stack_size, o, d, t_max, out_t, out_f, out_uv):
     for i in nb.prange(o.shape[0]):
         stack = np.empty(stack_size)
         slot, t, u, v = closest_hit(
-            node_bounds,
-            node_first,
-            node_count,
+            nodes,
+            links,
             tri,
             stack,
             o[i, 0],
@@ -400,13 +469,12 @@ def _closest_batch(
 
 
 @nb.njit(**PARALLEL_JIT)
-def _occluded_batch(node_bounds, node_first, node_count, tri, stack_size, o, d, t_max, out):
+def _occluded_batch(nodes, links, tri, stack_size, o, d, t_max, out):
     for i in nb.prange(o.shape[0]):
         stack = np.empty(stack_size)
         out[i] = any_hit(
-            node_bounds,
-            node_first,
-            node_count,
+            nodes,
+            links,
             tri,
             stack,
             o[i, 0],

@@ -83,9 +83,8 @@ class KernelScene(NamedTuple):
     lights: np.ndarray
     ambient: np.ndarray
     background: np.ndarray
-    node_bounds: np.ndarray
-    node_first: np.ndarray
-    node_count: np.ndarray
+    bvh_nodes: np.ndarray
+    bvh_links: np.ndarray
     tri_verts: np.ndarray
     tri_face: np.ndarray
 
@@ -115,9 +114,8 @@ def kernel_scene(ts: TraceScene) -> KernelScene:
         c(ts.lights, f64),
         c(ts.ambient, f64),
         c(ts.background, f64),
-        c(b.node_bounds, f64),
-        c(b.node_first, i32),
-        c(b.node_count, i32),
+        b.nodes,
+        b.links,
         c(b.tri_verts, f64),
         c(b.tri_face, i32),
     )

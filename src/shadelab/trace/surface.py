@@ -90,9 +90,8 @@ def offset_origin(p, n, w):
 def trace_closest(ks, stack, o, d):
     """(slot, t, u, v) of the nearest hit along o + t d, slot -1 on a miss."""
     return closest_hit(
-        ks.node_bounds,
-        ks.node_first,
-        ks.node_count,
+        ks.bvh_nodes,
+        ks.bvh_links,
         ks.tri_verts,
         stack,
         o[0],
@@ -109,9 +108,8 @@ def trace_closest(ks, stack, o, d):
 def unoccluded(ks, stack, o, d, t_max):
     """True when nothing lies on o + t d for 0 < t < t_max."""
     return not any_hit(
-        ks.node_bounds,
-        ks.node_first,
-        ks.node_count,
+        ks.bvh_nodes,
+        ks.bvh_links,
         ks.tri_verts,
         stack,
         o[0],
