@@ -236,9 +236,8 @@ def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
     bounds[:, 3:] += pad
     tri_verts = np.concatenate([v0[order], (v1 - v0)[order], (v2 - v0)[order]], axis=1)
     nodes, links = pack_nodes(bounds, first, count)
-    return BVH(
-        bounds, first, count, np.ascontiguousarray(tri_verts), order.astype(np.int32), int(depth), nodes, links
-    )
+    tri_verts = np.ascontiguousarray(tri_verts)
+    return BVH(bounds, first, count, tri_verts, order.astype(np.int32), int(depth), nodes, links)
 
 
 def _outward_float32(bounds: np.ndarray) -> np.ndarray:
