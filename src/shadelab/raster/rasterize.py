@@ -23,6 +23,7 @@ from .viewport import SUBPIXEL
 
 EDGE_STEP = 1.0 / (SUBPIXEL * SUBPIXEL)  # edge functions are exact multiples of this
 TILE_GROUPS = 64
+NARROW_SPAN = 8  # boxes at most this many samples wide are scanned, not solved for the run start
 
 
 @nb.njit(**JIT)
@@ -107,31 +108,37 @@ def _raster_triangle(
     step0, step1, step2 = -(y2 - y1), -(y0 - y2), -(y1 - y0)
     inv_area2 = 1.0 / area2
     px = jmin + 0.5
+    n_max = jmax - jmin
     for i in range(imin, imax + 1):
         py = i + 0.5
         e0 = edge_function(x1, y1, x2, y2, px, py)
         e1 = edge_function(x2, y2, x0, y0, px, py)
         e2 = edge_function(x0, y0, x1, y1, px, py)
-        # the inside samples of a row are one run (a convex shape): jump to its start, stop at its end
-        n_max = jmax - jmin
-        n = max(span_start(e0, step0, bias0, n_max), span_start(e1, step1, bias1, n_max))
-        n = max(n, span_start(e2, step2, bias2, n_max))
-        if n > n_max:
-            continue
-        e0, e1, e2 = e0 + n * step0, e1 + n * step1, e2 + n * step2
+        # the inside samples of a row are one run (a convex shape): in a wide box jump to its start
+        # (three divisions), in a narrow one just test from the left; stop at the run's end
+        n = 0
+        if n_max >= NARROW_SPAN:
+            n = max(span_start(e0, step0, bias0, n_max), span_start(e1, step1, bias1, n_max))
+            n = max(n, span_start(e2, step2, bias2, n_max))
+            if n > n_max:
+                continue
+            e0, e1, e2 = e0 + n * step0, e1 + n * step1, e2 + n * step2
+        entered = False
         for j in range(jmin + n, jmax + 1):
-            if not (e0 >= bias0 and e1 >= bias1 and e2 >= bias2):
+            if e0 >= bias0 and e1 >= bias1 and e2 >= bias2:
+                entered = True
+                l0, l1, l2 = e0 * inv_area2, e1 * inv_area2, e2 * inv_area2
+                z = l0 * z0 + l1 * z1 + l2 * z2
+                if z < depth[i, j] and z <= 1.0:
+                    q0, q1, q2 = l0 * iw0, l1 * iw1, l2 * iw2
+                    inv_q = 1.0 / (q0 + q1 + q2)
+                    b0, b1, b2 = q0 * inv_q, q1 * inv_q, q2 * inv_q
+                    depth[i, j] = z
+                    face_id[i, j] = f
+                    bary[i, j, 0] = b0 * w01 + b1 * w11 + b2 * w21
+                    bary[i, j, 1] = b0 * w02 + b1 * w12 + b2 * w22
+            elif entered:
                 break
-            l0, l1, l2 = e0 * inv_area2, e1 * inv_area2, e2 * inv_area2
-            z = l0 * z0 + l1 * z1 + l2 * z2
-            if z < depth[i, j] and z <= 1.0:
-                q0, q1, q2 = l0 * iw0, l1 * iw1, l2 * iw2
-                inv_q = 1.0 / (q0 + q1 + q2)
-                b0, b1, b2 = q0 * inv_q, q1 * inv_q, q2 * inv_q
-                depth[i, j] = z
-                face_id[i, j] = f
-                bary[i, j, 0] = b0 * w01 + b1 * w11 + b2 * w21
-                bary[i, j, 1] = b0 * w02 + b1 * w12 + b2 * w22
             e0 += step0
             e1 += step1
             e2 += step2
