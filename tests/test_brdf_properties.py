@@ -422,3 +422,22 @@ def test_parallel_batch_equals_the_scalar_kernels(merl_grey_file):
             np.testing.assert_allclose(s_wi[k], r_wi, rtol=1e-12, atol=1e-15)
             np.testing.assert_allclose(s_w[k], r_w, rtol=1e-12, atol=1e-15)
             assert s_p[k] == pytest.approx(r_p, rel=1e-12)
+
+
+def test_the_lambert_vector_loop_equals_the_reference_path():
+    """eval_batch's Lambert loop (dispatch hoisted, vectorised) gives what the dispatching kernel gives,
+    over several chunks, with directions above and below the horizon."""
+    rng = np.random.default_rng(10)
+    n = 3 * batch.CHUNK + 17
+    wi, wo = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    wi /= np.linalg.norm(wi, axis=1, keepdims=True)
+    wo /= np.linalg.norm(wo, axis=1, keepdims=True)
+    brdf = from_spec({"brdf": "lambert", "albedo": [0.2, 0.5, 0.9]})
+    fast, ref = np.empty((n, 3)), np.empty((n, 3))
+    batch.eval_batch(brdf.record, brdf._blob(), wi, wo, fast)
+    batch.eval_rows(brdf.record, brdf._blob(), wi.reshape(-1), wo.reshape(-1), ref.reshape(-1), 0, n)
+    np.testing.assert_array_equal(fast, ref)
+    lit = (wi[:, 2] > 0) & (wo[:, 2] > 0)
+    assert 0.2 < lit.mean() < 0.3
+    np.testing.assert_allclose(fast[lit], np.tile([0.2, 0.5, 0.9], (lit.sum(), 1)) / np.pi, rtol=1e-15)
+    assert not fast[~lit].any()

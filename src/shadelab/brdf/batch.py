@@ -9,18 +9,47 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .jit import PARALLEL_JIT
+from . import record as R
+from .jit import JIT, PARALLEL_JIT
 from .kernels import brdf_eval, brdf_pdf, brdf_sample
+from .lambert import lambert_eval
+
+CHUNK = 4096  # pairs per parallel task: long enough for a vector loop, short enough to share the threads
+
+
+@nb.njit(**JIT)
+def eval_rows(rec, blob, wi, wo, out, lo, hi):
+    """The reference path: out = f_r(wi, wo) for pairs lo .. hi - 1 through the dispatching kernel.
+    wi, wo, out: (3 N,) flat views of (N, 3) arrays."""
+    for k in range(lo, hi):
+        r, g, b = brdf_eval(
+            rec, blob, (wi[3 * k], wi[3 * k + 1], wi[3 * k + 2]), (wo[3 * k], wo[3 * k + 1], wo[3 * k + 2])
+        )
+        out[3 * k], out[3 * k + 1], out[3 * k + 2] = r, g, b
+
+
+@nb.njit(**JIT)
+def _lambert_rows(rec, wi, wo, out, lo, hi):
+    """eval_rows for a Lambert record: the model test hoisted out of the loop, which LLVM then vectorises."""
+    for k in range(lo, hi):
+        r, g, b = lambert_eval(
+            rec, (wi[3 * k], wi[3 * k + 1], wi[3 * k + 2]), (wo[3 * k], wo[3 * k + 1], wo[3 * k + 2])
+        )
+        out[3 * k], out[3 * k + 1], out[3 * k + 2] = r, g, b
 
 
 @nb.njit(**PARALLEL_JIT)
 def eval_batch(rec, blob, wi, wo, out):
-    """out[k] = f_r(wi[k], wo[k]); wi, wo, out: (N, 3)."""
-    for k in nb.prange(wi.shape[0]):
-        r, g, b = brdf_eval(rec, blob, (wi[k, 0], wi[k, 1], wi[k, 2]), (wo[k, 0], wo[k, 1], wo[k, 2]))
-        out[k, 0] = r
-        out[k, 1] = g
-        out[k, 2] = b
+    """out[k] = f_r(wi[k], wo[k]); wi, wo, out: (N, 3) C-contiguous, in chunks of CHUNK pairs."""
+    n = wi.shape[0]
+    a, b, f = wi.reshape(3 * n), wo.reshape(3 * n), out.reshape(3 * n)
+    lambert = int(rec[R.MODEL]) == R.LAMBERT
+    for c in nb.prange((n + CHUNK - 1) // CHUNK):
+        lo, hi = c * CHUNK, min(n, (c + 1) * CHUNK)
+        if lambert:
+            _lambert_rows(rec, a, b, f, lo, hi)
+        else:
+            eval_rows(rec, blob, a, b, f, lo, hi)
 
 
 @nb.njit(**PARALLEL_JIT)
