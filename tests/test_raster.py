@@ -365,11 +365,13 @@ def test_fast_shading_matches_the_plain_reference(mode):
 
 def _lighting(sc):
     from shadelab.raster.geometry import raster_inputs
-    from shadelab.raster.pipeline import lighting_stage, view_axes
+    from shadelab.raster.pipeline import lighting_inputs, lighting_stage, surface_arrays
     from shadelab.raster.shadows import empty_occluder
 
     r = render_raster(sc)
-    return r, lighting_stage(raster_inputs(sc), r.fragments, sc, empty_occluder(), view_axes(sc.camera))
+    inputs = raster_inputs(sc)
+    surf, env = surface_arrays(inputs.merged), lighting_inputs(inputs, sc, empty_occluder())
+    return r, lighting_stage(inputs, r.fragments, sc, surf, env)
 
 
 def test_gouraud_lights_each_vertex_material_pair_once_and_blends_those_colours():

@@ -30,6 +30,8 @@ from .shading import (
     FLAT,
     GOURAUD,
     SHADING_MODES,
+    LightingInputs,
+    SurfaceArrays,
     mark_visible_faces,
     shade_faces,
     shade_points,
@@ -177,8 +179,11 @@ class Lighting:
     evaluations: int
 
 
-def lighting_stage(inputs: RasterInputs, fragments: Fragments, scene: Scene, occ, camera_axes) -> Lighting:
-    """FLAT: light each visible face once; GOURAUD: light each shading point of a visible face once."""
+def lighting_stage(inputs: RasterInputs, fragments: Fragments, scene: Scene, surf, env) -> Lighting:
+    """FLAT: light each visible face once; GOURAUD: light each shading point of a visible face once.
+
+    surf, env : the :class:`SurfaceArrays` and :class:`LightingInputs` of the frame.
+    """
     geom = inputs.merged
     mode = SHADING_MODES[scene.render.shading]
     n_faces = geom.faces.shape[0]
@@ -188,9 +193,6 @@ def lighting_stage(inputs: RasterInputs, fragments: Fragments, scene: Scene, occ
     visible = np.zeros(n_faces, dtype=np.uint8)
     with dynamic_schedule(16):
         mark_visible_faces(fragments.face_id, visible)
-    records0 = zero_base_records(geom.records)
-    ortho = scene.camera.projection == "orthographic"
-    shadows, offset = bool(scene.render.shadows), SHADOW_OFFSET * _extent(geom)
     face_side = np.zeros(n_faces, dtype=np.int8)
     face_light = np.zeros((n_faces, 6)) if mode == FLAT else empty6
     if mode == GOURAUD:
@@ -200,29 +202,50 @@ def lighting_stage(inputs: RasterInputs, fragments: Fragments, scene: Scene, occ
     else:
         corner_point, point_vertex = np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
     needed = np.zeros(point_vertex.shape[0], dtype=np.uint8)
-    common = (geom.records, records0, geom.blob, geom.two_sided, geom.texture_table, inputs.lights)
-    common += (inputs.ambient, occ.bounds, occ.links, occ.triangles, shadows, offset, camera_axes, ortho)
     with threads_for(n_faces):
-        lit = shade_faces(
-            mode, visible, geom.positions, geom.faces, geom.face_material, geom.face_normals, corner_point,
-            *common, face_side, face_light, needed,
-        )  # fmt: skip
+        lit = shade_faces(mode, visible, surf, env, corner_point, face_side, face_light, needed)
     front_light = back_light = empty6
     if mode == GOURAUD:
         front_light = np.zeros((point_vertex.shape[0], 6))
         back_light = np.zeros((point_vertex.shape[0], 6)) if geom.two_sided.any() else front_light
         with threads_for(len(point_vertex)):
-            lit = shade_points(
-                needed,
-                point_vertex,
-                point_material,
-                geom.positions,
-                geom.normals,
-                *common,
-                front_light,
-                back_light,
-            )
+            lit = shade_points(needed, point_vertex, point_material, surf, env, front_light, back_light)
     return Lighting(face_side, face_light, corner_point, front_light, back_light, int(lit))
+
+
+def surface_arrays(geom: MergedGeometry) -> SurfaceArrays:
+    """The merged geometry bundled for the shading kernels."""
+    return SurfaceArrays(
+        geom.positions,
+        geom.normals,
+        geom.uvs,
+        geom.faces,
+        geom.face_material,
+        geom.face_normals,
+        geom.records,
+        zero_base_records(geom.records),
+        geom.emission,
+        geom.two_sided,
+        geom.texture_table,
+        geom.texels,
+    )
+
+
+def lighting_inputs(inputs: RasterInputs, scene: Scene, occ) -> LightingInputs:
+    """The frame's lights, ambient, occluder (``occ``: see :mod:`.shadows`) and camera, bundled."""
+    geom = inputs.merged
+    return LightingInputs(
+        geom.blob,
+        inputs.lights,
+        inputs.ambient,
+        bool(scene.render.shadows),
+        float(SHADOW_OFFSET * _extent(geom)),
+        occ.bounds,
+        occ.links,
+        occ.triangles,
+        view_axes(scene.camera),
+        scene.camera.projection == "orthographic",
+    )
 
 
 def view_axes(camera) -> np.ndarray:
@@ -240,56 +263,32 @@ def _extent(geom: MergedGeometry) -> float:
 def shade_stage(inputs: RasterInputs, fragments: Fragments, scene: Scene) -> ShadedSamples:
     """Shade every sample of the visibility buffer in the scene's shading mode (see :mod:`.shading`)."""
     geom = inputs.merged
-    camera = scene.camera
-    camera_axes = view_axes(camera)
     occ = build_occluder(geom.positions, geom.faces) if scene.render.shadows else empty_occluder()
-    lighting = lighting_stage(inputs, fragments, scene, occ, camera_axes)
+    surf, env = surface_arrays(geom), lighting_inputs(inputs, scene, occ)
+    lighting = lighting_stage(inputs, fragments, scene, surf, env)
     grid_h, grid_w = fragments.face_id.shape
     color = frame_buffer("color", (grid_h, grid_w, 3), np.float32)
     depth = frame_buffer("depth", (grid_h, grid_w), np.float32)
     normal = frame_buffer("normal", (grid_h, grid_w, 3), np.float32)
+    background = np.broadcast_to(np.asarray(scene.background, dtype=np.float64), 3).copy()
     with dynamic_schedule():
-        _shade_samples(inputs, fragments, scene, occ, camera_axes, lighting, color, depth, normal)
+        shade_samples(
+            SHADING_MODES[scene.render.shading],
+            fragments.face_id,
+            fragments.bary,
+            surf,
+            env,
+            background,
+            lighting.face_side,
+            lighting.face_light,
+            lighting.corner_point,
+            lighting.front_light,
+            lighting.back_light,
+            color,
+            depth,
+            normal,
+        )
     return ShadedSamples(color=color, depth=depth, normal=normal)
-
-
-def _shade_samples(inputs, fragments, scene, occ, camera_axes, lighting, color, depth, normal) -> None:
-    geom, camera = inputs.merged, scene.camera
-    shade_samples(
-        SHADING_MODES[scene.render.shading],
-        fragments.face_id,
-        fragments.bary,
-        geom.positions,
-        geom.normals,
-        geom.uvs,
-        geom.faces,
-        geom.face_material,
-        geom.face_normals,
-        geom.records,
-        geom.blob,
-        geom.emission,
-        geom.two_sided,
-        geom.texture_table,
-        geom.texels,
-        inputs.lights,
-        inputs.ambient,
-        occ.bounds,
-        occ.links,
-        occ.triangles,
-        bool(scene.render.shadows),
-        SHADOW_OFFSET * _extent(geom),
-        camera_axes,
-        camera.projection == "orthographic",
-        np.broadcast_to(np.asarray(scene.background, dtype=np.float64), 3).copy(),
-        lighting.face_side,
-        lighting.face_light,
-        lighting.corner_point,
-        lighting.front_light,
-        lighting.back_light,
-        color,
-        depth,
-        normal,
-    )
 
 
 def resolve_stage(shaded: ShadedSamples, fragments: Fragments, sx: int, sy: int) -> RasterResult:
