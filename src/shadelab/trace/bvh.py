@@ -442,19 +442,8 @@ def any_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
 def _closest_batch(nodes, links, tri, tri_face, stack_size, o, d, t_max, out_t, out_f, out_uv):
     for i in nb.prange(o.shape[0]):
         stack = np.empty(stack_size)
-        slot, t, u, v = closest_hit(
-            nodes,
-            links,
-            tri,
-            stack,
-            o[i, 0],
-            o[i, 1],
-            o[i, 2],
-            d[i, 0],
-            d[i, 1],
-            d[i, 2],
-            t_max[i],
-        )
+        ox, oy, oz, dx, dy, dz = o[i, 0], o[i, 1], o[i, 2], d[i, 0], d[i, 1], d[i, 2]
+        slot, t, u, v = closest_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max[i])
         if slot >= 0:
             out_t[i] = t
             out_f[i] = tri_face[slot]
@@ -471,19 +460,8 @@ def _closest_batch(nodes, links, tri, tri_face, stack_size, o, d, t_max, out_t, 
 def _occluded_batch(nodes, links, tri, stack_size, o, d, t_max, out):
     for i in nb.prange(o.shape[0]):
         stack = np.empty(stack_size)
-        out[i] = any_hit(
-            nodes,
-            links,
-            tri,
-            stack,
-            o[i, 0],
-            o[i, 1],
-            o[i, 2],
-            d[i, 0],
-            d[i, 1],
-            d[i, 2],
-            t_max[i],
-        )
+        ox, oy, oz, dx, dy, dz = o[i, 0], o[i, 1], o[i, 2], d[i, 0], d[i, 1], d[i, 2]
+        out[i] = any_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max[i])
 
 
 def _rays(origins, directions, t_max):

@@ -91,7 +91,8 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
             lb += tb * env[2]
             break
         f, m, rec, p, ng, ns, wo, reflects, emits = interaction(ks, slot, u, v, d, scratch)
-        tf, bf, nf = shading_frame(ns)
+        frame = shading_frame(ns)
+        tf, bf, nf = frame
         wo_local = to_local(tf, bf, nf, wo)
         if depth == 0:
             nrm = ns
@@ -115,27 +116,15 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
         if depth + 1 >= depth_limit:
             break
         base = 2 + DIMS_PER_VERTEX * depth
+        light_u = (uniform(key, base), uniform(key, base + 1), uniform(key, base + 2))
         if rec[R.IS_DELTA] == 0.0:
             if ks.lights.shape[0] > 0:
-                dr, dg, db = point_lights(ks, stack, rec, p, ng, tf, bf, nf, wo_local)
+                dr, dg, db = point_lights(ks, stack, rec, p, ng, frame, wo_local)
                 lr += tr * dr
                 lg += tg * dg
                 lb += tb * db
             if has_emitters and strategy != STRATEGY_BRDF:
-                c, pdf_light, pdf_brdf = area_light_sample(
-                    ks,
-                    stack,
-                    rec,
-                    p,
-                    ng,
-                    tf,
-                    bf,
-                    nf,
-                    wo_local,
-                    uniform(key, base),
-                    uniform(key, base + 1),
-                    uniform(key, base + 2),
-                )
+                c, pdf_light, pdf_brdf = area_light_sample(ks, stack, rec, p, ng, frame, wo_local, light_u)
                 w = power_heuristic(pdf_light, pdf_brdf) if strategy == STRATEGY_MIS else 1.0
                 lr += tr * c[0] * w
                 lg += tg * c[1] * w
@@ -187,7 +176,8 @@ def whitted_radiance(ks, stack, scratch, key, o, d, max_depth):
             lb += tb * ks.background[2]
             break
         f, m, rec, p, ng, ns, wo, reflects, emits = interaction(ks, slot, u, v, d, scratch)
-        tf, bf, nf = shading_frame(ns)
+        frame = shading_frame(ns)
+        tf, bf, nf = frame
         wo_local = to_local(tf, bf, nf, wo)
         if depth == 0:
             nrm = ns
@@ -203,23 +193,11 @@ def whitted_radiance(ks, stack, scratch, key, o, d, max_depth):
         if depth + 1 >= depth_limit:
             break
         base = 2 + DIMS_PER_VERTEX * depth
+        light_u = (uniform(key, base), uniform(key, base + 1), uniform(key, base + 2))
         if rec[R.IS_DELTA] == 0.0:
-            dr, dg, db = point_lights(ks, stack, rec, p, ng, tf, bf, nf, wo_local)
+            dr, dg, db = point_lights(ks, stack, rec, p, ng, frame, wo_local)
             if has_emitters:
-                c, pdf_light, pdf_brdf = area_light_sample(
-                    ks,
-                    stack,
-                    rec,
-                    p,
-                    ng,
-                    tf,
-                    bf,
-                    nf,
-                    wo_local,
-                    uniform(key, base),
-                    uniform(key, base + 1),
-                    uniform(key, base + 2),
-                )
+                c, pdf_light, pdf_brdf = area_light_sample(ks, stack, rec, p, ng, frame, wo_local, light_u)
                 dr += c[0]
                 dg += c[1]
                 db += c[2]

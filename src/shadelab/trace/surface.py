@@ -89,37 +89,15 @@ def offset_origin(p, n, w):
 @nb.njit(**JIT, inline="always")
 def trace_closest(ks, stack, o, d):
     """(slot, t, u, v) of the nearest hit along o + t d, slot -1 on a miss."""
-    return closest_hit(
-        ks.bvh_nodes,
-        ks.bvh_links,
-        ks.tri_verts,
-        stack,
-        o[0],
-        o[1],
-        o[2],
-        d[0],
-        d[1],
-        d[2],
-        BIG,
-    )
+    nodes, links, tri = ks.bvh_nodes, ks.bvh_links, ks.tri_verts
+    return closest_hit(nodes, links, tri, stack, o[0], o[1], o[2], d[0], d[1], d[2], BIG)
 
 
 @nb.njit(**JIT, inline="always")
 def unoccluded(ks, stack, o, d, t_max):
     """True when nothing lies on o + t d for 0 < t < t_max."""
-    return not any_hit(
-        ks.bvh_nodes,
-        ks.bvh_links,
-        ks.tri_verts,
-        stack,
-        o[0],
-        o[1],
-        o[2],
-        d[0],
-        d[1],
-        d[2],
-        t_max,
-    )
+    nodes, links, tri = ks.bvh_nodes, ks.bvh_links, ks.tri_verts
+    return not any_hit(nodes, links, tri, stack, o[0], o[1], o[2], d[0], d[1], d[2], t_max)
 
 
 @nb.njit(**JIT, inline="always")
@@ -183,8 +161,12 @@ def material_record(ks, m, f, u, v, scratch):
 
 
 @nb.njit(**JIT, inline="always")
-def point_lights(ks, stack, rec, p, ng, t, b, ns, wo_local):
-    """Radiance reflected toward wo from the point, spot and directional lights, with shadow rays."""
+def point_lights(ks, stack, rec, p, ng, frame, wo_local):
+    """Radiance reflected toward wo from the point, spot and directional lights, with shadow rays.
+
+    frame : (t, b, n) the shading frame (see :func:`shading_frame`); wo_local : wo in that frame.
+    """
+    t, b, ns = frame
     r = 0.0
     g = 0.0
     bl = 0.0
@@ -222,12 +204,15 @@ def pick_emitter(ks, u):
 
 
 @nb.njit(**JIT, inline="always")
-def area_light_sample(ks, stack, rec, p, ng, t, b, ns, wo_local, u0, u1, u2):
-    """One light sample on the emissive triangles (next-event estimation).
+def area_light_sample(ks, stack, rec, p, ng, frame, wo_local, u):
+    """One light sample on the emissive triangles (next-event estimation), from the uniform numbers
+    u = (u0, u1, u2): u0 picks the triangle, (u1, u2) the point on it. frame : (t, b, n) the shading frame.
 
     Returns (contribution rgb = f Le cos_i / pdf_light, pdf_light, pdf_brdf), both pdfs per unit solid
     angle at p; contribution is 0 when the sample is occluded, behind the emitter or below the surface.
     """
+    u0, u1, u2 = u
+    t, b, ns = frame
     k = pick_emitter(ks, u0)
     f = ks.emit_faces[k]
     m = ks.face_material[f]
