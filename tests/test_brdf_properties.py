@@ -441,3 +441,14 @@ def test_the_lambert_vector_loop_equals_the_reference_path():
     assert 0.2 < lit.mean() < 0.3
     np.testing.assert_allclose(fast[lit], np.tile([0.2, 0.5, 0.9], (lit.sum(), 1)) / np.pi, rtol=1e-15)
     assert not fast[~lit].any()
+
+
+def test_cosine_power_by_squaring_matches_pow():
+    from shadelab.brdf.phong import MAX_SQUARING_EXPONENT, cosine_power
+
+    rng = np.random.default_rng(11)
+    cosines = np.concatenate([rng.random(200), [1.0, 1e-3, 0.5]])
+    for e in (0.0, 1.0, 2.0, 7.0, 48.0, 100.0, 1000.0, float(MAX_SQUARING_EXPONENT), 3.5, 48.25, 5000.0):
+        got = np.array([cosine_power(c, e) for c in cosines])
+        want = cosines**e
+        np.testing.assert_allclose(got, want, rtol=max(e, 1.0) * 2.0**-52, atol=1e-300, err_msg=f"e = {e}")

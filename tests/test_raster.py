@@ -121,8 +121,8 @@ def test_perspective_correct_texture_on_a_tilted_plane_matches_analytic_referenc
     covered = r.face_id >= 0
     inside = np.all((uv > 0.02) & (uv < 0.98), axis=-1)
     assert np.array_equal(covered & inside, inside) and inside.sum() > 600
-    # interpolated uv == analytic uv
-    b = r.fragments.bary
+    # interpolated uv == analytic uv (bary is undefined where no face covers the sample)
+    b = np.where(covered[..., None], r.fragments.bary, 0.0)
     f = r.face_id
     faces = np.array([[0, 1, 2], [0, 2, 3]])
     uv_rendered = np.zeros((64, 64, 2))

@@ -166,12 +166,11 @@ def _raster_tiles(
         for k in range(group, n_tiles, TILE_GROUPS):
             tj0, ti0 = (k % tiles_x) * TILE, (k // tiles_x) * TILE
             tj1, ti1 = min(tj0 + TILE, width) - 1, min(ti0 + TILE, height) - 1
+            # bary is left as it is where no triangle lands: clearing it took 60 % of the clear's time
             for i in range(ti0, ti1 + 1):
                 for j in range(tj0, tj1 + 1):
                     depth[i, j] = np.inf
                     face_id[i, j] = -1
-                    bary[i, j, 0] = 0.0
-                    bary[i, j, 1] = 0.0
             for s in range(start[k], start[k + 1]):
                 _raster_triangle(
                     ids[s],

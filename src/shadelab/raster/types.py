@@ -62,7 +62,8 @@ class Fragments:
 
     face_id : (Hs, Ws) int64 merged face index, -1 where no triangle covers the sample
     bary : (Hs, Ws, 2) float64 perspective-correct barycentric weights (b1, b2) of corners 1 and 2 of
-        the face (b0 = 1 - b1 - b2), i.e. the weights that interpolate world-space attributes
+        the face (b0 = 1 - b1 - b2), i.e. the weights that interpolate world-space attributes;
+        undefined where face_id is -1 (the rasterizer does not clear it)
     depth : (Hs, Ws) float64 NDC depth z in [-1, 1] used by the depth test (+inf for background)
     """
 
