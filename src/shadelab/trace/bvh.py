@@ -290,18 +290,26 @@ def safe_inverse(d):
 
 
 @nb.njit(**JIT, inline="always")
-def child_entry(nodes, row, c, ox, oy, oz, ix, iy, iz, t_max):
-    """Entry distance of the ray (origin o, inverse direction i) into the box of child c (0 or 1) of
-    interior row ``row``, BIG when it misses the box before t_max."""
+def near_planes(ix, iy, iz):
+    """Row slots of the planes a ray with inverse direction i meets first in a child box: per axis the
+    min side where i >= 0, else the max side (the far planes are the other three, slot + 3 or - 3)."""
+    return 0 if ix >= 0.0 else 3, 1 if iy >= 0.0 else 4, 2 if iz >= 0.0 else 5
+
+
+@nb.njit(**JIT, inline="always")
+def child_entry(nodes, row, c, near, ox, oy, oz, ix, iy, iz, t_max):
+    """Entry distance of the ray (origin o, inverse direction i, near planes ``near`` from
+    :func:`near_planes`) into the box of child c (0 or 1) of interior row ``row``, BIG when it misses the
+    box before t_max."""
     k = 6 * c
-    tx0 = (nodes[row, k] - ox) * ix
-    tx1 = (nodes[row, k + 3] - ox) * ix
-    ty0 = (nodes[row, k + 1] - oy) * iy
-    ty1 = (nodes[row, k + 4] - oy) * iy
-    tz0 = (nodes[row, k + 2] - oz) * iz
-    tz1 = (nodes[row, k + 5] - oz) * iz
-    t_near = max(max(min(tx0, tx1), min(ty0, ty1)), max(min(tz0, tz1), 0.0))
-    t_far = min(min(max(tx0, tx1), max(ty0, ty1)), min(max(tz0, tz1), t_max))
+    nx, ny, nz = k + near[0], k + near[1], k + near[2]
+    t_near = max(
+        max((nodes[row, nx] - ox) * ix, (nodes[row, ny] - oy) * iy), max((nodes[row, nz] - oz) * iz, 0.0)
+    )
+    fx, fy, fz = 2 * k + 3 - nx, 2 * k + 5 - ny, 2 * k + 7 - nz
+    t_far = min(
+        min((nodes[row, fx] - ox) * ix, (nodes[row, fy] - oy) * iy), min((nodes[row, fz] - oz) * iz, t_max)
+    )
     if t_near <= t_far:
         return t_near
     return BIG
@@ -347,6 +355,7 @@ def closest_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
     Returns (slot, t, u, v): the leaf-order triangle slot (-1 on a miss) and barycentrics.
     """
     ix, iy, iz = safe_inverse(dx), safe_inverse(dy), safe_inverse(dz)
+    near = near_planes(ix, iy, iz)
     best_t = t_max
     best_slot = -1
     best_u = 0.0
@@ -354,8 +363,8 @@ def closest_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
     row = 0
     sp = 0
     while True:
-        t0 = child_entry(nodes, row, 0, ox, oy, oz, ix, iy, iz, best_t)
-        t1 = child_entry(nodes, row, 1, ox, oy, oz, ix, iy, iz, best_t)
+        t0 = child_entry(nodes, row, 0, near, ox, oy, oz, ix, iy, iz, best_t)
+        t1 = child_entry(nodes, row, 1, near, ox, oy, oz, ix, iy, iz, best_t)
         ref0, ref1 = links[row, 12], links[row, 14]
         if ref0 < 0 and t0 < BIG:
             f = -ref0 - 1
@@ -405,11 +414,12 @@ def closest_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
 def any_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
     """True when anything blocks the ray o + t d for 0 < t < t_max (a shadow query)."""
     ix, iy, iz = safe_inverse(dx), safe_inverse(dy), safe_inverse(dz)
+    near = near_planes(ix, iy, iz)
     row = 0
     sp = 0
     while True:
-        t0 = child_entry(nodes, row, 0, ox, oy, oz, ix, iy, iz, t_max)
-        t1 = child_entry(nodes, row, 1, ox, oy, oz, ix, iy, iz, t_max)
+        t0 = child_entry(nodes, row, 0, near, ox, oy, oz, ix, iy, iz, t_max)
+        t1 = child_entry(nodes, row, 1, near, ox, oy, oz, ix, iy, iz, t_max)
         ref0, ref1 = links[row, 12], links[row, 14]
         if ref0 < 0 and t0 < BIG:
             f = -ref0 - 1
