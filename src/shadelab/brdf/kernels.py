@@ -30,7 +30,7 @@ INV_PI = 1.0 / math.pi
 ZERO3 = (0.0, 0.0, 0.0)
 
 
-@nb.njit(**JIT)
+@nb.njit(inline="always", **JIT)  # inlined into its callers: no call and reference counting per evaluation
 def brdf_eval(rec, blob, wi, wo):
     """f_r(wi, wo), RGB in 1/sr, without the cosine factor; 0 below the horizon and for delta lobes."""
     model = int(rec[R.MODEL])
@@ -154,7 +154,7 @@ def brdf_sample(rec, blob, wo, u1, u2):
     return wi, (f[0] * s, f[1] * s, f[2] * s), pdf, False
 
 
-@nb.njit(**JIT)
+@nb.njit(inline="always", **JIT)
 def brdf_ambient(rec, blob, mu_o):
     """Ambient reflectance for the local model's ka La term, RGB.
 
