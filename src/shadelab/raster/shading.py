@@ -155,7 +155,7 @@ def local_illumination(rec, blob, lights, ambient, env, p, n, g, v):
     return r, gr, bl
 
 
-@nb.njit(**JIT)
+@nb.njit(inline="always", **JIT)
 def view_direction(px, py, pz, camera, orthographic):
     """Unit direction from p toward the viewer; camera : (6,) position, then the view axis (forward)."""
     if orthographic:

@@ -69,7 +69,7 @@ def spot_falloff(cos_angle, cos_inner, cos_outer):
     return t * t * (3.0 - 2.0 * t)
 
 
-@nb.njit(**JIT)
+@nb.njit(inline="always", **JIT)  # inlined into the per-sample loops: no call per light and sample
 def light_incidence(rec, px, py, pz):
     """Direction to a light and the irradiance it delivers at point p (world, metres).
 
