@@ -205,12 +205,21 @@ def main(argv=None) -> int:
         stats = bvh_stats(build_bvh(prepared.positions, prepared.faces))
         t_build = time.perf_counter() - t0
         print(f"BVH: {stats}")
-        _, box_render = timed_render(scene, args.repeats, prepared=prepare_scene(scene))
-        _, big_render = timed_render(big, args.repeats, prepared=prepared)
+        box_prepared = prepare_scene(scene)
+        # box and big scene alternate, and the ratio is the median of the pairs' ratios, so that a drift
+        # in the machine's speed during the run does not land on one side
+        box_times, big_times = [], []
+        for _ in range(max(args.repeats, 3)):
+            box_times.append(timed_render(scene, 1, prepared=box_prepared)[1])
+            big_times.append(timed_render(big, 1, prepared=prepared)[1])
+        box_render, big_render = float(np.median(box_times)), float(np.median(big_times))
+        ratios = np.array(big_times) / np.array(box_times)
         print(
             f"box + icosphere ({n_tris} triangles): BVH build {t_build:.2f} s (whole scene prep "
-            f"{t_prepare:.2f} s); render {big_render:.3f} s vs {box_render:.3f} s for the plain box: "
-            f"ratio {big_render / box_render:.2f} (with the prep: {(big_render + t_prepare) / seconds:.2f})"
+            f"{t_prepare:.2f} s); render {big_render:.3f} s vs {box_render:.3f} s for the plain box "
+            "(medians): "
+            f"ratio {np.median(ratios):.2f} (pairs {', '.join(f'{r:.2f}' for r in ratios)}; "
+            f"with the prep: {(big_render + t_prepare) / seconds:.2f})"
         )
     return 0
 

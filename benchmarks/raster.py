@@ -167,7 +167,7 @@ def main(argv=None) -> int:
             peer_ok = False
     print(f"{args.size}x{args.size}, Phong shading, 1 point light + ambient; median of {args.frames} frames")
     header = f"{'mesh':<12}{'triangles':>10}  {'brdf':<12}{'first (s)':>10}"
-    print(header + f"{'shadelab (ms)':>15}{'llvmpipe (ms)':>15}")
+    print(header + f"{'shadelab (ms)':>15}{'llvmpipe (ms)':>15}{'ratio':>8}")
     for name in args.only.split(","):
         tm = load_mesh(name)
         for brdf_name, brdf in BRDFS.items():
@@ -193,10 +193,10 @@ def main(argv=None) -> int:
                 peer[1].release()
             ms = float(np.median(ours_t))
             peer_txt = f"{np.median(peer_t) * 1e3:15.1f}" if peer_t else f"{'-':>15}"
-            print(
-                f"{name:<12}{len(tm.faces):>10}  {brdf_name:<12}{first:10.2f}{ms * 1e3:15.1f}{peer_txt}",
-                flush=True,
-            )
+            # the median of the frame-by-frame ratios holds when the machine's speed drifts during the run
+            ratio = f"{np.median(np.array(ours_t) / np.array(peer_t)):8.2f}" if peer_t else f"{'-':>8}"
+            row = f"{name:<12}{len(tm.faces):>10}  {brdf_name:<12}{first:10.2f}{ms * 1e3:15.1f}"
+            print(row + peer_txt + ratio, flush=True)
     return 0
 
 
