@@ -202,7 +202,7 @@ def main(argv=None) -> int:
         prepared = prepare_scene(big)
         t_prepare = time.perf_counter() - t0
         t0 = time.perf_counter()
-        stats = bvh_stats(build_bvh(prepared.positions, prepared.faces))
+        stats = bvh_stats(build_bvh(prepared.kernel.positions, prepared.kernel.faces))
         t_build = time.perf_counter() - t0
         print(f"BVH: {stats}")
         box_prepared = prepare_scene(scene)

@@ -67,6 +67,21 @@ def interaction(ks, slot, u, v, d, scratch):
 
 
 @nb.njit(**JIT, inline="always")
+def next_segment(ks, rec, p, ng, frame, wo_local, key, base):
+    """Sample the BRDF at a path vertex (random dimensions base + 3, base + 4) for the next ray.
+
+    Returns (weight = f cos / pdf rgb, pdf, is_delta, origin, direction): the ray starts off the surface
+    on the side it leaves by; pdf is 0 when the BRDF gave no direction.
+    """
+    wi_local, weight, pdf, is_delta = brdf_sample(
+        rec, ks.blob, wo_local, uniform(key, base + 3), uniform(key, base + 4)
+    )
+    tf, bf, nf = frame
+    wi = to_world(tf, bf, nf, wi_local)
+    return weight, pdf, is_delta, offset_origin(p, ng, wi), wi
+
+
+@nb.njit(**JIT, inline="always")
 def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
     """Unidirectional path tracing with next-event estimation and MIS (see module docstring).
 
@@ -129,9 +144,7 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
                 lr += tr * c[0] * w
                 lg += tg * c[1] * w
                 lb += tb * c[2] * w
-        wi_local, weight, pdf, is_delta = brdf_sample(
-            rec, ks.blob, wo_local, uniform(key, base + 3), uniform(key, base + 4)
-        )
+        weight, pdf, is_delta, o, d = next_segment(ks, rec, p, ng, frame, wo_local, key, base)
         if not pdf > 0.0:
             break
         tr *= weight[0]
@@ -139,9 +152,6 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
         tb *= weight[2]
         if tr == 0.0 and tg == 0.0 and tb == 0.0:
             break
-        wi = to_world(tf, bf, nf, wi_local)
-        o = offset_origin(p, ng, wi)
-        d = wi
         prev_pdf = pdf
         prev_delta = is_delta
         delta_chain = delta_chain and is_delta
@@ -206,9 +216,7 @@ def whitted_radiance(ks, stack, scratch, key, o, d, max_depth):
             lg += tg * (dg + ka[1] * ks.ambient[1])
             lb += tb * (db + ka[2] * ks.ambient[2])
             break
-        wi_local, weight, pdf, is_delta = brdf_sample(
-            rec, ks.blob, wo_local, uniform(key, base + 3), uniform(key, base + 4)
-        )
+        weight, pdf, is_delta, o, d = next_segment(ks, rec, p, ng, frame, wo_local, key, base)
         if not pdf > 0.0:
             break
         tr *= weight[0]
@@ -216,8 +224,5 @@ def whitted_radiance(ks, stack, scratch, key, o, d, max_depth):
         tb *= weight[2]
         if tr == 0.0 and tg == 0.0 and tb == 0.0:
             break
-        wi = to_world(tf, bf, nf, wi_local)
-        o = offset_origin(p, ng, wi)
-        d = wi
         depth += 1
     return (lr, lg, lb), al, nrm

@@ -22,9 +22,9 @@ from .bvh import BVH, build_bvh
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 / sRGB primaries
 
 
-@dataclass(frozen=True)
-class TraceScene:
-    """A scene as arrays (F triangles, V vertices, M materials, K emissive triangles, L lights).
+class KernelScene(NamedTuple):
+    """A scene as the njit kernels read it (F triangles, V vertices, M materials, K emissive triangles,
+    L lights), every array C-contiguous with a fixed dtype (one compiled specialisation serves every scene).
 
     positions : (V, 3) float64 world, metres; normals : (V, 3) float64 unit shading normals
     uvs : (V, 2) float64 texture coordinates (zeros when the meshes have none)
@@ -38,32 +38,8 @@ class TraceScene:
     face_light_pdf : (F,) float64 area density (1/m^2) of a light sample landing on the face
     lights : (L, LIGHT_RECORD_SIZE) float64 point / spot / directional lights
     ambient : (3,) ambient surround radiance La; background : (3,) radiance of escaping camera rays
-    bvh : the hierarchy over the faces
+    bvh_nodes, bvh_links, tri_verts, tri_face : the BVH's traversal arrays (see :class:`~.bvh.BVH`)
     """
-
-    positions: np.ndarray
-    normals: np.ndarray
-    uvs: np.ndarray
-    faces: np.ndarray
-    face_material: np.ndarray
-    face_normals: np.ndarray
-    records: np.ndarray
-    blob: np.ndarray
-    emission: np.ndarray
-    two_sided: np.ndarray
-    texels: np.ndarray
-    texture_info: np.ndarray
-    emit_faces: np.ndarray
-    emit_cdf: np.ndarray
-    face_light_pdf: np.ndarray
-    lights: np.ndarray
-    ambient: np.ndarray
-    background: np.ndarray
-    bvh: BVH
-
-
-class KernelScene(NamedTuple):
-    """The arrays of a :class:`TraceScene` and its BVH, as one argument for the njit kernels."""
 
     positions: np.ndarray
     normals: np.ndarray
@@ -89,36 +65,13 @@ class KernelScene(NamedTuple):
     tri_face: np.ndarray
 
 
-def kernel_scene(ts: TraceScene) -> KernelScene:
-    """Bundle ``ts`` for the kernels, every array C-contiguous with a fixed dtype (one compiled
-    specialisation serves every scene)."""
-    b = ts.bvh
-    c = np.ascontiguousarray
-    f64, i64, i32 = np.float64, np.int64, np.int32
-    return KernelScene(
-        c(ts.positions, f64),
-        c(ts.normals, f64),
-        c(ts.uvs, f64),
-        c(ts.faces, i64),
-        c(ts.face_material, i32),
-        c(ts.face_normals, f64),
-        c(ts.records, f64),
-        c(ts.blob, f64),
-        c(ts.emission, f64),
-        c(ts.two_sided, np.bool_),
-        c(ts.texels, np.float32),
-        c(ts.texture_info, i64),
-        c(ts.emit_faces, i32),
-        c(ts.emit_cdf, f64),
-        c(ts.face_light_pdf, f64),
-        c(ts.lights, f64),
-        c(ts.ambient, f64),
-        c(ts.background, f64),
-        b.nodes,
-        b.links,
-        c(b.tri_verts, f64),
-        c(b.tri_face, i32),
-    )
+@dataclass(frozen=True)
+class TraceScene:
+    """A prepared scene: the kernels' arrays and the BVH they hold the traversal arrays of (kept for its
+    stack size and statistics)."""
+
+    kernel: KernelScene
+    bvh: BVH
 
 
 def prepare_scene(scene: Scene) -> TraceScene:
@@ -138,24 +91,31 @@ def prepare_scene(scene: Scene) -> TraceScene:
         emit_cdf = np.zeros(0)
         face_light_pdf = np.zeros(len(faces))
 
-    return TraceScene(
-        positions=positions,
-        normals=g.normals,
-        uvs=g.uvs,
-        faces=faces,
-        face_material=face_material,
-        face_normals=g.face_normals,
-        records=g.records,
-        blob=g.blob,
-        emission=np.ascontiguousarray(emission),
-        two_sided=g.two_sided,
-        texels=g.texels,
-        texture_info=g.texture_table,
-        emit_faces=emit_faces,
-        emit_cdf=np.ascontiguousarray(emit_cdf),
-        face_light_pdf=np.ascontiguousarray(face_light_pdf),
-        lights=np.ascontiguousarray(pack_lights(scene.lights)),
-        ambient=np.asarray(ambient_radiance(scene.lights), dtype=np.float64),
-        background=np.broadcast_to(np.asarray(scene.background, dtype=np.float64), 3).copy(),
-        bvh=build_bvh(positions, faces),
+    bvh = build_bvh(positions, faces)
+    c = np.ascontiguousarray
+    f64, i64, i32 = np.float64, np.int64, np.int32
+    kernel = KernelScene(
+        positions=c(positions, f64),
+        normals=c(g.normals, f64),
+        uvs=c(g.uvs, f64),
+        faces=c(faces, i64),
+        face_material=c(face_material, i32),
+        face_normals=c(g.face_normals, f64),
+        records=c(g.records, f64),
+        blob=c(g.blob, f64),
+        emission=c(emission, f64),
+        two_sided=c(g.two_sided, np.bool_),
+        texels=c(g.texels, np.float32),
+        texture_info=c(g.texture_table, i64),
+        emit_faces=c(emit_faces, i32),
+        emit_cdf=c(emit_cdf, f64),
+        face_light_pdf=c(face_light_pdf, f64),
+        lights=c(pack_lights(scene.lights), f64),
+        ambient=c(ambient_radiance(scene.lights), f64),
+        background=np.broadcast_to(np.asarray(scene.background, dtype=f64), 3).copy(),
+        bvh_nodes=bvh.nodes,
+        bvh_links=bvh.links,
+        tri_verts=c(bvh.tri_verts, f64),
+        tri_face=c(bvh.tri_face, i32),
     )
+    return TraceScene(kernel, bvh)

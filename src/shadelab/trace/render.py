@@ -19,7 +19,7 @@ from ..brdf.record import RECORD_SIZE
 from ..errors import ShadelabError
 from ..scene.types import Scene
 from .integrators import PATH, STRATEGIES, WHITTED, path_radiance, whitted_radiance
-from .prepare import TraceScene, kernel_scene, prepare_scene
+from .prepare import TraceScene, prepare_scene
 from .rng import path_key, uniform
 from .surface import camera_ray, camera_record
 
@@ -131,7 +131,7 @@ def render_trace(
 
     started = time.perf_counter()
     ts = prepare_scene(scene) if prepared is None else prepared
-    ks = kernel_scene(ts)
+    ks = ts.kernel
     cam = camera_record(scene.camera)
     integrator = WHITTED if settings.integrator == "whitted" else PATH
     spp = int(settings.spp)
