@@ -7,6 +7,7 @@ import pytest
 import trimesh
 
 from shadelab.trace import brute_force_intersect, build_bvh, embree_intersect, intersect, occluded
+from shadelab.trace.bvh import COUNT, HI, LO, REF, ROW_SLOTS, WIDTH
 from shadelab.trace.surface import offset_origin
 
 HERE = Path(__file__).resolve().parent
@@ -118,30 +119,59 @@ def test_rays_leaving_a_surface_do_not_hit_it_again():
     assert (f[~outward] >= 0).all() and not (f[~outward] == face[~outward]).any()
 
 
-def test_traversal_rows_hold_each_childs_box_rounded_outward(bunny):
+def _row_children(bvh, node):
+    """The binary descendants that the traversal row of interior node ``node`` groups (reference)."""
+    kids = [int(bvh.node_first[node]), int(bvh.node_first[node]) + 1]
+    while len(kids) < WIDTH:
+        inner = [k for k in kids if bvh.node_count[k] == 0]
+        if not inner:
+            break
+        lo, hi = bvh.node_bounds[inner, :3], bvh.node_bounds[inner, 3:]
+        e = hi - lo
+        widest = inner[int(np.argmax(e[:, 0] * e[:, 1] + e[:, 1] * e[:, 2] + e[:, 2] * e[:, 0]))]
+        at = kids.index(widest)
+        kids[at : at + 1] = [int(bvh.node_first[widest])]
+        kids.append(int(bvh.node_first[widest]) + 1)
+    return kids
+
+
+def test_traversal_rows_group_four_children_with_boxes_rounded_outward(bunny):
     bvh = build_bvh(*bunny)
-    inner = np.flatnonzero(bvh.node_count == 0)
-    assert bvh.nodes.shape == (len(inner), 16) and bvh.nodes.ctypes.data % 64 == 0
+    assert bvh.nodes.shape[1] == ROW_SLOTS and bvh.nodes.ctypes.data % 64 == 0
     assert np.shares_memory(bvh.nodes, bvh.links)
-    for c in range(2):
-        child = bvh.node_first[inner] + c
-        box = bvh.nodes[:, 6 * c : 6 * c + 6].astype(np.float64)
-        assert np.all(box[:, :3] <= bvh.node_bounds[child, :3])
-        assert np.all(box[:, 3:] >= bvh.node_bounds[child, 3:])
-        assert np.abs(box - bvh.node_bounds[child]).max() < 1e-6 * np.abs(bvh.node_bounds).max()
-        ref, n = bvh.links[:, 12 + 2 * c], bvh.links[:, 13 + 2 * c]
-        leaf = bvh.node_count[child] > 0
-        np.testing.assert_array_equal(ref < 0, leaf)
-        np.testing.assert_array_equal(-ref[leaf] - 1, bvh.node_first[child][leaf])
-        np.testing.assert_array_equal(n[leaf], bvh.node_count[child][leaf])
-        # an interior child's row is the row of that node
-        np.testing.assert_array_equal(inner[ref[~leaf]], child[~leaf])
+    scale = np.abs(bvh.node_bounds).max()
+    row_node = {0: 0}
+    seen_leaves = 0
+    for row in range(bvh.nodes.shape[0]):
+        kids = _row_children(bvh, row_node[row])
+        for c in range(WIDTH):
+            box = np.array(
+                [bvh.nodes[row, LO + WIDTH * a + c] for a in range(3)]
+                + [bvh.nodes[row, HI + WIDTH * a + c] for a in range(3)],
+                np.float64,
+            )
+            ref, n = int(bvh.links[row, REF + c]), int(bvh.links[row, COUNT + c])
+            if c >= len(kids):  # an empty slot: an inverted box
+                assert np.all(box[:3] == np.inf) and np.all(box[3:] == -np.inf)
+                continue
+            k = kids[c]
+            assert np.all(box[:3] <= bvh.node_bounds[k, :3]) and np.all(box[3:] >= bvh.node_bounds[k, 3:])
+            assert np.abs(box - bvh.node_bounds[k]).max() < 1e-6 * scale
+            if bvh.node_count[k] > 0:
+                assert (ref, n) == (-int(bvh.node_first[k]) - 1, int(bvh.node_count[k]))
+                seen_leaves += 1
+            else:
+                assert n == 0 and ref not in row_node
+                row_node[ref] = k
+    assert len(row_node) == bvh.nodes.shape[0]  # every row is some row's child, the root's excepted
+    assert seen_leaves == int((bvh.node_count > 0).sum())
+    assert bvh.nodes.shape[0] < 0.55 * int((bvh.node_count == 0).sum())  # half the binary interior nodes
 
 
 def test_a_single_triangle_tree_is_hit_and_casts_shadows():
     positions = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     bvh = build_bvh(positions, np.array([[0, 1, 2]]))
-    assert bvh.nodes.shape == (1, 16)  # a root row over the leaf and an empty one
+    assert bvh.nodes.shape == (1, ROW_SLOTS)  # one row: the leaf and three empty slots
     o = np.array([[0.25, 0.25, 1.0], [2.0, 2.0, 1.0]])
     d = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, -1.0]])
     t, f, uv = intersect(bvh, o, d)

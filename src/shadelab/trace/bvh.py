@@ -11,12 +11,15 @@ The build is top-down: at each node the triangle centroids are dropped into ``N_
 each axis, and the split between bins with the lowest surface-area-heuristic cost is taken (or a
 leaf, when that is cheaper).
 
-Traversal reads a second layout of the same tree, made for it (:func:`pack_nodes`): one 64-byte
-row per *interior* node that holds the boxes of both its children (float32, rounded outward) and
-their links. A visit then reads one cache line instead of four places in three arrays, and a leaf
-child is intersected from its parent's row without a visit of its own. The nearer child is visited
-first and a small explicit stack keeps the other, so :func:`closest_hit` and :func:`any_hit` can be
-called from inside other njit kernels.
+Traversal reads a second layout of the same tree, made for it (:func:`pack_nodes`): a 4-wide tree.
+Each binary interior node whose children are not already grouped into a row becomes one 128-byte
+row (two cache lines) of up to four children: its two children, with the interior child of largest
+surface replaced by its two children until four are there. A row holds the four child boxes plane by
+plane (float32, rounded outward) and their links, so a visit tests four boxes from adjacent slots, a
+leaf child is intersected from its parent's row without a visit of its own, and a ray makes about half
+as many visits as in the binary tree. Interior children hit are pushed on a small explicit stack,
+nearest on top, so :func:`closest_hit` and :func:`any_hit` can be called from inside other njit
+kernels.
 """
 
 from __future__ import annotations
@@ -32,6 +35,10 @@ N_BINS = 16
 MAX_LEAF = 8  # a node with more triangles is always split
 COST_TRAVERSAL = 1.0
 COST_TRIANGLE = 1.0
+WIDTH = 4  # children per traversal row
+LO, HI, REF, COUNT = 0, 3 * WIDTH, 6 * WIDTH, 7 * WIDTH  # slot bases in a row (see pack_nodes)
+ROW_SLOTS = 8 * WIDTH
+FAR_X, FAR_Y, FAR_Z = LO + HI, LO + HI + 2 * WIDTH, LO + HI + 4 * WIDTH  # far plane base = FAR_a - near base
 DIR_EPS = 1e-12  # direction components are kept at least this far from 0 so 1/d stays finite
 BIG = 1e30  # "no hit" distance
 
@@ -46,8 +53,8 @@ class BVH:
     tri_verts : (F, 9) float64, per leaf-order slot: v0, e1 = v1 - v0, e2 = v2 - v0 (world, metres)
     tri_face : (F,) int32, the face index of each leaf-order slot
     depth : depth of the deepest leaf (the root is depth 0); traversal stacks need depth + 1 slots
-    nodes, links : (M, 16) float32 and int32 views of one 64-byte-aligned buffer, the traversal
-        layout of the M interior nodes (see :func:`pack_nodes`)
+    nodes, links : (M, ROW_SLOTS) float32 and int32 views of one 64-byte-aligned buffer, the M rows of
+        the 4-wide traversal layout (see :func:`pack_nodes`)
     """
 
     node_bounds: np.ndarray
@@ -61,8 +68,9 @@ class BVH:
 
     @property
     def stack_size(self) -> int:
-        """Entries of the float64 traversal stack (closest_hit keeps node ids and entry distances)."""
-        return 2 * (2 * self.depth + 4)
+        """Entries of the float64 traversal stack: a row pushes at most WIDTH - 1 more than it pops, and
+        closest_hit keeps (row, entry distance) pairs."""
+        return 2 * ((WIDTH - 1) * self.depth + WIDTH)
 
     def arrays(self):
         """The arrays the njit queries take, in their argument order."""
@@ -249,35 +257,91 @@ def _outward_float32(bounds: np.ndarray) -> np.ndarray:
     return out
 
 
-def pack_nodes(bounds: np.ndarray, first: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The traversal layout of a built tree: one row of 16 four-byte slots per interior node.
+@nb.njit(cache=True)
+def _collapse(bounds, first, count):
+    """Group the binary tree into rows of up to WIDTH children (the root's row first).
 
-    Row r (the root is row 0): slots 0-5 the box of child 0 and 6-11 the box of child 1 (float32, rounded
-    outward), then, read as int32, slots 12-13 (ref, n) of child 0 and 14-15 of child 1. ref >= 0 is the
-    row of an interior child; ref < 0 a leaf of the n triangles from slot -ref - 1. A tree that is a
-    single leaf gets a root row whose second child is an empty leaf.
-    Returns (nodes (M, 16) float32, links (M, 16) int32), two views of one 64-byte-aligned buffer.
+    A row starts from an interior node's two children; while it has fewer than WIDTH, the interior
+    child with the largest box surface is replaced by its own two children. Rows are numbered as they
+    are met (depth first). Returns child (R, WIDTH) binary node ids (-1: empty) and child_row
+    (R, WIDTH): the row of each interior child (-1 for leaves and empty slots).
     """
-    interior = np.flatnonzero(count == 0)
-    if interior.size == 0:  # the root is a leaf: put it under a root row beside an empty leaf (row -1)
-        bounds = np.concatenate([bounds[:1], bounds[:1], bounds[:1]])
-        first = np.array([1, first[0], 0], np.int32)
-        count = np.array([0, count[0], 0], np.int32)
-        interior = np.array([0])
-    row_of = np.full(len(count), -1, np.int64)
-    row_of[interior] = np.arange(interior.size)
-    m = interior.size
-    raw = np.empty(m * 16 + 16, np.float32)
+    n = count.shape[0]
+    child = np.full((n, WIDTH), -1, np.int64)
+    child_row = np.full((n, WIDTH), -1, np.int64)
+    row_node = np.empty(n, np.int64)
+    pending = np.empty(n, np.int64)
+    kids = np.empty(WIDTH, np.int64)
+    row_node[0] = 0
+    n_rows = 1
+    pending[0] = 0
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        r = pending[sp]
+        b = row_node[r]
+        kids[0], kids[1] = first[b], first[b] + 1
+        k = 2
+        while k < WIDTH:
+            widest, widest_area = -1, -1.0
+            for q in range(k):
+                c = kids[q]
+                if count[c] == 0:
+                    area = _half_area(
+                        bounds[c, 0], bounds[c, 1], bounds[c, 2], bounds[c, 3], bounds[c, 4], bounds[c, 5]
+                    )
+                    if area > widest_area:
+                        widest, widest_area = q, area
+            if widest < 0:
+                break
+            c = kids[widest]
+            kids[widest], kids[k] = first[c], first[c] + 1
+            k += 1
+        for q in range(k):
+            c = kids[q]
+            child[r, q] = c
+            if count[c] == 0:
+                row_node[n_rows] = c
+                child_row[r, q] = n_rows
+                pending[sp] = n_rows
+                sp += 1
+                n_rows += 1
+    return child[:n_rows].copy(), child_row[:n_rows].copy()
+
+
+def pack_nodes(bounds: np.ndarray, first: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The traversal layout of a built tree: rows of WIDTH children, ROW_SLOTS four-byte slots each.
+
+    Row r (the root's is row 0) holds, for its children c = 0..WIDTH-1, the boxes as planes in
+    structure-of-arrays order (float32, rounded outward): slot LO + WIDTH a + c is the min and
+    HI + WIDTH a + c the max along axis a; then, read as int32, REF + c the child's link and COUNT + c
+    its triangle count. A link >= 0 is the row of an interior child; < 0 a leaf of ``count``
+    triangles from slot -link - 1. An empty slot has an inverted box (min +inf, max -inf) that no ray
+    enters. Returns (nodes (M, ROW_SLOTS) float32, links (M, ROW_SLOTS) int32), two views of one
+    64-byte-aligned buffer.
+    """
+    if count[0] > 0:  # the root is a leaf: one row with the leaf in slot 0
+        child = np.full((1, WIDTH), -1, np.int64)
+        child[0, 0] = 0
+        child_row = np.full((1, WIDTH), -1, np.int64)
+    else:
+        child, child_row = _collapse(bounds, first.astype(np.int64), count.astype(np.int64))
+    m = child.shape[0]
+    raw = np.empty(m * ROW_SLOTS + 16, np.float32)
     skip = (-raw.ctypes.data % 64) // 4  # start the rows on a cache-line boundary
-    nodes = raw[skip : skip + m * 16].reshape(m, 16)
+    nodes = raw[skip : skip + m * ROW_SLOTS].reshape(m, ROW_SLOTS)
     links = nodes.view(np.int32)
     boxes = _outward_float32(bounds)
-    for c in range(2):
-        child = first[interior] + c
-        nodes[:, 6 * c : 6 * c + 6] = boxes[child]
-        leaf = count[child] > 0
-        links[:, 12 + 2 * c] = np.where(leaf, -first[child].astype(np.int64) - 1, row_of[child])
-        links[:, 13 + 2 * c] = np.where(leaf, count[child], 0)
+    for c in range(WIDTH):
+        node = child[:, c]
+        present = node >= 0
+        node = np.maximum(node, 0)
+        for a in range(3):
+            nodes[:, LO + WIDTH * a + c] = np.where(present, boxes[node, a], np.inf)
+            nodes[:, HI + WIDTH * a + c] = np.where(present, boxes[node, 3 + a], -np.inf)
+        leaf = present & (count[node] > 0)
+        links[:, REF + c] = np.where(leaf, -first[node].astype(np.int64) - 1, child_row[:, c])
+        links[:, COUNT + c] = np.where(leaf, count[node], 0)
     return nodes, links
 
 
@@ -291,24 +355,29 @@ def safe_inverse(d):
 
 @nb.njit(**JIT, inline="always")
 def near_planes(ix, iy, iz):
-    """Row slots of the planes a ray with inverse direction i meets first in a child box: per axis the
-    min side where i >= 0, else the max side (the far planes are the other three, slot + 3 or - 3)."""
-    return 0 if ix >= 0.0 else 3, 1 if iy >= 0.0 else 4, 2 if iz >= 0.0 else 5
+    """Slot bases of the planes a ray with inverse direction i meets first in a child box: per axis the
+    min planes where i >= 0, else the max planes. The far planes' bases are FAR_X - near[0] and so on."""
+    return (
+        LO if ix >= 0.0 else HI,
+        LO + WIDTH if iy >= 0.0 else HI + WIDTH,
+        LO + 2 * WIDTH if iz >= 0.0 else HI + 2 * WIDTH,
+    )
 
 
 @nb.njit(**JIT, inline="always")
-def child_entry(nodes, row, c, near, ox, oy, oz, ix, iy, iz, t_max):
-    """Entry distance of the ray (origin o, inverse direction i, near planes ``near`` from
-    :func:`near_planes`) into the box of child c (0 or 1) of interior row ``row``, BIG when it misses the
-    box before t_max."""
-    k = 6 * c
-    nx, ny, nz = k + near[0], k + near[1], k + near[2]
+def child_entry(nodes, row, c, near, oi, i, t_max):
+    """Entry distance of the ray into the box of child c of ``row``, BIG when it misses the box before
+    t_max. near : from :func:`near_planes`; oi : (ox ix, oy iy, oz iz); i : the inverse direction. A
+    plane p is met at p i - o i (one fused multiply-add; the boxes are padded against its rounding)."""
+    nx, ny, nz = near[0] + c, near[1] + c, near[2] + c
+    fx, fy, fz = FAR_X - near[0] + c, FAR_Y - near[1] + c, FAR_Z - near[2] + c
     t_near = max(
-        max((nodes[row, nx] - ox) * ix, (nodes[row, ny] - oy) * iy), max((nodes[row, nz] - oz) * iz, 0.0)
+        max(nodes[row, nx] * i[0] - oi[0], nodes[row, ny] * i[1] - oi[1]),
+        max(nodes[row, nz] * i[2] - oi[2], 0.0),
     )
-    fx, fy, fz = 2 * k + 3 - nx, 2 * k + 5 - ny, 2 * k + 7 - nz
     t_far = min(
-        min((nodes[row, fx] - ox) * ix, (nodes[row, fy] - oy) * iy), min((nodes[row, fz] - oz) * iz, t_max)
+        min(nodes[row, fx] * i[0] - oi[0], nodes[row, fy] * i[1] - oi[1]),
+        min(nodes[row, fz] * i[2] - oi[2], t_max),
     )
     if t_near <= t_far:
         return t_near
@@ -354,8 +423,9 @@ def closest_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
         (row, entry distance); a row number is exact in float64 up to 2^53 rows.
     Returns (slot, t, u, v): the leaf-order triangle slot (-1 on a miss) and barycentrics.
     """
-    ix, iy, iz = safe_inverse(dx), safe_inverse(dy), safe_inverse(dz)
-    near = near_planes(ix, iy, iz)
+    i = (safe_inverse(dx), safe_inverse(dy), safe_inverse(dz))
+    oi = (ox * i[0], oy * i[1], oz * i[2])
+    near = near_planes(i[0], i[1], i[2])
     best_t = t_max
     best_slot = -1
     best_u = 0.0
@@ -363,40 +433,28 @@ def closest_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
     row = 0
     sp = 0
     while True:
-        t0 = child_entry(nodes, row, 0, near, ox, oy, oz, ix, iy, iz, best_t)
-        t1 = child_entry(nodes, row, 1, near, ox, oy, oz, ix, iy, iz, best_t)
-        ref0, ref1 = links[row, 12], links[row, 14]
-        if ref0 < 0 and t0 < BIG:
-            f = -ref0 - 1
-            for s in range(f, f + links[row, 13]):
-                t, u, v = ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, best_t)
-                if t < best_t:
-                    best_t, best_slot, best_u, best_v = t, s, u, v
-        if ref1 < 0 and t1 < BIG:
-            f = -ref1 - 1
-            for s in range(f, f + links[row, 15]):
-                t, u, v = ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, best_t)
-                if t < best_t:
-                    best_t, best_slot, best_u, best_v = t, s, u, v
-        go0 = ref0 >= 0 and t0 < BIG and t0 <= best_t
-        go1 = ref1 >= 0 and t1 < BIG and t1 <= best_t
-        if go0 and go1:
-            if t0 <= t1:
-                row = ref0
-                stack[sp] = ref1
-                stack[sp + 1] = t1
-            else:
-                row = ref1
-                stack[sp] = ref0
-                stack[sp + 1] = t0
+        pushed = sp
+        for c in range(WIDTH):
+            entry = child_entry(nodes, row, c, near, oi, i, best_t)
+            if entry >= BIG:
+                continue
+            ref = links[row, REF + c]
+            if ref < 0:  # a leaf: its triangles now, which may shorten best_t for the next children
+                f = -ref - 1
+                for s in range(f, f + links[row, COUNT + c]):
+                    t, u, v = ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, best_t)
+                    if t < best_t:
+                        best_t, best_slot, best_u, best_v = t, s, u, v
+                continue
+            # push the interior child, keeping this row's pushes sorted with the nearest on top
+            k = sp
+            while k > pushed and stack[k - 1] < entry:
+                stack[k] = stack[k - 2]
+                stack[k + 1] = stack[k - 1]
+                k -= 2
+            stack[k] = ref
+            stack[k + 1] = entry
             sp += 2
-            continue
-        if go0:
-            row = ref0
-            continue
-        if go1:
-            row = ref1
-            continue
         # pop the next row the ray enters before the current closest hit
         found = False
         while sp > 0:
@@ -413,35 +471,24 @@ def closest_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
 @nb.njit(**JIT, inline="always")
 def any_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
     """True when anything blocks the ray o + t d for 0 < t < t_max (a shadow query)."""
-    ix, iy, iz = safe_inverse(dx), safe_inverse(dy), safe_inverse(dz)
-    near = near_planes(ix, iy, iz)
+    i = (safe_inverse(dx), safe_inverse(dy), safe_inverse(dz))
+    oi = (ox * i[0], oy * i[1], oz * i[2])
+    near = near_planes(i[0], i[1], i[2])
     row = 0
     sp = 0
     while True:
-        t0 = child_entry(nodes, row, 0, near, ox, oy, oz, ix, iy, iz, t_max)
-        t1 = child_entry(nodes, row, 1, near, ox, oy, oz, ix, iy, iz, t_max)
-        ref0, ref1 = links[row, 12], links[row, 14]
-        if ref0 < 0 and t0 < BIG:
-            f = -ref0 - 1
-            for s in range(f, f + links[row, 13]):
-                if ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max)[0] < t_max:
-                    return True
-        if ref1 < 0 and t1 < BIG:
-            f = -ref1 - 1
-            for s in range(f, f + links[row, 15]):
-                if ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max)[0] < t_max:
-                    return True
-        go0 = ref0 >= 0 and t0 < BIG
-        go1 = ref1 >= 0 and t1 < BIG
-        if go0:
-            row = ref0
-            if go1:
-                stack[sp] = ref1
-                sp += 1
-            continue
-        if go1:
-            row = ref1
-            continue
+        for c in range(WIDTH):
+            if child_entry(nodes, row, c, near, oi, i, t_max) >= BIG:
+                continue
+            ref = links[row, REF + c]
+            if ref < 0:
+                f = -ref - 1
+                for s in range(f, f + links[row, COUNT + c]):
+                    if ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max)[0] < t_max:
+                        return True
+                continue
+            stack[sp] = ref
+            sp += 1
         if sp == 0:
             return False
         sp -= 1
