@@ -17,9 +17,9 @@ row (two cache lines) of up to four children: its two children, with the interio
 surface replaced by its two children until four are there. A row holds the four child boxes plane by
 plane (float32, rounded outward) and their links, so a visit tests four boxes from adjacent slots, a
 leaf child is intersected from its parent's row without a visit of its own, and a ray makes about half
-as many visits as in the binary tree. Interior children hit are pushed on a small explicit stack,
-nearest on top, so :func:`closest_hit` and :func:`any_hit` can be called from inside other njit
-kernels.
+as many visits as in the binary tree. The nearest interior child the ray enters is visited next and
+the others are pushed on a small explicit stack, so :func:`closest_hit` and :func:`any_hit` can be
+called from inside other njit kernels.
 """
 
 from __future__ import annotations
@@ -433,7 +433,7 @@ def closest_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
     row = 0
     sp = 0
     while True:
-        pushed = sp
+        near_row, near_t = -1, BIG  # the nearest interior child, visited next; the others are pushed
         for c in range(WIDTH):
             entry = child_entry(nodes, row, c, near, oi, i, best_t)
             if entry >= BIG:
@@ -446,15 +446,15 @@ def closest_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
                     if t < best_t:
                         best_t, best_slot, best_u, best_v = t, s, u, v
                 continue
-            # push the interior child, keeping this row's pushes sorted with the nearest on top
-            k = sp
-            while k > pushed and stack[k - 1] < entry:
-                stack[k] = stack[k - 2]
-                stack[k + 1] = stack[k - 1]
-                k -= 2
-            stack[k] = ref
-            stack[k + 1] = entry
-            sp += 2
+            if entry < near_t:
+                ref, entry, near_row, near_t = near_row, near_t, ref, entry
+            if ref >= 0:
+                stack[sp] = ref
+                stack[sp + 1] = entry
+                sp += 2
+        if near_row >= 0 and near_t <= best_t:
+            row = near_row
+            continue
         # pop the next row the ray enters before the current closest hit
         found = False
         while sp > 0:
