@@ -7,7 +7,8 @@
 Prints the render time after a first (compiling) run, samples per second, the RMSE against a
 high-sample reference image (cached under benchmarks/.cache/; rendered by Mitsuba's LLVM variant when
 available, else by shadelab), and the cost ratio of the box plus a 1.3M-triangle icosphere (subdivisions
-8) over the plain box. Mitsuba runs with a box pixel filter so that both estimate the same image.
+8) over the plain box, with Mitsuba's own ratio for the same icosphere in its box when it is installed.
+Mitsuba runs with a box pixel filter so that both estimate the same image.
 Peer figures (Mitsuba 3.9 LLVM): ~1.06 s, scalar ~3.1 s, RMSE 0.025 against its own 8192-spp image.
 """
 
@@ -104,6 +105,47 @@ def mitsuba_render(mi, variant: str, resolution: int, spp: int, max_depth: int, 
         image = np.array(mi.render(scene, spp=spp, seed=seed))
         times.append(time.perf_counter() - t0)
     return image[..., :3].astype(np.float32), times[-1]
+
+
+def mitsuba_scale_ratio(mi, args, pairs: int) -> tuple[np.ndarray, float, float] | None:
+    """Mitsuba LLVM's own cost of the same addition: its Cornell box (the same [-1, 1] box as ours) with the
+    icosphere of :func:`with_icosphere` (same centre and radius, white), over the plain box. Returns the
+    ratios of alternating pairs and the median seconds of each scene, or None without the LLVM variant."""
+    import tempfile
+
+    import trimesh
+
+    if "llvm_ad_rgb" not in mi.variants():
+        return None
+    mi.set_variant("llvm_ad_rgb")
+
+    def load(with_sphere: bool, folder: str):
+        d = mi.cornell_box()
+        d["sensor"]["film"]["width"] = d["sensor"]["film"]["height"] = args.resolution
+        d["sensor"]["film"]["rfilter"] = {"type": "box"}
+        d["sensor"]["sampler"]["sample_count"] = args.spp
+        d["integrator"]["max_depth"] = args.max_depth
+        if with_sphere:
+            sphere = trimesh.creation.icosphere(subdivisions=8, radius=0.3)
+            sphere.vertices += np.array([0.33, -0.1, 0.38])
+            path = os.path.join(folder, "icosphere.ply")
+            sphere.export(path)
+            d["icosphere"] = {"type": "ply", "filename": path, "bsdf": {"type": "ref", "id": "white"}}
+        return mi.load_dict(d)
+
+    def seconds(scene) -> float:
+        t0 = time.perf_counter()
+        np.array(mi.render(scene, spp=args.spp))
+        return time.perf_counter() - t0
+
+    with tempfile.TemporaryDirectory() as folder:
+        box, big = load(False, folder), load(True, folder)
+        seconds(box), seconds(big)  # compile both kernels first
+        box_times, big_times = [], []
+        for _ in range(pairs):
+            box_times.append(seconds(box))
+            big_times.append(seconds(big))
+    return np.array(big_times) / np.array(box_times), float(np.median(box_times)), float(np.median(big_times))
 
 
 def reference_image(args, mi):
@@ -221,6 +263,13 @@ def main(argv=None) -> int:
             f"ratio {np.median(ratios):.2f} (pairs {', '.join(f'{r:.2f}' for r in ratios)}; "
             f"with the prep: {(big_render + t_prepare) / seconds:.2f})"
         )
+        theirs = mitsuba_scale_ratio(mi, args, max(args.repeats, 3)) if mi is not None else None
+        if theirs is not None:
+            ratios, box_s, big_s = theirs
+            print(
+                f"mitsuba llvm_ad_rgb, the same icosphere in its box: {big_s:.3f} s vs {box_s:.3f} s: "
+                f"ratio {np.median(ratios):.2f} (pairs {', '.join(f'{r:.2f}' for r in ratios)})"
+            )
     return 0
 
 
