@@ -9,10 +9,12 @@ cannot be interrupted) ends the render with the samples finished so far.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
+from numba.core.errors import NumbaPerformanceWarning
 
 from ..brdf.jit import PARALLEL_JIT
 from ..brdf.record import RECORD_SIZE
@@ -22,6 +24,8 @@ from .integrators import PATH, STRATEGIES, WHITTED, path_radiance, whitted_radia
 from .prepare import TraceScene, prepare_scene
 from .rng import path_key, uniform
 from .surface import camera_ray, camera_record
+
+NO_PARALLEL_LOOP = "(?s).*parallel=True.*no transformation for parallel execution"  # see render_row
 
 
 @dataclass(frozen=True)
@@ -44,6 +48,58 @@ class TraceResult:
     normal: np.ndarray | None = None
     interrupted: bool = False
     seconds: float = 0.0
+
+
+@nb.njit(**PARALLEL_JIT)
+def render_row(
+    ks,
+    cam,
+    width,
+    height,
+    y,
+    integrator,
+    max_depth,
+    rr_depth,
+    strategy,
+    seed,
+    stack_size,
+    s_begin,
+    s_end,
+    acc,
+    acc2,
+    acc_albedo,
+    acc_normal,
+):
+    """Add samples s_begin .. s_end - 1 of every pixel of row y to the accumulators (see render_pass).
+
+    A function of its own, called once per row, rather than the body of render_pass's parallel loop:
+    Numba's parallel-loop passes then see a few lines instead of the whole inlined integrator, which
+    cut the first compilation of a render from 207 s to 89 s (2 cores). It has no parallel loop, yet
+    it is compiled with ``parallel=True``: as a plain njit function the same code ran 1.45x slower
+    (3.44 against 2.37 s for the Cornell box, 1.6x on one thread; its arrays allocated inside or not,
+    reference counting on or off). Numba then warns that nothing was parallelised; render_trace
+    silences that one warning.
+    """
+    stack = np.empty(stack_size)
+    scratch = np.empty(RECORD_SIZE + 1)  # see surface.material_record
+    scratch[RECORD_SIZE] = -1.0
+    for x in range(width):
+        pixel = y * width + x
+        for s in range(s_begin, s_end):
+            key = path_key(seed, pixel, s)
+            o, d = camera_ray(cam, width, height, x, y, uniform(key, 0), uniform(key, 1))
+            if integrator == WHITTED:
+                c, a, n = whitted_radiance(ks, stack, scratch, key, o, d, max_depth)
+            else:
+                c, a, n = path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy)
+            for j in range(3):
+                v = c[j]
+                if not (v >= 0.0 and v < 1e30):  # NaN / inf / negative samples are dropped
+                    v = 0.0
+                acc[y, x, j] += v
+                acc2[y, x, j] += v * v
+                acc_albedo[y, x, j] += a[j]
+                acc_normal[y, x, j] += n[j]
 
 
 @nb.njit(**PARALLEL_JIT)
@@ -75,26 +131,25 @@ def render_pass(
             break
     for k in nb.prange(height):
         y = (k * step) % height  # interleave rows so both halves of the image share the threads
-        stack = np.empty(stack_size)
-        scratch = np.empty(RECORD_SIZE + 1)  # see surface.material_record
-        scratch[RECORD_SIZE] = -1.0
-        for x in range(width):
-            pixel = y * width + x
-            for s in range(s_begin, s_end):
-                key = path_key(seed, pixel, s)
-                o, d = camera_ray(cam, width, height, x, y, uniform(key, 0), uniform(key, 1))
-                if integrator == WHITTED:
-                    c, a, n = whitted_radiance(ks, stack, scratch, key, o, d, max_depth)
-                else:
-                    c, a, n = path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy)
-                for j in range(3):
-                    v = c[j]
-                    if not (v >= 0.0 and v < 1e30):  # NaN / inf / negative samples are dropped
-                        v = 0.0
-                    acc[y, x, j] += v
-                    acc2[y, x, j] += v * v
-                    acc_albedo[y, x, j] += a[j]
-                    acc_normal[y, x, j] += n[j]
+        render_row(
+            ks,
+            cam,
+            width,
+            height,
+            y,
+            integrator,
+            max_depth,
+            rr_depth,
+            strategy,
+            seed,
+            stack_size,
+            s_begin,
+            s_end,
+            acc,
+            acc2,
+            acc_albedo,
+            acc_normal,
+        )
     done[0] = s_end
 
 
@@ -148,25 +203,27 @@ def render_trace(
             t0 = time.perf_counter()
             s_begin = int(done[0])
             s_end = min(spp, s_begin + batch)
-            render_pass(
-                ks,
-                cam,
-                width,
-                height,
-                integrator,
-                int(settings.max_depth),
-                int(settings.rr_depth),
-                STRATEGIES[strategy],
-                int(settings.seed) & 0xFFFFFFFFFFFF,
-                ts.bvh.stack_size,
-                s_begin,
-                s_end,
-                acc,
-                acc2,
-                acc_albedo,
-                acc_normal,
-                done,
-            )
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", NO_PARALLEL_LOOP, NumbaPerformanceWarning)
+                render_pass(
+                    ks,
+                    cam,
+                    width,
+                    height,
+                    integrator,
+                    int(settings.max_depth),
+                    int(settings.rr_depth),
+                    STRATEGIES[strategy],
+                    int(settings.seed) & 0xFFFFFFFFFFFF,
+                    ts.bvh.stack_size,
+                    s_begin,
+                    s_end,
+                    acc,
+                    acc2,
+                    acc_albedo,
+                    acc_normal,
+                    done,
+                )
             if bar is not None:
                 bar.update((s_end - s_begin) * width * height)
             elapsed = time.perf_counter() - t0
