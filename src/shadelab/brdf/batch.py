@@ -10,14 +10,14 @@ import numba as nb
 import numpy as np
 
 from . import record as R
-from .jit import JIT, PARALLEL_JIT
+from .jit import JIT, PARALLEL_JIT, SERIAL_PARALLEL_JIT
 from .kernels import brdf_eval, brdf_pdf, brdf_sample
 from .lambert import lambert_eval
 
 CHUNK = 4096  # pairs per parallel task: long enough for a vector loop, short enough to share the threads
 
 
-@nb.njit(**JIT)
+@nb.njit(**SERIAL_PARALLEL_JIT)
 def eval_rows(rec, blob, wi, wo, out, lo, hi):
     """The reference path: out = f_r(wi, wo) for pairs lo .. hi - 1 through the dispatching kernel.
     wi, wo, out: (3 N,) flat views of (N, 3) arrays."""
@@ -28,7 +28,7 @@ def eval_rows(rec, blob, wi, wo, out, lo, hi):
         out[3 * k], out[3 * k + 1], out[3 * k + 2] = r, g, b
 
 
-@nb.njit(**JIT)
+@nb.njit(**JIT)  # SERIAL_PARALLEL_JIT made this vectorised loop 7% slower
 def _lambert_rows(rec, wi, wo, out, lo, hi):
     """eval_rows for a Lambert record: the model test hoisted out of the loop, which LLVM then vectorises."""
     for k in range(lo, hi):

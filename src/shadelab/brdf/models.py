@@ -6,6 +6,7 @@ import numpy as np
 
 from . import batch
 from . import record as R
+from .jit import quiet_serial_parallel
 
 
 class BRDF:
@@ -37,7 +38,8 @@ class BRDF:
         b, lead_b = batch.as_dirs(wo)
         a, b = np.broadcast_arrays(a, b)
         out = np.empty((a.shape[0], 3))
-        batch.eval_batch(self.record, self._blob(), np.ascontiguousarray(a), np.ascontiguousarray(b), out)
+        with quiet_serial_parallel():
+            batch.eval_batch(self.record, self._blob(), np.ascontiguousarray(a), np.ascontiguousarray(b), out)
         return out.reshape(np.broadcast_shapes(lead, lead_b) + (3,))
 
     def sample(self, wo, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -9,14 +9,12 @@ cannot be interrupted) ends the render with the samples finished so far.
 from __future__ import annotations
 
 import time
-import warnings
 from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
-from numba.core.errors import NumbaPerformanceWarning
 
-from ..brdf.jit import PARALLEL_JIT
+from ..brdf.jit import PARALLEL_JIT, SERIAL_PARALLEL_JIT, quiet_serial_parallel
 from ..brdf.record import RECORD_SIZE
 from ..errors import ShadelabError
 from ..scene.types import Scene
@@ -24,8 +22,6 @@ from .integrators import PATH, STRATEGIES, WHITTED, path_radiance, whitted_radia
 from .prepare import TraceScene, prepare_scene
 from .rng import path_key, uniform
 from .surface import camera_ray, camera_record
-
-NO_PARALLEL_LOOP = "(?s).*parallel=True.*no transformation for parallel execution"  # see render_row
 
 
 @dataclass(frozen=True)
@@ -50,7 +46,7 @@ class TraceResult:
     seconds: float = 0.0
 
 
-@nb.njit(**PARALLEL_JIT)
+@nb.njit(**SERIAL_PARALLEL_JIT)
 def render_row(
     ks,
     cam,
@@ -77,8 +73,7 @@ def render_row(
     cut the first compilation of a render from 207 s to 89 s (2 cores). It has no parallel loop, yet
     it is compiled with ``parallel=True``: as a plain njit function the same code ran 1.45x slower
     (3.44 against 2.37 s for the Cornell box, 1.6x on one thread; its arrays allocated inside or not,
-    reference counting on or off). Numba then warns that nothing was parallelised; render_trace
-    silences that one warning.
+    reference counting on or off); see ``shadelab.brdf.jit.SERIAL_PARALLEL_JIT``.
     """
     stack = np.empty(stack_size)
     scratch = np.empty(RECORD_SIZE + 1)  # see surface.material_record
@@ -203,8 +198,7 @@ def render_trace(
             t0 = time.perf_counter()
             s_begin = int(done[0])
             s_end = min(spp, s_begin + batch)
-            with warnings.catch_warnings():
-                warnings.filterwarnings("ignore", NO_PARALLEL_LOOP, NumbaPerformanceWarning)
+            with quiet_serial_parallel():
                 render_pass(
                     ks,
                     cam,
