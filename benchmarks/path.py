@@ -46,18 +46,28 @@ def cornell_scene(resolution: int, spp: int, max_depth: int, seed: int = 0):
     )
 
 
-def with_icosphere(scene, subdivisions: int = 8):
-    """The box plus a white icosphere (20 4^s triangles) resting on the small box."""
+ICOSPHERE_CENTRE = (0.33, -0.1, 0.38)  # resting on the small box (the same [-1, 1] box as Mitsuba's)
+ICOSPHERE_RADIUS = 0.3
+
+
+def icosphere(subdivisions: int = 8):
+    """The scale test's icosphere (20 4^s triangles) in place, as a trimesh."""
     import trimesh
 
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=ICOSPHERE_RADIUS)
+    sphere.vertices += np.array(ICOSPHERE_CENTRE)
+    return sphere
+
+
+def with_icosphere(scene, subdivisions: int = 8):
+    """The box plus a white icosphere (20 4^s triangles) resting on the small box."""
     from shadelab.scene.types import Mesh
 
-    sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=0.3)
-    centre = np.array([0.33, -0.1, 0.38])
+    sphere = icosphere(subdivisions)
     white = next(i for i, m in enumerate(scene.materials) if m.name == "white")
     mesh = Mesh(
         "icosphere",
-        np.asarray(sphere.vertices) + centre,
+        np.asarray(sphere.vertices),
         np.asarray(sphere.vertex_normals),
         np.asarray(sphere.faces),
         np.full(len(sphere.faces), white, np.int32),
@@ -89,16 +99,22 @@ def mitsuba_module():
     return mi
 
 
-def mitsuba_render(mi, variant: str, resolution: int, spp: int, max_depth: int, seed: int = 0):
-    """(image (H, W, 3) float32, seconds of the second of two renders) for Mitsuba's own Cornell box."""
-    mi.set_variant(variant)
+def mitsuba_cornell(mi, resolution: int, spp: int, max_depth: int) -> dict:
+    """Mitsuba's own Cornell box as a scene dict, set up like ours (box pixel filter) for the current
+    variant."""
     scene_dict = mi.cornell_box()
     scene_dict["sensor"]["film"]["width"] = resolution
     scene_dict["sensor"]["film"]["height"] = resolution
     scene_dict["sensor"]["film"]["rfilter"] = {"type": "box"}
     scene_dict["sensor"]["sampler"]["sample_count"] = spp
     scene_dict["integrator"]["max_depth"] = max_depth
-    scene = mi.load_dict(scene_dict)
+    return scene_dict
+
+
+def mitsuba_render(mi, variant: str, resolution: int, spp: int, max_depth: int, seed: int = 0):
+    """(image (H, W, 3) float32, seconds of the second of two renders) for Mitsuba's own Cornell box."""
+    mi.set_variant(variant)
+    scene = mi.load_dict(mitsuba_cornell(mi, resolution, spp, max_depth))
     times = []
     for _ in range(2):
         t0 = time.perf_counter()
@@ -113,23 +129,15 @@ def mitsuba_scale_ratio(mi, args, pairs: int) -> tuple[np.ndarray, float, float]
     ratios of alternating pairs and the median seconds of each scene, or None without the LLVM variant."""
     import tempfile
 
-    import trimesh
-
     if "llvm_ad_rgb" not in mi.variants():
         return None
     mi.set_variant("llvm_ad_rgb")
 
     def load(with_sphere: bool, folder: str):
-        d = mi.cornell_box()
-        d["sensor"]["film"]["width"] = d["sensor"]["film"]["height"] = args.resolution
-        d["sensor"]["film"]["rfilter"] = {"type": "box"}
-        d["sensor"]["sampler"]["sample_count"] = args.spp
-        d["integrator"]["max_depth"] = args.max_depth
+        d = mitsuba_cornell(mi, args.resolution, args.spp, args.max_depth)
         if with_sphere:
-            sphere = trimesh.creation.icosphere(subdivisions=8, radius=0.3)
-            sphere.vertices += np.array([0.33, -0.1, 0.38])
             path = os.path.join(folder, "icosphere.ply")
-            sphere.export(path)
+            icosphere().export(path)
             d["icosphere"] = {"type": "ply", "filename": path, "bsdf": {"type": "ref", "id": "white"}}
         return mi.load_dict(d)
 

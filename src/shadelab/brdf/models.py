@@ -6,7 +6,7 @@ import numpy as np
 
 from . import batch
 from . import record as R
-from .jit import quiet_serial_parallel
+from .jit import quiet_first_call
 
 
 class BRDF:
@@ -38,7 +38,7 @@ class BRDF:
         b, lead_b = batch.as_dirs(wo)
         a, b = np.broadcast_arrays(a, b)
         out = np.empty((a.shape[0], 3))
-        with quiet_serial_parallel():
+        with quiet_first_call(batch.eval_batch):
             batch.eval_batch(self.record, self._blob(), np.ascontiguousarray(a), np.ascontiguousarray(b), out)
         return out.reshape(np.broadcast_shapes(lead, lead_b) + (3,))
 

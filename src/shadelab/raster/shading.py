@@ -185,17 +185,17 @@ def _textured_record(scratch, m, u, v, records, texture_info, texels):
 
 
 @nb.njit(**JIT)
-def _light_point(rec, rec0, textured, blob, lights, env, p, n, g, out, row):
+def _light_point(rec, rec0, textured, blob, lights, ambient, env, p, n, g, out, row):
     """Light one shading point and store (L, L0) in out[row, 0:6]; returns 1 (one point lit).
 
     The reflected radiance is affine in each channel of the base colour, L(t c) = L0 + t (L(c) - L0)
     with L0 = L(0), so lighting evaluated at a vertex or centroid can still be modulated by the texel t
     of every sample. L0 (from rec0: the record with a zero base colour) is only evaluated when
     ``textured``, else stored as 0. p, n, g : point, shading and geometric normal (world, unit normals);
-    blob, lights : the thread's (see :func:`thread_arrays`); env : the rest of :class:`LightingInputs`.
+    blob, lights, ambient : the thread's (see :func:`thread_arrays`); env : the rest of
+    :class:`LightingInputs`.
     """
     v = view_direction(p[0], p[1], p[2], env.camera, env.orthographic)
-    ambient = env.ambient
     r, gr, b = local_illumination(rec, blob, lights, ambient, env, p, n, g, v)
     out[row, 0], out[row, 1], out[row, 2] = r, gr, b
     r, gr, b = (0.0, 0.0, 0.0)
@@ -237,7 +237,7 @@ def shade_faces(mode, visible, surf, env, corner_point, face_side, face_light, p
     n_faces = faces.shape[0]
     lit = np.zeros(ROW_GROUPS, dtype=np.int64)
     for c in nb.prange(ROW_GROUPS):
-        blob, lights, _ambient = thread_arrays(env)
+        blob, lights, ambient = thread_arrays(env)
         local_records, local_records0 = surf.records.copy(), surf.records0.copy()
         count = 0
         for f in range(c * n_faces // ROW_GROUPS, (c + 1) * n_faces // ROW_GROUPS):
@@ -265,7 +265,7 @@ def shade_faces(mode, visible, surf, env, corner_point, face_side, face_light, p
             sign = -1.0 if not front and surf.records[m, R.MODEL] != R.DIELECTRIC else 1.0
             g = (sign * gx, sign * gy, sign * gz)
             rec, rec0, textured = local_records[m], local_records0[m], surf.texture_info[m, 1] > 0
-            count += _light_point(rec, rec0, textured, blob, lights, env, q, g, g, face_light, f)
+            count += _light_point(rec, rec0, textured, blob, lights, ambient, env, q, g, g, face_light, f)
         lit[c] = count
     return lit.sum()
 
@@ -283,7 +283,7 @@ def shade_points(point_needed, point_vertex, point_material, surf, env, front_li
     n_points = point_vertex.shape[0]
     lit = np.zeros(ROW_GROUPS, dtype=np.int64)
     for c in nb.prange(ROW_GROUPS):
-        blob, lights, _ambient = thread_arrays(env)
+        blob, lights, ambient = thread_arrays(env)
         local_records, local_records0 = surf.records.copy(), surf.records0.copy()
         count = 0
         for s in range(c * n_points // ROW_GROUPS, (c + 1) * n_points // ROW_GROUPS):
@@ -299,7 +299,7 @@ def shade_points(point_needed, point_vertex, point_material, surf, env, front_li
                 if side == 1 and surf.records[m, R.MODEL] != R.DIELECTRIC:
                     n = (-n[0], -n[1], -n[2])
                 out = front_light if side == 0 else back_light
-                count += _light_point(rec, rec0, textured, blob, lights, env, p, n, n, out, s)
+                count += _light_point(rec, rec0, textured, blob, lights, ambient, env, p, n, n, out, s)
         lit[c] = count
     return lit.sum()
 

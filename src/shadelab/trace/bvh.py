@@ -52,7 +52,7 @@ class BVH:
     node_count : (N,) int32, 0 for interior nodes, number of triangles for leaves
     tri_verts : (F, 9) float64, per leaf-order slot: v0, e1 = v1 - v0, e2 = v2 - v0 (world, metres)
     tri_face : (F,) int32, the face index of each leaf-order slot
-    depth : depth of the deepest leaf (the root is depth 0); traversal stacks need depth + 1 slots
+    depth : depth of the deepest leaf (the root is depth 0); it sizes the traversal stack (stack_size)
     nodes, links : (M, ROW_SLOTS) float32 and int32 views of one 64-byte-aligned buffer, the M rows of
         the 4-wide traversal layout (see :func:`pack_nodes`)
     """

@@ -131,7 +131,6 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
         if depth + 1 >= depth_limit:
             break
         base = 2 + DIMS_PER_VERTEX * depth
-        light_u = (uniform(key, base), uniform(key, base + 1), uniform(key, base + 2))
         if rec[R.IS_DELTA] == 0.0:
             if ks.lights.shape[0] > 0:
                 dr, dg, db = point_lights(ks, stack, rec, p, ng, frame, wo_local)
@@ -139,6 +138,7 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
                 lg += tg * dg
                 lb += tb * db
             if has_emitters and strategy != STRATEGY_BRDF:
+                light_u = (uniform(key, base), uniform(key, base + 1), uniform(key, base + 2))
                 c, pdf_light, pdf_brdf = area_light_sample(ks, stack, rec, p, ng, frame, wo_local, light_u)
                 w = power_heuristic(pdf_light, pdf_brdf) if strategy == STRATEGY_MIS else 1.0
                 lr += tr * c[0] * w
@@ -203,10 +203,10 @@ def whitted_radiance(ks, stack, scratch, key, o, d, max_depth):
         if depth + 1 >= depth_limit:
             break
         base = 2 + DIMS_PER_VERTEX * depth
-        light_u = (uniform(key, base), uniform(key, base + 1), uniform(key, base + 2))
         if rec[R.IS_DELTA] == 0.0:
             dr, dg, db = point_lights(ks, stack, rec, p, ng, frame, wo_local)
             if has_emitters:
+                light_u = (uniform(key, base), uniform(key, base + 1), uniform(key, base + 2))
                 c, pdf_light, pdf_brdf = area_light_sample(ks, stack, rec, p, ng, frame, wo_local, light_u)
                 dr += c[0]
                 dg += c[1]

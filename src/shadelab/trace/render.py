@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -46,27 +47,33 @@ class TraceResult:
     seconds: float = 0.0
 
 
+class PassSettings(NamedTuple):
+    """What every pass of a render shares: image size (pixels), integrator (WHITTED or PATH), max_depth,
+    rr_depth, strategy (see STRATEGIES), seed (48 bits) and the traversal stack's size."""
+
+    width: int
+    height: int
+    integrator: int
+    max_depth: int
+    rr_depth: int
+    strategy: int
+    seed: int
+    stack_size: int
+
+
+class Accumulators(NamedTuple):
+    """Per-pixel sums over the samples so far, each (H, W, 3) float64: radiance, its square, first-hit
+    albedo and first-hit shading normal."""
+
+    radiance: np.ndarray
+    radiance2: np.ndarray
+    albedo: np.ndarray
+    normal: np.ndarray
+
+
 @nb.njit(**SERIAL_PARALLEL_JIT)
-def render_row(
-    ks,
-    cam,
-    width,
-    height,
-    y,
-    integrator,
-    max_depth,
-    rr_depth,
-    strategy,
-    seed,
-    stack_size,
-    s_begin,
-    s_end,
-    acc,
-    acc2,
-    acc_albedo,
-    acc_normal,
-):
-    """Add samples s_begin .. s_end - 1 of every pixel of row y to the accumulators (see render_pass).
+def render_row(ks, cam, settings, y, s_begin, s_end, sums):
+    """Add samples s_begin .. s_end - 1 of every pixel of row y to ``sums`` (see render_pass).
 
     A function of its own, called once per row, rather than the body of render_pass's parallel loop:
     Numba's parallel-loop passes then see a few lines instead of the whole inlined integrator, which
@@ -75,6 +82,8 @@ def render_row(
     (3.44 against 2.37 s for the Cornell box, 1.6x on one thread; its arrays allocated inside or not,
     reference counting on or off); see ``shadelab.brdf.jit.SERIAL_PARALLEL_JIT``.
     """
+    width, height, integrator, max_depth, rr_depth, strategy, seed, stack_size = settings
+    acc, acc2, acc_albedo, acc_normal = sums
     stack = np.empty(stack_size)
     scratch = np.empty(RECORD_SIZE + 1)  # see surface.material_record
     scratch[RECORD_SIZE] = -1.0
@@ -98,27 +107,10 @@ def render_row(
 
 
 @nb.njit(**PARALLEL_JIT)
-def render_pass(
-    ks,
-    cam,
-    width,
-    height,
-    integrator,
-    max_depth,
-    rr_depth,
-    strategy,
-    seed,
-    stack_size,
-    s_begin,
-    s_end,
-    acc,
-    acc2,
-    acc_albedo,
-    acc_normal,
-    done,
-):
-    """Add samples s_begin .. s_end - 1 of every pixel to the accumulators, all (H, W, 3) float64:
-    acc (radiance sum), acc2 (sum of squares), acc_albedo, acc_normal; then set done[0] = s_end."""
+def render_pass(ks, cam, settings, s_begin, s_end, sums, done):
+    """Add samples s_begin .. s_end - 1 of every pixel to ``sums`` (:class:`Accumulators`), rows spread
+    over the threads (settings : :class:`PassSettings`); then set done[0] = s_end."""
+    height = settings.height
     step = 1
     for candidate in (97, 89, 83, 79, 73, 71, 67, 61, 59, 53):
         if height % candidate != 0:
@@ -126,25 +118,7 @@ def render_pass(
             break
     for k in nb.prange(height):
         y = (k * step) % height  # interleave rows so both halves of the image share the threads
-        render_row(
-            ks,
-            cam,
-            width,
-            height,
-            y,
-            integrator,
-            max_depth,
-            rr_depth,
-            strategy,
-            seed,
-            stack_size,
-            s_begin,
-            s_end,
-            acc,
-            acc2,
-            acc_albedo,
-            acc_normal,
-        )
+        render_row(ks, cam, settings, y, s_begin, s_end, sums)
     done[0] = s_end
 
 
@@ -183,11 +157,19 @@ def render_trace(
     ts = prepare_scene(scene) if prepared is None else prepared
     ks = ts.kernel
     cam = camera_record(scene.camera)
-    integrator = WHITTED if settings.integrator == "whitted" else PATH
+    pass_settings = PassSettings(
+        width,
+        height,
+        WHITTED if settings.integrator == "whitted" else PATH,
+        int(settings.max_depth),
+        int(settings.rr_depth),
+        STRATEGIES[strategy],
+        int(settings.seed) & 0xFFFFFFFFFFFF,
+        ts.bvh.stack_size,
+    )
     spp = int(settings.spp)
     shape = (height, width, 3)
-    acc, acc2 = np.zeros(shape), np.zeros(shape)
-    acc_albedo, acc_normal = np.zeros(shape), np.zeros(shape)
+    sums = Accumulators(np.zeros(shape), np.zeros(shape), np.zeros(shape), np.zeros(shape))
     done = np.zeros(1, np.int64)
     bar = _progress_bar(progress, spp * width * height)
     interrupted = False
@@ -199,25 +181,7 @@ def render_trace(
             s_begin = int(done[0])
             s_end = min(spp, s_begin + batch)
             with quiet_serial_parallel():
-                render_pass(
-                    ks,
-                    cam,
-                    width,
-                    height,
-                    integrator,
-                    int(settings.max_depth),
-                    int(settings.rr_depth),
-                    STRATEGIES[strategy],
-                    int(settings.seed) & 0xFFFFFFFFFFFF,
-                    ts.bvh.stack_size,
-                    s_begin,
-                    s_end,
-                    acc,
-                    acc2,
-                    acc_albedo,
-                    acc_normal,
-                    done,
-                )
+                render_pass(ks, cam, pass_settings, s_begin, s_end, sums, done)
             if bar is not None:
                 bar.update((s_end - s_begin) * width * height)
             elapsed = time.perf_counter() - t0
@@ -233,16 +197,17 @@ def render_trace(
     if n == 0:
         zeros = np.zeros(shape, np.float32)
         return TraceResult(zeros, 0, None, None, None, interrupted, time.perf_counter() - started)
-    mean = acc / n
+    mean = sums.radiance / n
     variance = None
     if n >= 2:
-        variance = (np.maximum(acc2 / n - mean * mean, 0.0) * (n / (n - 1)) / n).astype(np.float32)
+        spread = np.maximum(sums.radiance2 / n - mean * mean, 0.0)
+        variance = (spread * (n / (n - 1)) / n).astype(np.float32)
     return TraceResult(
         image=mean.astype(np.float32),
         spp=n,
         variance=variance,
-        albedo=(acc_albedo / n).astype(np.float32),
-        normal=(acc_normal / n).astype(np.float32),
+        albedo=(sums.albedo / n).astype(np.float32),
+        normal=(sums.normal / n).astype(np.float32),
         interrupted=interrupted,
         seconds=time.perf_counter() - started,
     )
