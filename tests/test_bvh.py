@@ -2,11 +2,14 @@
 
 from pathlib import Path
 
+import numba as nb
 import numpy as np
 import pytest
 import trimesh
 
-from shadelab.trace import brute_force_intersect, build_bvh, embree_intersect, intersect, occluded
+from shadelab.brdf.jit import JIT
+from shadelab.trace import brute_force_intersect, build_bvh, embree_intersect, intersect, occluded, simd
+from shadelab.trace import bvh as bvh_module
 from shadelab.trace.bvh import COUNT, HI, LO, REF, ROW_SLOTS, WIDTH
 from shadelab.trace.surface import offset_origin
 
@@ -166,6 +169,42 @@ def test_traversal_rows_group_four_children_with_boxes_rounded_outward(bunny):
     assert len(row_node) == bvh.nodes.shape[0]  # every row is some row's child, the root's excepted
     assert seen_leaves == int((bvh.node_count > 0).sum())
     assert bvh.nodes.shape[0] < 0.55 * int((bvh.node_count == 0).sum())  # half the binary interior nodes
+
+
+@nb.njit(**JIT)  # the traversal's flags: the scalar test's p i - o i is a fused multiply-add there
+def _entries_both_ways(nodes, o, d, t_max):
+    """(rays, rows, WIDTH, 2): each child's entry distance from simd.row_entries and from the scalar
+    bvh.child_entry (BIG for a miss mapped to +inf)."""
+    out = np.empty((o.shape[0], nodes.shape[0], bvh_module.WIDTH, 2))
+    for k in range(o.shape[0]):
+        inverse = bvh_module.safe_inverse
+        i = (inverse(d[k, 0]), inverse(d[k, 1]), inverse(d[k, 2]))
+        oi = (o[k, 0] * i[0], o[k, 1] * i[1], o[k, 2] * i[2])
+        near = bvh_module.near_planes(i[0], i[1], i[2])
+        for row in range(nodes.shape[0]):
+            fast = simd.row_entries(nodes, row, near, oi, i, t_max[k])
+            for c in range(bvh_module.WIDTH):
+                ref = bvh_module.child_entry(nodes, row, c, near, oi, i, t_max[k])
+                out[k, row, c, 0] = fast[c]
+                out[k, row, c, 1] = np.inf if ref >= bvh_module.BIG else ref
+    return out
+
+
+def test_simd_row_entries_equal_the_scalar_box_test(bunny):
+    assert (simd.WIDTH, simd.ROW_SLOTS) == (WIDTH, ROW_SLOTS)
+    assert (simd.FAR_X, simd.FAR_Y, simd.FAR_Z) == (bvh_module.FAR_X, bvh_module.FAR_Y, bvh_module.FAR_Z)
+    bvh = build_bvh(*bunny)
+    rng = np.random.default_rng(3)
+    n = 300
+    o = rng.normal(size=(n, 3)) * np.ptp(bunny[0], axis=0) * 0.3 + bunny[0].mean(0)
+    d = rng.normal(size=(n, 3))
+    d[:20, 0] = 0.0  # axis-parallel rays: 1/d clamped
+    d[20:40, 1:] = 0.0
+    t_max = np.where(rng.random(n) < 0.5, bvh_module.BIG, rng.random(n) * np.ptp(bunny[0]) * 0.5)
+    e = _entries_both_ways(bvh.nodes, o, d, t_max)
+    np.testing.assert_array_equal(e[..., 0], e[..., 1])  # bit for bit
+    hit = np.isfinite(e[..., 0])
+    assert hit.sum() > 1000 and hit.mean() < 0.5 and np.all(e[..., 0][hit] >= 0.0)
 
 
 def test_a_single_triangle_tree_is_hit_and_casts_shadows():

@@ -17,7 +17,8 @@ row (two cache lines) of up to four children: its two children, with the interio
 surface replaced by its two children until four are there. A row holds the four child boxes plane by
 plane (float32, rounded outward) and their links, so a visit tests four boxes from adjacent slots, a
 leaf child is intersected from its parent's row without a visit of its own, and a ray makes about half
-as many visits as in the binary tree. The nearest interior child the ray enters is visited next and
+as many visits as in the binary tree. A visit tests the four boxes with SIMD instructions
+(:mod:`shadelab.trace.simd`). The nearest interior child the ray enters is visited next and
 the others are pushed on a small explicit stack, so :func:`closest_hit` and :func:`any_hit` can be
 called from inside other njit kernels.
 """
@@ -30,6 +31,7 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import JIT, PARALLEL_JIT
+from .simd import row_entries
 
 N_BINS = 16
 MAX_LEAF = 8  # a node with more triangles is always split
@@ -367,8 +369,9 @@ def near_planes(ix, iy, iz):
 @nb.njit(**JIT, inline="always")
 def child_entry(nodes, row, c, near, oi, i, t_max):
     """Entry distance of the ray into the box of child c of ``row``, BIG when it misses the box before
-    t_max. near : from :func:`near_planes`; oi : (ox ix, oy iy, oz iz); i : the inverse direction. A
-    plane p is met at p i - o i (one fused multiply-add; the boxes are padded against its rounding)."""
+    t_max: the scalar reference of :func:`shadelab.trace.simd.row_entries`, which traversal calls.
+    near : from :func:`near_planes`; oi : (ox ix, oy iy, oz iz); i : the inverse direction. A plane p
+    is met at p i - o i (one fused multiply-add; the boxes are padded against its rounding)."""
     nx, ny, nz = near[0] + c, near[1] + c, near[2] + c
     fx, fy, fz = FAR_X - near[0] + c, FAR_Y - near[1] + c, FAR_Z - near[2] + c
     t_near = max(
@@ -434,9 +437,10 @@ def closest_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
     sp = 0
     while True:
         near_row, near_t = -1, BIG  # the nearest interior child, visited next; the others are pushed
+        entries = row_entries(nodes, row, near, oi, i, best_t)
         for c in range(WIDTH):
-            entry = child_entry(nodes, row, c, near, oi, i, best_t)
-            if entry >= BIG:
+            entry = entries[c]
+            if entry > best_t:  # missed (+inf), or entered beyond a hit found in this row's leaves
                 continue
             ref = links[row, REF + c]
             if ref < 0:  # a leaf: its triangles now, which may shorten best_t for the next children
@@ -477,8 +481,9 @@ def any_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
     row = 0
     sp = 0
     while True:
+        entries = row_entries(nodes, row, near, oi, i, t_max)
         for c in range(WIDTH):
-            if child_entry(nodes, row, c, near, oi, i, t_max) >= BIG:
+            if entries[c] > t_max:
                 continue
             ref = links[row, REF + c]
             if ref < 0:
