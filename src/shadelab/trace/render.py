@@ -85,8 +85,8 @@ def render_row(ks, cam, settings, y, s_begin, s_end, sums):
     width, height, integrator, max_depth, rr_depth, strategy, seed, stack_size = settings
     acc, acc2, acc_albedo, acc_normal = sums
     stack = np.empty(stack_size)
-    scratch = np.empty(RECORD_SIZE + 1)  # see surface.material_record
-    scratch[RECORD_SIZE] = -1.0
+    scratch = np.empty((ks.records.shape[0] + 1, RECORD_SIZE))  # see surface.material_record
+    scratch[:-1] = ks.records
     for x in range(width):
         pixel = y * width + x
         for s in range(s_begin, s_end):

@@ -131,21 +131,17 @@ def hit_point(ks, slot, u, v):
 
 @nb.njit(**JIT, inline="always")
 def material_record(ks, m, f, u, v, scratch):
-    """The record of material m at barycentrics (u, v) of face f: textured materials get their base
-    colour multiplied by the nearest texel, in the per-thread ``scratch`` record.
+    """The record of material m at barycentrics (u, v) of face f, a row of the per-thread ``scratch``.
 
-    scratch : (RECORD_SIZE + 1,) float64; the last entry is the id of the untextured material whose
-        record the rest holds (-1: none), so a path that stays on one material copies it once.
+    scratch : (M + 1, RECORD_SIZE) float64, rows 0 .. M - 1 the thread's copy of ks.records (a view
+        into it touches only the thread's own reference count), row M for a textured material: its
+        record with the base colour multiplied by the nearest texel.
     """
-    n = ks.records.shape[1]
     offset = ks.texture_info[m, 0]
-    if offset < 0 and scratch[n] == m:
-        return scratch
-    for k in range(n):  # a copy: a view would touch the shared reference count
-        scratch[k] = ks.records[m, k]
-    scratch[n] = m if offset < 0 else -1.0
     if offset < 0:
-        return scratch
+        return scratch[m]
+    rec = scratch[scratch.shape[0] - 1]
+    rec[:] = scratch[m]
     w = 1.0 - u - v
     i0, i1, i2 = ks.faces[f, 0], ks.faces[f, 1], ks.faces[f, 2]
     tu = w * ks.uvs[i0, 0] + u * ks.uvs[i1, 0] + v * ks.uvs[i2, 0]
@@ -156,8 +152,8 @@ def material_record(ks, m, f, u, v, scratch):
     col = min(int(tu * tw), tw - 1)
     row = min(int((1.0 - tv) * th), th - 1)
     for k in range(3):
-        scratch[R.COLOR_A + k] *= ks.texels[offset + row * tw + col, k]
-    return scratch
+        rec[R.COLOR_A + k] *= ks.texels[offset + row * tw + col, k]
+    return rec
 
 
 @nb.njit(**JIT, inline="always")
