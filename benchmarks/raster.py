@@ -33,7 +33,11 @@ BRDFS = {
 EXTRA_BRDFS = {"lambert": {"brdf": "lambert", "albedo": 0.5}}
 
 
+MESHES = ("sphere20k", "bunny", "sphere1.3M")
+
+
 def load_mesh(name: str) -> trimesh.Trimesh:
+    """One of MESHES as a trimesh."""
     if name == "sphere1.3M":
         return trimesh.creation.icosphere(subdivisions=8)
     if name == "sphere20k":
@@ -146,10 +150,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", type=int, default=1024)
     ap.add_argument("--frames", type=int, default=5)
-    ap.add_argument("--only", default="sphere20k,bunny,sphere1.3M")
+    ap.add_argument("--only", default=",".join(MESHES))
     ap.add_argument("--no-peer", action="store_true")
     ap.add_argument("--fresh", action="store_true", help="only time the first frame of this process")
     args = ap.parse_args(argv)
+    unknown = [name for name in args.only.split(",") if name not in MESHES]
+    if unknown:
+        ap.error(f"--only {args.only}: unknown mesh {unknown[0]!r}, expected names from {', '.join(MESHES)}")
     if args.fresh:
         t0 = time.perf_counter()
         from shadelab.raster import render_raster
