@@ -365,3 +365,28 @@ def test_shadelab_render_dispatches_to_the_tracer():
 
     image = shadelab.render(load_scene(str(CORNELL)), resolution=(8, 8), spp=2)
     assert image.shape == (8, 8, 3) and image.dtype == np.float32 and image.mean() > 0
+
+
+def test_prepared_scene_holds_the_merged_triangles_in_leaf_order():
+    from shadelab.scene.geometry import merge_meshes
+    from shadelab.trace.prepare import prepare_scene
+
+    scene = cornell()
+    merged = merge_meshes(scene)
+    prepared = prepare_scene(scene)
+    ks, bvh = prepared.kernel, prepared.bvh
+    order = bvh.tri_face  # leaf slot -> merged face
+    np.testing.assert_array_equal(ks.tri_face, np.arange(len(order)))
+    # face k of the kernel scene is merged face order[k]: the same corners, normal and material
+    np.testing.assert_array_equal(ks.positions[ks.faces], merged.positions[merged.faces[order]])
+    np.testing.assert_array_equal(ks.normals[ks.faces], merged.normals[merged.faces[order]])
+    np.testing.assert_array_equal(ks.face_normals, merged.face_normals[order])
+    np.testing.assert_array_equal(ks.face_material, merged.face_material[order])
+    # vertices are numbered in their order of first use
+    first_use = np.unique(ks.faces.ravel(), return_index=True)[1]
+    assert np.all(np.diff(first_use) > 0)
+    # the same emitters, in the same order (so light samples pick the same triangles)
+    emissive = np.flatnonzero(np.asarray(merged.emission)[merged.face_material].sum(axis=1) > 0)
+    assert len(emissive) > 0
+    np.testing.assert_array_equal(order[ks.emit_faces], emissive)
+    assert np.all(ks.face_light_pdf[ks.emit_faces] > 0) and ks.face_light_pdf.sum() > 0

@@ -74,6 +74,19 @@ class TraceScene:
     bvh: BVH
 
 
+def _first_use_order(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices renumbered in the order faces (F, 3) first use them (unused ones last). Returns
+    (vertex_order (V,): the old index of each new vertex; faces (F, 3) in the new numbering)."""
+    flat = faces.ravel()
+    used, first = np.unique(flat, return_index=True)
+    by_first_use = used[np.argsort(first, kind="stable")]
+    unused = np.setdiff1d(np.arange(n_vertices), used, assume_unique=True)
+    vertex_order = np.concatenate([by_first_use, unused])
+    new_index = np.empty(n_vertices, dtype=np.int64)
+    new_index[vertex_order] = np.arange(n_vertices)
+    return vertex_order, new_index[faces]
+
+
 def prepare_scene(scene: Scene) -> TraceScene:
     """Merge, pack and index ``scene`` for the kernels (builds the BVH: O(F log F))."""
     g = merge_meshes(scene)
@@ -92,15 +105,25 @@ def prepare_scene(scene: Scene) -> TraceScene:
         face_light_pdf = np.zeros(len(faces))
 
     bvh = build_bvh(positions, faces)
+    # faces renumbered in the BVH's leaf order and vertices in their order of first use, so that what a
+    # hit reads (its face, corners, normals) lies near what its neighbours in the tree read
+    order = bvh.tri_face.astype(np.int64)
+    new_face = np.empty_like(order)
+    new_face[order] = np.arange(len(order))
+    faces, face_material = faces[order], face_material[order]
+    face_normals, face_light_pdf = g.face_normals[order], face_light_pdf[order]
+    emit_faces = new_face[emit_faces].astype(np.int32)  # the same emitters in the same order
+    vertex_order, faces = _first_use_order(faces, len(positions))
+    positions, normals, uvs = positions[vertex_order], g.normals[vertex_order], g.uvs[vertex_order]
     c = np.ascontiguousarray
     f64, i64, i32 = np.float64, np.int64, np.int32
     kernel = KernelScene(
         positions=c(positions, f64),
-        normals=c(g.normals, f64),
-        uvs=c(g.uvs, f64),
+        normals=c(normals, f64),
+        uvs=c(uvs, f64),
         faces=c(faces, i64),
         face_material=c(face_material, i32),
-        face_normals=c(g.face_normals, f64),
+        face_normals=c(face_normals, f64),
         records=c(g.records, f64),
         blob=c(g.blob, f64),
         emission=c(emission, f64),
@@ -116,6 +139,6 @@ def prepare_scene(scene: Scene) -> TraceScene:
         bvh_nodes=bvh.nodes,
         bvh_links=bvh.links,
         tri_verts=c(bvh.tri_verts, f64),
-        tri_face=c(bvh.tri_face, i32),
+        tri_face=np.arange(len(faces), dtype=i32),
     )
     return TraceScene(kernel, bvh)
