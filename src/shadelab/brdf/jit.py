@@ -18,7 +18,7 @@ PARALLEL_JIT = {**JIT, "parallel": True}
 
 NO_PARALLEL_LOOP = "(?s).*parallel=True.*no transformation for parallel execution"  # Numba's warning
 SERIAL_PARALLEL_JIT = PARALLEL_JIT
-"""For a function without a parallel loop that is called from one (``trace.render.render_row``,
+"""For a function without a parallel loop that is called from one (``trace.render.path_row``,
 ``brdf.batch.eval_rows``): Numba's parallel pipeline made the same code 1.45x faster in the tracer and
 10-20% faster for GGX evaluation than plain ``JIT`` (measured; the cause is not pinned down). Numba
 warns that it parallelised nothing; call through :func:`quiet_serial_parallel` (or

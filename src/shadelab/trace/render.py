@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ..brdf.jit import PARALLEL_JIT, SERIAL_PARALLEL_JIT, quiet_serial_parallel
+from ..brdf.jit import JIT, PARALLEL_JIT, SERIAL_PARALLEL_JIT, quiet_serial_parallel
 from ..brdf.record import RECORD_SIZE
 from ..errors import ShadelabError
 from ..scene.types import Scene
@@ -71,9 +71,38 @@ class Accumulators(NamedTuple):
     normal: np.ndarray
 
 
+@nb.njit(**JIT, inline="always")
+def row_scratch(ks, settings):
+    """A row's traversal stack and material scratch (see surface.material_record)."""
+    scratch = np.empty((ks.records.shape[0] + 1, RECORD_SIZE))
+    scratch[:-1] = ks.records
+    return np.empty(settings.stack_size), scratch
+
+
+@nb.njit(**JIT, inline="always")
+def camera_sample(cam, settings, x, y, s):
+    """The random key and the jittered camera ray (origin, direction) of sample s of pixel (x, y)."""
+    key = path_key(settings.seed, y * settings.width + x, s)
+    o, d = camera_ray(cam, settings.width, settings.height, x, y, uniform(key, 0), uniform(key, 1))
+    return key, o, d
+
+
+@nb.njit(**JIT, inline="always")
+def accumulate(sums, x, y, c, a, n):
+    """Add one sample's radiance c, albedo a and normal n to pixel (x, y) of ``sums``."""
+    for j in range(3):
+        v = c[j]
+        if not (v >= 0.0 and v < 1e30):  # NaN / inf / negative samples are dropped
+            v = 0.0
+        sums.radiance[y, x, j] += v
+        sums.radiance2[y, x, j] += v * v
+        sums.albedo[y, x, j] += a[j]
+        sums.normal[y, x, j] += n[j]
+
+
 @nb.njit(**SERIAL_PARALLEL_JIT)
-def render_row(ks, cam, settings, y, s_begin, s_end, sums):
-    """Add samples s_begin .. s_end - 1 of every pixel of row y to ``sums`` (see render_pass).
+def path_row(ks, cam, settings, y, s_begin, s_end, sums):
+    """Add path-traced samples s_begin .. s_end - 1 of every pixel of row y to ``sums``.
 
     A function of its own, called once per row, rather than the body of render_pass's parallel loop:
     Numba's parallel-loop passes then see a few lines instead of the whole inlined integrator, which
@@ -82,44 +111,62 @@ def render_row(ks, cam, settings, y, s_begin, s_end, sums):
     (3.44 against 2.37 s for the Cornell box, 1.6x on one thread; its arrays allocated inside or not,
     reference counting on or off); see ``shadelab.brdf.jit.SERIAL_PARALLEL_JIT``.
     """
-    width, height, integrator, max_depth, rr_depth, strategy, seed, stack_size = settings
-    acc, acc2, acc_albedo, acc_normal = sums
-    stack = np.empty(stack_size)
-    scratch = np.empty((ks.records.shape[0] + 1, RECORD_SIZE))  # see surface.material_record
-    scratch[:-1] = ks.records
-    for x in range(width):
-        pixel = y * width + x
+    stack, scratch = row_scratch(ks, settings)
+    for x in range(settings.width):
         for s in range(s_begin, s_end):
-            key = path_key(seed, pixel, s)
-            o, d = camera_ray(cam, width, height, x, y, uniform(key, 0), uniform(key, 1))
-            if integrator == WHITTED:
-                c, a, n = whitted_radiance(ks, stack, scratch, key, o, d, max_depth)
-            else:
-                c, a, n = path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy)
-            for j in range(3):
-                v = c[j]
-                if not (v >= 0.0 and v < 1e30):  # NaN / inf / negative samples are dropped
-                    v = 0.0
-                acc[y, x, j] += v
-                acc2[y, x, j] += v * v
-                acc_albedo[y, x, j] += a[j]
-                acc_normal[y, x, j] += n[j]
+            key, o, d = camera_sample(cam, settings, x, y, s)
+            c, a, n = path_radiance(
+                ks, stack, scratch, key, o, d, settings.max_depth, settings.rr_depth, settings.strategy
+            )
+            accumulate(sums, x, y, c, a, n)
+
+
+@nb.njit(**SERIAL_PARALLEL_JIT)
+def whitted_row(ks, cam, settings, y, s_begin, s_end, sums):
+    """:func:`path_row` for the Whitted integrator."""
+    stack, scratch = row_scratch(ks, settings)
+    for x in range(settings.width):
+        for s in range(s_begin, s_end):
+            key, o, d = camera_sample(cam, settings, x, y, s)
+            c, a, n = whitted_radiance(ks, stack, scratch, key, o, d, settings.max_depth)
+            accumulate(sums, x, y, c, a, n)
+
+
+@nb.njit(**JIT, inline="always")
+def row_step(height):
+    """A step coprime-ish to the height: pass k renders row (k step) % height, so both halves of the
+    image share the threads."""
+    for candidate in (97, 89, 83, 79, 73, 71, 67, 61, 59, 53):
+        if height % candidate != 0:
+            return candidate
+    return 1
 
 
 @nb.njit(**PARALLEL_JIT)
-def render_pass(ks, cam, settings, s_begin, s_end, sums, done):
-    """Add samples s_begin .. s_end - 1 of every pixel to ``sums`` (:class:`Accumulators`), rows spread
-    over the threads (settings : :class:`PassSettings`); then set done[0] = s_end."""
-    height = settings.height
-    step = 1
-    for candidate in (97, 89, 83, 79, 73, 71, 67, 61, 59, 53):
-        if height % candidate != 0:
-            step = candidate
-            break
-    for k in nb.prange(height):
-        y = (k * step) % height  # interleave rows so both halves of the image share the threads
-        render_row(ks, cam, settings, y, s_begin, s_end, sums)
+def path_pass(ks, cam, settings, s_begin, s_end, sums, done):
+    """Add path-traced samples s_begin .. s_end - 1 of every pixel to ``sums`` (:class:`Accumulators`),
+    rows spread over the threads (settings : :class:`PassSettings`); then set done[0] = s_end."""
+    step = row_step(settings.height)
+    for k in nb.prange(settings.height):
+        path_row(ks, cam, settings, (k * step) % settings.height, s_begin, s_end, sums)
     done[0] = s_end
+
+
+@nb.njit(**PARALLEL_JIT)
+def whitted_pass(ks, cam, settings, s_begin, s_end, sums, done):
+    """:func:`path_pass` for the Whitted integrator."""
+    step = row_step(settings.height)
+    for k in nb.prange(settings.height):
+        whitted_row(ks, cam, settings, (k * step) % settings.height, s_begin, s_end, sums)
+    done[0] = s_end
+
+
+def render_pass(ks, cam, settings: PassSettings, s_begin: int, s_end: int, sums: Accumulators, done) -> None:
+    """One pass of the integrator ``settings.integrator`` names. Two compiled passes, not one that
+    branches on the integrator, so that a render compiles only the integrator it uses (the first path
+    render of the Cornell box on a fresh cache: 76 -> 43 s)."""
+    kernel = whitted_pass if settings.integrator == WHITTED else path_pass
+    kernel(ks, cam, settings, s_begin, s_end, sums, done)
 
 
 def _progress_bar(enabled: bool, total: int):
