@@ -172,10 +172,10 @@ def test_traversal_rows_group_four_children_with_boxes_rounded_outward(bunny):
 
 
 @nb.njit(**JIT)  # the traversal's flags: the scalar test's p i - o i is a fused multiply-add there
-def _entries_both_ways(nodes, o, d, t_max):
-    """(rays, rows, WIDTH, 2): each child's entry distance from simd.row_entries and from the scalar
-    bvh.child_entry (BIG for a miss mapped to +inf)."""
-    out = np.empty((o.shape[0], nodes.shape[0], bvh_module.WIDTH, 2))
+def _compare_entries(nodes, o, d, t_max):
+    """Each child's entry distance from simd.row_entries against the scalar bvh.child_entry (BIG for a
+    miss read as +inf), over every row and ray. Returns (differing, entered, entered at t < 0) counts."""
+    differing, entered, negative = 0, 0, 0
     for k in range(o.shape[0]):
         inverse = bvh_module.safe_inverse
         i = (inverse(d[k, 0]), inverse(d[k, 1]), inverse(d[k, 2]))
@@ -185,9 +185,12 @@ def _entries_both_ways(nodes, o, d, t_max):
             fast = simd.row_entries(nodes, row, near, oi, i, t_max[k])
             for c in range(bvh_module.WIDTH):
                 ref = bvh_module.child_entry(nodes, row, c, near, oi, i, t_max[k])
-                out[k, row, c, 0] = fast[c]
-                out[k, row, c, 1] = np.inf if ref >= bvh_module.BIG else ref
-    return out
+                ref = np.inf if ref >= bvh_module.BIG else ref
+                differing += fast[c] != ref  # bit for bit
+                if fast[c] < np.inf:
+                    entered += 1
+                    negative += fast[c] < 0.0
+    return differing, entered, negative
 
 
 def test_simd_row_entries_equal_the_scalar_box_test(bunny):
@@ -201,10 +204,9 @@ def test_simd_row_entries_equal_the_scalar_box_test(bunny):
     d[:20, 0] = 0.0  # axis-parallel rays: 1/d clamped
     d[20:40, 1:] = 0.0
     t_max = np.where(rng.random(n) < 0.5, bvh_module.BIG, rng.random(n) * np.ptp(bunny[0]) * 0.5)
-    e = _entries_both_ways(bvh.nodes, o, d, t_max)
-    np.testing.assert_array_equal(e[..., 0], e[..., 1])  # bit for bit
-    hit = np.isfinite(e[..., 0])
-    assert hit.sum() > 1000 and hit.mean() < 0.5 and np.all(e[..., 0][hit] >= 0.0)
+    differing, entered, negative = _compare_entries(bvh.nodes, o, d, t_max)
+    assert differing == 0
+    assert entered > 1000 and entered < 0.5 * n * bvh.nodes.shape[0] * WIDTH and negative == 0
 
 
 def test_a_single_triangle_tree_is_hit_and_casts_shadows():
