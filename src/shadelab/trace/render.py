@@ -134,8 +134,8 @@ def whitted_row(ks, cam, settings, y, s_begin, s_end, sums):
 
 @nb.njit(**JIT, inline="always")
 def row_step(height):
-    """A step coprime-ish to the height: pass k renders row (k step) % height, so both halves of the
-    image share the threads."""
+    """A prime that does not divide the height, hence coprime to it: iteration k of a pass renders row
+    (k step) % height, every row once, interleaved so that both halves of the image share the threads."""
     for candidate in (97, 89, 83, 79, 73, 71, 67, 61, 59, 53):
         if height % candidate != 0:
             return candidate
