@@ -8,7 +8,7 @@ import pytest
 import trimesh
 
 from shadelab.brdf.jit import JIT
-from shadelab.trace import brute_force_intersect, build_bvh, embree_intersect, intersect, occluded, simd
+from shadelab.trace import brute_force_intersect, build_bvh, embree_intersect, intersect, occluded
 from shadelab.trace import bvh as bvh_module
 from shadelab.trace.bvh import COUNT, HI, LO, REF, ROW_SLOTS, WIDTH
 from shadelab.trace.surface import offset_origin
@@ -173,7 +173,7 @@ def test_traversal_rows_group_four_children_with_boxes_rounded_outward(bunny):
 
 @nb.njit(**JIT)  # the traversal's flags: the scalar test's p i - o i is a fused multiply-add there
 def _compare_entries(nodes, o, d, t_max):
-    """Each child's entry distance from simd.row_entries against the scalar bvh.child_entry (BIG for a
+    """Each child's entry distance from bvh.row_entries (SIMD) against the scalar bvh.child_entry (BIG for a
     miss read as +inf), over every row and ray. Returns (differing, entered, entered at t < 0) counts."""
     differing, entered, negative = 0, 0, 0
     for k in range(o.shape[0]):
@@ -182,7 +182,7 @@ def _compare_entries(nodes, o, d, t_max):
         oi = (o[k, 0] * i[0], o[k, 1] * i[1], o[k, 2] * i[2])
         near = bvh_module.near_planes(i[0], i[1], i[2])
         for row in range(nodes.shape[0]):
-            fast = simd.row_entries(nodes, row, near, oi, i, t_max[k])
+            fast = bvh_module.row_entries(nodes, row, near, oi, i, t_max[k])
             for c in range(bvh_module.WIDTH):
                 ref = bvh_module.child_entry(nodes, row, c, near, oi, i, t_max[k])
                 ref = np.inf if ref >= bvh_module.BIG else ref
@@ -194,8 +194,6 @@ def _compare_entries(nodes, o, d, t_max):
 
 
 def test_simd_row_entries_equal_the_scalar_box_test(bunny):
-    assert (simd.WIDTH, simd.ROW_SLOTS) == (WIDTH, ROW_SLOTS)
-    assert (simd.FAR_X, simd.FAR_Y, simd.FAR_Z) == (bvh_module.FAR_X, bvh_module.FAR_Y, bvh_module.FAR_Z)
     bvh = build_bvh(*bunny)
     rng = np.random.default_rng(3)
     n = 300

@@ -31,13 +31,13 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import JIT, PARALLEL_JIT
-from .simd import row_entries
+from .simd import LANES, box_entries
 
 N_BINS = 16
 MAX_LEAF = 8  # a node with more triangles is always split
 COST_TRAVERSAL = 1.0
 COST_TRIANGLE = 1.0
-WIDTH = 4  # children per traversal row
+WIDTH = LANES  # children per traversal row: the boxes one SIMD box test takes
 LO, HI, REF, COUNT = 0, 3 * WIDTH, 6 * WIDTH, 7 * WIDTH  # slot bases in a row (see pack_nodes)
 ROW_SLOTS = 8 * WIDTH
 FAR_X, FAR_Y, FAR_Z = LO + HI, LO + HI + 2 * WIDTH, LO + HI + 4 * WIDTH  # far plane base = FAR_a - near base
@@ -367,9 +367,37 @@ def near_planes(ix, iy, iz):
 
 
 @nb.njit(**JIT, inline="always")
+def row_entries(nodes, row, near, oi, i, t_max):
+    """Entry distances (float64 WIDTH-tuple, +inf: missed before t_max) of the ray into the child boxes
+    of traversal row ``row``, all four in one SIMD sequence (:func:`shadelab.trace.simd.box_entries`):
+    the values :func:`child_entry` gives child by child (which says BIG for a miss).
+
+    nodes : (M, ROW_SLOTS) float32 traversal rows; near : from :func:`near_planes`; oi : (ox ix, oy iy,
+    oz iz); i : the ray's inverse direction (world, 1/metres); t_max : metres.
+    """
+    start = row * ROW_SLOTS
+    return box_entries(
+        nodes,
+        start + near[0],
+        start + near[1],
+        start + near[2],
+        start + FAR_X - near[0],
+        start + FAR_Y - near[1],
+        start + FAR_Z - near[2],
+        oi[0],
+        oi[1],
+        oi[2],
+        i[0],
+        i[1],
+        i[2],
+        t_max,
+    )
+
+
+@nb.njit(**JIT, inline="always")
 def child_entry(nodes, row, c, near, oi, i, t_max):
     """Entry distance of the ray into the box of child c of ``row``, BIG when it misses the box before
-    t_max: the scalar reference of :func:`shadelab.trace.simd.row_entries`, which traversal calls.
+    t_max: the scalar reference of :func:`row_entries`, which traversal calls.
     near : from :func:`near_planes`; oi : (ox ix, oy iy, oz iz); i : the inverse direction. A plane p
     is met at p i - o i (one fused multiply-add; the boxes are padded against its rounding)."""
     nx, ny, nz = near[0] + c, near[1] + c, near[2] + c
