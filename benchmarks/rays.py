@@ -15,27 +15,17 @@ boxes stand on the floor), at the same t to 1e-7: a tie either answer is right f
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numba
 import numpy as np
 
+from shadelab.brdf import from_spec
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import path as path_benchmark  # noqa: E402  (the same scenes as the path-tracer benchmark)
-
-
-def median_seconds(fn, runs: int) -> float:
-    """Median wall time of fn() over ``runs`` calls, after one warm-up call."""
-    fn()
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+from brdf import median_seconds  # noqa: E402
 
 
 def ray_sets(positions: np.ndarray, n: int, seed: int = 0) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -49,17 +39,13 @@ def ray_sets(positions: np.ndarray, n: int, seed: int = 0) -> dict[str, tuple[np
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
     centre, radius = np.asarray(path_benchmark.ICOSPHERE_CENTRE), path_benchmark.ICOSPHERE_RADIUS
     on_sphere = centre + normal * (radius + 1e-5)
-    u1, phi = rng.random(n), 2.0 * np.pi * rng.random(n)
+    # cosine-distributed around the normal: Lambert's own sampling, local frame -> world
+    local, _, _ = from_spec("lambert").sample(np.tile([0.0, 0.0, 1.0], (n, 1)), rng.random((n, 2)))
     helper = np.where(np.abs(normal[:, :1]) > 0.9, [[0.0, 1.0, 0.0]], [[1.0, 0.0, 0.0]])
     tangent = np.cross(normal, helper)
     tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
     bitangent = np.cross(normal, tangent)
-    r = np.sqrt(u1)
-    d_out = (
-        (r * np.cos(phi))[:, None] * tangent
-        + (r * np.sin(phi))[:, None] * bitangent
-        + np.sqrt(1.0 - u1)[:, None] * normal
-    )
+    d_out = local[:, :1] * tangent + local[:, 1:2] * bitangent + local[:, 2:] * normal
     return {"inside the box": (inside, d_inside), "leaving the sphere": (on_sphere, d_out)}
 
 
