@@ -5,8 +5,10 @@ Prints evaluations per second (median of several runs after a warm-up) for 1e6 r
 - a GGX conductor (alpha 0.3) with the exact conductor Fresnel and with Schlick's approximation;
 - Lambert;
 
-each through ``BRDF.eval`` (NumPy in, NumPy out, allocates) and directly through
-``shadelab.brdf.batch.eval_batch`` with preallocated arrays. Then the time a fresh Python process needs
+each through ``BRDF.eval`` (float64 (N, 3) arrays in and out, allocates), through the batch kernel
+compiled for the model (``shadelab.brdf.batch.rows_kernel``) with preallocated float64 arrays, and
+through ``BRDF.eval_soa`` on float32 (3, N) structure-of-arrays, the precision and layout Mitsuba's
+LLVM variant works in, with a preallocated output. Then the time a fresh Python process needs
 to import ``shadelab.brdf`` and evaluate a BRDF once (the Numba cache being warm), and, when Mitsuba 3 is
 importable, Mitsuba's ``bsdf.eval`` on the same pairs (LLVM variant, else scalar_rgb) side by side.
 
@@ -71,17 +73,23 @@ def median_seconds(fn, runs: int) -> float:
     return statistics.median(times)
 
 
-def bench_shadelab(wi: np.ndarray, wo: np.ndarray, runs: int) -> dict[str, tuple[float, float]]:
-    """{name: (evals/s through BRDF.eval, evals/s through eval_batch)}."""
+def bench_shadelab(wi: np.ndarray, wo: np.ndarray, runs: int) -> dict[str, tuple[float, float, float]]:
+    """{name: evals/s through BRDF.eval (float64, (N, 3), allocates), through the batch kernel with
+    preallocated arrays (float64, (N, 3)), and through BRDF.eval_soa in float32 structure-of-arrays
+    (3, N) with a preallocated output, Mitsuba's precision and layout}."""
     n = wi.shape[0]
     out = np.empty((n, 3))
+    wi_soa, wo_soa = (np.ascontiguousarray(w.T, dtype=np.float32) for w in (wi, wo))
+    out_soa = np.empty((3, n), np.float32)
     results = {}
     for name, spec in (("ggx conductor", GGX_CONDUCTOR), ("ggx schlick", GGX_SCHLICK), ("lambert", LAMBERT)):
         brdf = from_spec(spec)
         rec, blob = brdf.record, brdf._blob()
+        kernel = batch.rows_kernel(batch.eval_batch, rec, np.float64, n)
         t_api = median_seconds(lambda b=brdf: b.eval(wi, wo), runs)
-        t_batch = median_seconds(lambda r=rec, bl=blob: batch.eval_batch(r, bl, wi, wo, out), runs)
-        results[name] = (n / t_api, n / t_batch)
+        t_batch = median_seconds(lambda k=kernel, r=rec, bl=blob: k(r, bl, wi, wo, out), runs)
+        t_soa = median_seconds(lambda b=brdf: b.eval_soa(wi_soa, wo_soa, out=out_soa), runs)
+        results[name] = (n / t_api, n / t_batch, n / t_soa)
     return results
 
 
@@ -98,11 +106,13 @@ def bench_second_process(runs: int) -> float:
 
 def bench_mitsuba(wi: np.ndarray, wo: np.ndarray, runs: int) -> tuple[str, dict[str, float]] | None:
     """(variant, {name: evals/s}) of Mitsuba 3's bsdf.eval on the same pairs, or None if not importable."""
-    try:
-        import drjit as dr
-        import mitsuba as mi
-    except ImportError:
+    from path import mitsuba_module  # finds the libLLVM that Mitsuba's LLVM variant needs
+
+    mi = mitsuba_module()
+    if mi is None:
         return None
+    import drjit as dr
+
     variant = None
     for candidate in ("llvm_ad_rgb", "scalar_rgb"):
         try:
@@ -169,16 +179,19 @@ def main(argv: list[str] | None = None) -> None:
     import numba
 
     threads = numba.get_num_threads()
-    print(f"{args.pairs:.0e} direction pairs, median of {args.runs} runs, numba threads {threads}")
+    from shadelab.brdf.jit import WIDE_VECTORS
+
+    vectors = "512-bit vectors" if WIDE_VECTORS else "LLVM's default vector width"
+    print(f"{args.pairs:.0e} direction pairs, median of {args.runs} runs, numba threads {threads}, {vectors}")
     wi, wo = random_pairs(args.pairs)
     ours = bench_shadelab(wi, wo, args.runs)
     theirs = None if args.no_mitsuba else bench_mitsuba(wi, wo, args.runs)
-    header = f"{'model':<16} {'BRDF.eval':>14} {'eval_batch':>14}"
+    header = f"{'model':<16} {'BRDF.eval f64':>14} {'batch f64':>14} {'eval_soa f32':>14}"
     if theirs is not None:
         header += f" {'mitsuba ' + theirs[0]:>22}"
     print(header + "   (evaluations per second)")
-    for name, (api, direct) in ours.items():
-        line = f"{name:<16} {api / 1e6:>12.1f} M {direct / 1e6:>12.1f} M"
+    for name, figures in ours.items():
+        line = f"{name:<16}" + "".join(f" {value / 1e6:>12.1f} M" for value in figures)
         if theirs is not None:
             value = theirs[1].get(name)
             line += f" {value / 1e6:>20.1f} M" if value is not None else f" {'n/a':>22}"

@@ -165,6 +165,18 @@ def test_ggx_lambda_closed_form():
     assert M.ggx_lambda(_direction(60.0, phi), ax, ay) == pytest.approx(expected, rel=1e-12)
 
 
+def test_ggx_correlated_visibility_is_g_over_4_cosines():
+    """The one-division form of GGX's height-correlated G / (4 (n.l)(n.v)) equals the definition."""
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        wi, wo = (_direction(math.degrees(math.acos(z)), phi) for z, phi in rng.random((2, 2)) * [1.0, 6.28])
+        ax, ay = 0.02 + rng.random(2)
+        m = M.half_vector(wi, wo)
+        g = M.shadowing_g(R.SHADOW_SMITH_CORRELATED, R.DIST_GGX, wi, wo, m, ax, ay)
+        want = g / (4.0 * wi[2] * wo[2])
+        assert M.ggx_correlated_visibility(wi, wo, ax, ay) == pytest.approx(want, rel=1e-12)
+
+
 def test_erfinv_matches_scipy():
     xs = np.concatenate([np.linspace(-0.999999, 0.999999, 301), [0.0, 1e-8, -0.5, 0.9999999]])
     got = np.array([M.erfinv(x) for x in xs])

@@ -1,7 +1,8 @@
 """Vectorised NumPy entry points over the compiled kernels: loops over N direction pairs in parallel.
 
-Arrays are (N, 3) float64 C-contiguous; the public wrappers in :mod:`shadelab.brdf.models` reshape
-(..., 3) inputs to this form.
+Arrays are (N, 3) C-contiguous (``eval_batch_soa``: (3, N)), float64, or float32 for the variants that
+:func:`rows_kernel` compiles; the public wrappers in :mod:`shadelab.brdf.models` reshape (..., 3) inputs
+to this form. ``eval_rows`` is the reference path the fast loops are tested against.
 """
 
 from __future__ import annotations
@@ -10,11 +11,15 @@ import numba as nb
 import numpy as np
 
 from . import record as R
+from . import specialize
 from .jit import JIT, PARALLEL_JIT, SERIAL_PARALLEL_JIT
 from .kernels import brdf_eval, brdf_pdf, brdf_sample
 from .lambert import lambert_eval
+from .record import LAMBERT
+from .rough import microfacet_lobes
+from .specialize import record_tuple
 
-CHUNK = 4096  # pairs per parallel task: long enough for a vector loop, short enough to share the threads
+CHUNK = 16384  # pairs per parallel task: long enough for a vector loop, short enough to share the threads
 
 
 @nb.njit(**SERIAL_PARALLEL_JIT)
@@ -28,28 +33,123 @@ def eval_rows(rec, blob, wi, wo, out, lo, hi):
         out[3 * k], out[3 * k + 1], out[3 * k + 2] = r, g, b
 
 
-@nb.njit(**JIT)  # SERIAL_PARALLEL_JIT made this vectorised loop 7% slower
-def _lambert_rows(rec, wi, wo, out, lo, hi):
-    """eval_rows for a Lambert record: the model test hoisted out of the loop, which LLVM then vectorises."""
-    for k in range(lo, hi):
-        r, g, b = lambert_eval(
-            rec, (wi[3 * k], wi[3 * k + 1], wi[3 * k + 2]), (wo[3 * k], wo[3 * k + 1], wo[3 * k + 2])
-        )
-        out[3 * k], out[3 * k + 1], out[3 * k + 2] = r, g, b
+ANY = -1  # a FIXED_* constant that reads its id from the record
+FIXED_MODEL = ANY
+FIXED_DIST = ANY
+FIXED_SHADOW = ANY
+FIXED_FRESNEL = ANY
+FIXED_MULTISCATTER = ANY
+"""The ids :func:`fixed_eval` evaluates: ANY in the kernels compiled here; fixed in the variants that
+:func:`rows_kernel` compiles for one model (see :mod:`shadelab.brdf.specialize`)."""
+
+
+@nb.njit(inline="always", **JIT)
+def fixed_eval(params, wi, wo):
+    """f_r(wi, wo) of the model the FIXED_* constants name (Lambert or the microfacet model, all its ids
+    fixed); ``params`` is the record as a tuple."""
+    if FIXED_MODEL == LAMBERT:
+        return lambert_eval(params, wi, wo)
+    return microfacet_lobes(FIXED_DIST, FIXED_SHADOW, FIXED_FRESNEL, FIXED_MULTISCATTER != 0, params, wi, wo)
+
+
+@nb.njit(**JIT)
+def record_rows(rec, blob, wi, wo, out):
+    """out = f_r(wi, wo) through brdf_eval for the pairs of a chunk; wi, wo, out: (3 n,) flat views of
+    (n, 3) arrays."""
+    for k in range(wi.shape[0] // 3):
+        a, c = (wi[3 * k], wi[3 * k + 1], wi[3 * k + 2]), (wo[3 * k], wo[3 * k + 1], wo[3 * k + 2])
+        out[3 * k], out[3 * k + 1], out[3 * k + 2] = brdf_eval(rec, blob, a, c)
+
+
+@nb.njit(**JIT)
+def model_rows(rec, wi, wo, out):
+    """:func:`record_rows` through :func:`fixed_eval` on the record copied into a tuple: no array reaches
+    the inlined model code (each would be reference-counted per pair, which LLVM removes only after its
+    loop vectoriser has given up), so LLVM vectorises the loop. The loop starts at 0 (a chunk is a view):
+    from a start that might be negative, Numba's wrap-around of negative indices would make the accesses
+    non-consecutive for LLVM."""
+    params = record_tuple(rec)
+    for k in range(wi.shape[0] // 3):
+        a, c = (wi[3 * k], wi[3 * k + 1], wi[3 * k + 2]), (wo[3 * k], wo[3 * k + 1], wo[3 * k + 2])
+        out[3 * k], out[3 * k + 1], out[3 * k + 2] = fixed_eval(params, a, c)
+
+
+@nb.njit(**JIT)
+def record_rows_soa(rec, blob, ix, iy, iz, ox, oy, oz, r, g, b):
+    """:func:`record_rows` over structure-of-arrays: wi = (ix, iy, iz), wo = (ox, oy, oz), f_r = (r, g, b),
+    each (n,) contiguous."""
+    for k in range(ix.shape[0]):
+        r[k], g[k], b[k] = brdf_eval(rec, blob, (ix[k], iy[k], iz[k]), (ox[k], oy[k], oz[k]))
+
+
+@nb.njit(**JIT)
+def model_rows_soa(rec, ix, iy, iz, ox, oy, oz, r, g, b):
+    """:func:`model_rows` over structure-of-arrays (as :func:`record_rows_soa`)."""
+    params = record_tuple(rec)
+    for k in range(ix.shape[0]):
+        r[k], g[k], b[k] = fixed_eval(params, (ix[k], iy[k], iz[k]), (ox[k], oy[k], oz[k]))
 
 
 @nb.njit(**PARALLEL_JIT)
 def eval_batch(rec, blob, wi, wo, out):
-    """out[k] = f_r(wi[k], wo[k]); wi, wo, out: (N, 3) C-contiguous, in chunks of CHUNK pairs."""
+    """out[k] = f_r(wi[k], wo[k]); wi, wo, out: (N, 3) C-contiguous, in chunks of CHUNK pairs. This one is
+    the generic kernel; :func:`rows_kernel` gives the one compiled for a record's model."""
     n = wi.shape[0]
     a, b, f = wi.reshape(3 * n), wo.reshape(3 * n), out.reshape(3 * n)
-    lambert = int(rec[R.MODEL]) == R.LAMBERT
+    for c in nb.prange((n + CHUNK - 1) // CHUNK):
+        lo, hi = 3 * c * CHUNK, 3 * min(n, (c + 1) * CHUNK)
+        if FIXED_MODEL == ANY:
+            record_rows(rec, blob, a[lo:hi], b[lo:hi], f[lo:hi])
+        else:
+            model_rows(rec, a[lo:hi], b[lo:hi], f[lo:hi])
+
+
+@nb.njit(**PARALLEL_JIT)
+def eval_batch_soa(rec, blob, wi, wo, out):
+    """:func:`eval_batch` over structure-of-arrays: wi, wo (3, N), out (3, N), C-contiguous."""
+    n = wi.shape[1]
     for c in nb.prange((n + CHUNK - 1) // CHUNK):
         lo, hi = c * CHUNK, min(n, (c + 1) * CHUNK)
-        if lambert:
-            _lambert_rows(rec, a, b, f, lo, hi)
+        i = wi[0, lo:hi], wi[1, lo:hi], wi[2, lo:hi]
+        o = wo[0, lo:hi], wo[1, lo:hi], wo[2, lo:hi]
+        f = out[0, lo:hi], out[1, lo:hi], out[2, lo:hi]
+        if FIXED_MODEL == ANY:
+            record_rows_soa(rec, blob, i[0], i[1], i[2], o[0], o[1], o[2], f[0], f[1], f[2])
         else:
-            eval_rows(rec, blob, a, b, f, lo, hi)
+            model_rows_soa(rec, i[0], i[1], i[2], o[0], o[1], o[2], f[0], f[1], f[2])
+
+
+def fixed_ids(rec: np.ndarray) -> dict[str, int]:
+    """The FIXED_* constants for a record: its model's ids where a fixed kernel exists for it (Lambert, the
+    microfacet model), else {} (the generic kernel)."""
+    model = int(rec[R.MODEL])
+    if model == R.LAMBERT:
+        return {"FIXED_MODEL": model}
+    if model == R.MICROFACET and rec[R.IS_DELTA] == 0.0:
+        return {
+            "FIXED_MODEL": model,
+            "FIXED_DIST": int(rec[R.DIST]),
+            "FIXED_SHADOW": int(rec[R.SHADOW]),
+            "FIXED_FRESNEL": int(rec[R.FRESNEL_TYPE]),
+            "FIXED_MULTISCATTER": int(rec[R.MULTISCATTER] != 0.0),
+        }
+    return {}
+
+
+FIXED_MIN_PAIRS = 1 << 16
+"""Batches from this many pairs on run the kernel compiled for their model: compiling one takes 5-15 s
+(once; it is cached on disk), the generic kernel evaluates 65536 pairs in ~2 ms."""
+
+
+def rows_kernel(kernel, rec: np.ndarray, precision: type = np.float64, pairs: int = FIXED_MIN_PAIRS):
+    """``kernel`` (:func:`eval_batch` or :func:`eval_batch_soa`) to evaluate ``pairs`` pairs of the
+    record's model in ``precision`` (np.float64 or np.float32): compiled for that model when it has a
+    fixed kernel (:func:`fixed_ids`) and the batch is large (FIXED_MIN_PAIRS), else the generic kernel
+    (compiled in float32 where asked). Call the result with the record and blob cast to ``precision``."""
+    ids = fixed_ids(rec) if pairs >= FIXED_MIN_PAIRS else {}
+    if not ids and precision is np.float64:
+        return kernel
+    return specialize.variant(kernel, precision, ids)
 
 
 @nb.njit(**PARALLEL_JIT)
@@ -73,9 +173,9 @@ def pdf_batch(rec, blob, wo, wi, out):
         out[k] = brdf_pdf(rec, blob, (wo[k, 0], wo[k, 1], wo[k, 2]), (wi[k, 0], wi[k, 1], wi[k, 2]))
 
 
-def as_dirs(a) -> tuple[np.ndarray, tuple[int, ...]]:
-    """(..., 3) array-like -> ((N, 3) contiguous float64, leading shape)."""
-    a = np.asarray(a, dtype=np.float64)
+def as_dirs(a, precision=np.float64) -> tuple[np.ndarray, tuple[int, ...]]:
+    """(..., 3) array-like -> ((N, 3) contiguous array of ``precision``, leading shape)."""
+    a = np.asarray(a, dtype=precision)
     if a.shape[-1:] != (3,):
         raise ValueError(f"directions must have shape (..., 3), got {a.shape}")
     lead = a.shape[:-1]

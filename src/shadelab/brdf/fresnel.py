@@ -12,6 +12,7 @@ import numba as nb
 
 from . import record as R
 from .jit import JIT
+from .specialize import branches_on_ids
 
 
 @nb.njit(**JIT)
@@ -57,17 +58,16 @@ def conductor(cos_i, eta, k):
     t1 = a2_plus_b2 + cos2
     a = math.sqrt(max(0.5 * (a2_plus_b2 + t0), 0.0))
     t2 = 2.0 * c * a
-    r_s = (t1 - t2) / max(t1 + t2, 1e-300)
     t3 = cos2 * a2_plus_b2 + sin2 * sin2
     t4 = t2 * sin2
-    r_p = r_s * (t3 - t4) / max(t3 + t4, 1e-300)
-    return 0.5 * (r_p + r_s)
+    # R_s = (t1 - t2) / (t1 + t2), R_p = R_s (t3 - t4) / (t3 + t4), and (R_s + R_p) / 2 in one division:
+    return (t1 - t2) * t3 / max((t1 + t2) * (t3 + t4), 1e-300)
 
 
+@branches_on_ids
 @nb.njit(**JIT)
-def fresnel_rgb(rec, cos_i):
-    """The Fresnel term a record describes (FRESNEL_TYPE), RGB, at incident cosine cos_i."""
-    kind = int(rec[R.FRESNEL_TYPE])
+def fresnel_term(kind, rec, cos_i):
+    """Fresnel term ``kind`` (a FRESNEL_* id) with the record's parameters, RGB, at incident cosine cos_i."""
     if kind == R.FRESNEL_SCHLICK:
         a = R.FRESNEL_A
         return schlick(rec[a], cos_i), schlick(rec[a + 1], cos_i), schlick(rec[a + 2], cos_i)
@@ -83,3 +83,9 @@ def fresnel_rgb(rec, cos_i):
             conductor(cos_i, rec[a + 2], rec[k + 2]),
         )
     return 1.0, 1.0, 1.0
+
+
+@nb.njit(**JIT)
+def fresnel_rgb(rec, cos_i):
+    """The Fresnel term a record describes (FRESNEL_TYPE), RGB, at incident cosine cos_i."""
+    return fresnel_term(int(rec[R.FRESNEL_TYPE]), rec, cos_i)

@@ -10,11 +10,35 @@ import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager, nullcontext
 
+import llvmlite.binding as llvm
+import numba
 from numba.core.errors import NumbaPerformanceWarning
+from numba.core.registry import cpu_target
 
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 JIT = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
 PARALLEL_JIT = {**JIT, "parallel": True}
+
+
+def prefer_512_bit_vectors() -> bool:
+    """Let LLVM's loop vectoriser use 512-bit registers on a CPU with AVX-512 (16 float32 lanes).
+
+    LLVM's tuning for these CPUs prefers 256-bit vectors; the float32 BRDF loops run 1.15x faster
+    per thread with 512 (measured; the scalar rasterizer and tracer kernels are unchanged). Numba reads
+    the feature string when it creates its code generator, so this acts only before the first
+    compilation of the process, and not at all when NUMBA_CPU_FEATURES is set (then that is used).
+    Returns whether it took effect. The features are part of the key of Numba's cache."""
+    if numba.config.CPU_FEATURES is not None or "_toplevel_target_context" in vars(cpu_target):
+        return False
+    llvm.initialize_native_target()
+    features = llvm.get_host_cpu_features()
+    if not features.get("avx512f"):
+        return False
+    numba.config.CPU_FEATURES = features.flatten() + ",-prefer-256-bit"
+    return True
+
+
+WIDE_VECTORS = prefer_512_bit_vectors()
 
 NO_PARALLEL_LOOP = "(?s).*parallel=True.*no transformation for parallel execution"  # Numba's warning
 SERIAL_PARALLEL_JIT = PARALLEL_JIT

@@ -16,6 +16,7 @@ import numpy as np
 
 from . import record as R
 from .jit import JIT
+from .specialize import branches_on_ids
 
 INV_PI = 1.0 / math.pi
 INV_SQRT_PI = 1.0 / math.sqrt(math.pi)
@@ -71,6 +72,7 @@ def blinn_phong_d(m, alpha):
     return (e + 2.0) * 0.5 * INV_PI * m[2] ** e
 
 
+@branches_on_ids
 @nb.njit(**JIT)
 def distribution_d(dist, m, ax, ay):
     """D(m) of distribution ``dist``."""
@@ -117,11 +119,11 @@ def blinn_phong_lambda(w, alpha):
     """Smith's Lambda for the Blinn-Phong D: Beckmann's G1 times the tabulated exact / Beckmann ratio."""
     lam = beckmann_lambda(w, alpha, alpha)
     x = min(max(alpha * 16.0, 0.0), 16.0)
-    i = min(int(x), 15)
-    s = x - i
+    cell_x = min(np.floor(x), 15.0)  # a float: x - int would be float64 in a float32 variant
     y = min(max(w[2] * 32.0 - 0.5, 0.0), 31.0)
-    j = min(int(y), 30)
-    t = y - j
+    cell_y = min(np.floor(y), 30.0)
+    i, j = int(cell_x), int(cell_y)
+    s, t = x - cell_x, y - cell_y
     ratio = (1.0 - s) * ((1.0 - t) * BP_G1_RATIO[i, j] + t * BP_G1_RATIO[i, j + 1]) + s * (
         (1.0 - t) * BP_G1_RATIO[i + 1, j] + t * BP_G1_RATIO[i + 1, j + 1]
     )
@@ -129,6 +131,7 @@ def blinn_phong_lambda(w, alpha):
     return 1.0 / max(g1, 1e-300) - 1.0
 
 
+@branches_on_ids
 @nb.njit(**JIT)
 def smith_lambda(dist, w, ax, ay):
     """Lambda(w) of distribution ``dist``."""
@@ -147,6 +150,7 @@ def smith_g1(dist, w, m, ax, ay):
     return 1.0 / (1.0 + smith_lambda(dist, w, ax, ay))
 
 
+@branches_on_ids
 @nb.njit(**JIT)
 def shadowing_g(shadow, dist, wi, wo, m, ax, ay):
     """The shadowing-masking term G(wi, wo, m) selected by ``shadow`` (symmetric in wi, wo).
@@ -355,6 +359,21 @@ def half_vector(wi, wo):
 
 
 @nb.njit(**JIT)
+def ggx_correlated_visibility(wi, wo, ax, ay):
+    """G / (4 (n.l)(n.v)) for GGX with the height-correlated Smith G, both directions above the horizon.
+
+    With Lambda(w) = (sqrt(1 + (ax^2 x^2 + ay^2 y^2) / z^2) - 1) / 2, the quotient
+    1 / ((1 + Lambda(wi) + Lambda(wo)) 4 zi zo) is 1 / (2 (zo sqrt(zi^2 + Ai) + zi sqrt(zo^2 + Ao))),
+    Ai = ax^2 xi^2 + ay^2 yi^2: one division instead of four (the form Filament evaluates).
+    """
+    a_i = wi[0] * wi[0] * ax * ax + wi[1] * wi[1] * ay * ay
+    a_o = wo[0] * wo[0] * ax * ax + wo[1] * wo[1] * ay * ay
+    s = wo[2] * math.sqrt(wi[2] * wi[2] + a_i) + wi[2] * math.sqrt(wo[2] * wo[2] + a_o)
+    return 0.5 / max(s, 1e-300)
+
+
+@branches_on_ids
+@nb.njit(**JIT)
 def single_scatter_scalar(dist, shadow, wi, wo, ax, ay):
     """D G / (4 (n.l)(n.v)) and the half vector: the microfacet BRDF without its Fresnel factor."""
     if wi[2] <= 0.0 or wo[2] <= 0.0:
@@ -363,5 +382,7 @@ def single_scatter_scalar(dist, shadow, wi, wo, ax, ay):
     d = distribution_d(dist, m, ax, ay)
     if d <= 0.0:
         return 0.0, m
+    if dist == R.DIST_GGX and shadow == R.SHADOW_SMITH_CORRELATED:
+        return d * ggx_correlated_visibility(wi, wo, ax, ay), m
     g = shadowing_g(shadow, dist, wi, wo, m, ax, ay)
     return d * g / max(4.0 * wi[2] * wo[2], 1e-300), m  # the product underflows below z ~ 1e-154

@@ -6,7 +6,11 @@ import numpy as np
 
 from . import batch
 from . import record as R
-from .jit import quiet_first_call
+
+
+def _precision(*arrays) -> type:
+    """np.float32 when every argument is a float32 array, else np.float64."""
+    return np.float32 if all(getattr(a, "dtype", None) == np.float32 for a in arrays) else np.float64
 
 
 class BRDF:
@@ -27,20 +31,59 @@ class BRDF:
         self.record = record
         self.blob = np.zeros(0) if blob is None else np.ascontiguousarray(blob, dtype=np.float64)
         self.is_delta = bool(record[R.IS_DELTA])
+        self._single: tuple[np.ndarray, np.ndarray] | None = None
+        self._kernels: dict = {}
 
     def _blob(self) -> np.ndarray:
         return self.blob if self.blob.size else np.zeros(1)
 
     def eval(self, wi, wo) -> np.ndarray:
         """f_r(wi, wo) without the cosine. wi, wo: (..., 3) unit vectors, local frame (normal +z),
-        both pointing away from the surface. Returns (..., 3) RGB in 1/sr; 0 below the horizon."""
-        a, lead = batch.as_dirs(wi)
-        b, lead_b = batch.as_dirs(wo)
+        both pointing away from the surface. Returns (..., 3) RGB in 1/sr; 0 below the horizon.
+        float32 when both wi and wo are float32 arrays (the kernels then run in float32), else float64."""
+        precision = _precision(wi, wo)
+        a, lead = batch.as_dirs(wi, precision)
+        b, lead_b = batch.as_dirs(wo, precision)
         a, b = np.broadcast_arrays(a, b)
-        out = np.empty((a.shape[0], 3))
-        with quiet_first_call(batch.eval_batch):
-            batch.eval_batch(self.record, self._blob(), np.ascontiguousarray(a), np.ascontiguousarray(b), out)
+        out = np.empty((a.shape[0], 3), precision)
+        rec, blob = self._record_in(precision)
+        a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+        self._kernel(batch.eval_batch, precision, len(a))(rec, blob, a, b, out)
         return out.reshape(np.broadcast_shapes(lead, lead_b) + (3,))
+
+    def eval_soa(self, wi, wo, out: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`eval` on structure-of-arrays, the layout of Mitsuba and Dr.Jit: wi, wo (3, N) (rows x, y,
+        z), local frame; returns (3, N) RGB rows (written into ``out`` when given). float32 when both are
+        float32, else float64."""
+        precision = _precision(wi, wo)
+        a = np.ascontiguousarray(wi, dtype=precision)
+        b = np.ascontiguousarray(wo, dtype=precision)
+        if a.ndim != 2 or a.shape[0] != 3 or a.shape != b.shape:
+            raise ValueError(f"wi and wo must both have shape (3, N), got {a.shape} and {b.shape}")
+        if out is None:
+            out = np.empty(a.shape, precision)
+        elif out.shape != a.shape or out.dtype != precision or not out.flags.c_contiguous:
+            raise ValueError(
+                f"out must be a C-contiguous {np.dtype(precision).name} array of shape {a.shape}"
+            )
+        rec, blob = self._record_in(precision)
+        self._kernel(batch.eval_batch_soa, precision, a.shape[1])(rec, blob, a, b, out)
+        return out
+
+    def _kernel(self, kernel, precision, pairs: int):
+        """batch.rows_kernel for this record and a batch of ``pairs`` pairs, looked up once per kind."""
+        key = (kernel, precision, pairs >= batch.FIXED_MIN_PAIRS)
+        if key not in self._kernels:
+            self._kernels[key] = batch.rows_kernel(kernel, self.record, precision, pairs)
+        return self._kernels[key]
+
+    def _record_in(self, precision) -> tuple[np.ndarray, np.ndarray]:
+        """(record, blob) in ``precision``, the float32 copies made once."""
+        if precision is np.float64:
+            return self.record, self._blob()
+        if self._single is None:
+            self._single = self.record.astype(np.float32), self._blob().astype(np.float32)
+        return self._single
 
     def sample(self, wo, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Sample incident directions. wo: (..., 3) local frame; u: (..., 2) uniform in [0, 1).

@@ -16,19 +16,22 @@ from __future__ import annotations
 import math
 
 import numba as nb
+import numpy as np
 
 from . import record as R
 from .jit import JIT
 
 INV_PI = 1.0 / math.pi
+LAST_MU = float(R.N_MU - 1)  # the index of the table's last entry, as a float
 
 
 @nb.njit(**JIT)
 def energy_lookup(rec, mu):
     """E(mu) interpolated linearly in sqrt(mu) in the record's E_TABLE (clamped at the ends)."""
-    x = math.sqrt(min(max(mu, 0.0), 1.0)) * (R.N_MU - 1)
-    i = min(int(x), R.N_MU - 2)
-    t = x - i
+    x = math.sqrt(min(max(mu, 0.0), 1.0)) * LAST_MU
+    cell = min(np.floor(x), LAST_MU - 1.0)  # a float: x - int would be float64 in a float32 variant
+    i = int(cell)
+    t = x - cell
     return (1.0 - t) * rec[R.E_TABLE + i] + t * rec[R.E_TABLE + i + 1]
 
 

@@ -16,7 +16,7 @@ import math
 import numba as nb
 
 from . import record as R
-from .fresnel import fresnel_rgb, schlick
+from .fresnel import fresnel_term, schlick
 from .jit import JIT
 from .microfacet import single_scatter_scalar
 from .multiscatter import compensation_eval, energy_lookup
@@ -24,25 +24,45 @@ from .multiscatter import compensation_eval, energy_lookup
 INV_PI = 1.0 / math.pi
 
 
+@nb.njit(inline="always", **JIT)
+def specular_lobe(dist, shadow, fresnel, rec, wi, wo):
+    """The single-scattering microfacet lobe, RGB, for distribution ``dist``, shadowing ``shadow`` and
+    Fresnel term ``fresnel`` (record ids) with the record's roughness and Fresnel parameters."""
+    s, m = single_scatter_scalar(dist, shadow, wi, wo, rec[R.ALPHA_U], rec[R.ALPHA_V])
+    c = wi[0] * m[0] + wi[1] * m[1] + wi[2] * m[2]
+    f0, f1, f2 = fresnel_term(fresnel, rec, c)
+    return f0 * s, f1 * s, f2 * s
+
+
 @nb.njit(inline="always", **JIT)  # inlined into the dispatch: halves the cost of an evaluation
 def specular_eval(rec, wi, wo):
-    """The single-scattering microfacet lobe with the record's Fresnel term, RGB."""
-    s, m = single_scatter_scalar(int(rec[R.DIST]), int(rec[R.SHADOW]), wi, wo, rec[R.ALPHA_U], rec[R.ALPHA_V])
-    if s <= 0.0:
-        return 0.0, 0.0, 0.0
-    c = wi[0] * m[0] + wi[1] * m[1] + wi[2] * m[2]
-    f0, f1, f2 = fresnel_rgb(rec, c)
-    return f0 * s, f1 * s, f2 * s
+    """The single-scattering microfacet lobe with the record's distribution, shadowing and Fresnel, RGB."""
+    return specular_lobe(int(rec[R.DIST]), int(rec[R.SHADOW]), int(rec[R.FRESNEL_TYPE]), rec, wi, wo)
+
+
+@nb.njit(inline="always", **JIT)
+def microfacet_lobes(dist, shadow, fresnel, multiscatter, rec, wi, wo):
+    """The microfacet model for the given ids: specular lobe (+ Kulla-Conty compensation when
+    ``multiscatter``)."""
+    r, g, b = specular_lobe(dist, shadow, fresnel, rec, wi, wo)
+    if multiscatter:
+        mr, mg, mb = compensation_eval(rec, wi, wo)
+        r, g, b = r + mr, g + mg, b + mb
+    return r, g, b
 
 
 @nb.njit(inline="always", **JIT)
 def microfacet_eval(rec, wi, wo):
-    """The microfacet model: specular lobe (+ compensation when rec[MULTISCATTER])."""
-    r, g, b = specular_eval(rec, wi, wo)
-    if rec[R.MULTISCATTER] != 0.0:
-        mr, mg, mb = compensation_eval(rec, wi, wo)
-        r, g, b = r + mr, g + mg, b + mb
-    return r, g, b
+    """The microfacet model with the record's ids: specular lobe (+ compensation when rec[MULTISCATTER])."""
+    return microfacet_lobes(
+        int(rec[R.DIST]),
+        int(rec[R.SHADOW]),
+        int(rec[R.FRESNEL_TYPE]),
+        rec[R.MULTISCATTER] != 0.0,
+        rec,
+        wi,
+        wo,
+    )
 
 
 @nb.njit(**JIT)

@@ -1,0 +1,172 @@
+"""Variants of a compiled kernel: the same bytecode compiled again, in single precision, with some of its
+module constants fixed.
+
+The BRDF math is written once, in float64 style: float literals such as ``0.5`` and module constants
+such as ``INV_PI``. :func:`variant` compiles a kernel again from its own bytecode and, recursively,
+every ``shadelab`` kernel it calls, with
+
+- ``precision=np.float32``: every float literal, float module constant (``INV_PI``, ``math.pi``),
+  tuple of floats and float64 table the code reads turned into float32, so that float32 inputs stay
+  float32 (otherwise Numba promotes ``float32 * 0.5`` to float64). Magnitudes below float32's smallest
+  normal number become that number and larger ones than its maximum become the maximum, so that a
+  clamp such as ``max(x, 1e-300)`` still keeps a division finite;
+- ``constants``: module globals of the given names fixed to the given integers (the model, the
+  distribution, ...), which Numba and LLVM fold, so that the evaluation of one model in a loop has no
+  branch left on the record and LLVM vectorises it;
+- ``math.sqrt`` as LLVM's square-root intrinsic in float32 (as Numba already does in float64);
+- with constants, the kernels marked :func:`branches_on_ids` inlined into their callers, where the
+  ids are constants, so that one branch is left of each and LLVM inlines the rest: the loop body is one
+  piece of straight-line code that LLVM vectorises.
+
+A variant is cached on disk like any kernel, under its own name (the original's qualified name with the
+precision and the constants), in the package's cache folder, whose name hashes every source file.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+
+import numba as nb
+import numpy as np
+from numba import types as nbtypes
+from numba.core.registry import CPUDispatcher
+from numba.extending import intrinsic
+
+from .record import RECORD_SIZE
+
+_variants: dict[tuple, CPUDispatcher] = {}
+_branching: set[CPUDispatcher] = set()
+_modules: dict[tuple, types.ModuleType] = {}
+
+
+@intrinsic
+def record_tuple(typingctx, rec):
+    """A contiguous 1-d record array (RECORD_SIZE values) as a tuple, one load per value. The model code
+    reads its parameters from the tuple: no array (and no reference count) reaches the loop body.
+    Numba's own to_fixed_tuple takes ~4 us for 128 values; this is a few ns."""
+    if not (isinstance(rec, nbtypes.Array) and rec.ndim == 1 and rec.layout == "C"):
+        return None
+    result = nbtypes.UniTuple(rec.dtype, RECORD_SIZE)
+
+    def codegen(context, builder, signature, args):
+        array = context.make_array(signature.args[0])(context, builder, args[0])
+        value = context.get_constant_undef(result)
+        for i in range(RECORD_SIZE):
+            item = builder.load(builder.gep(array.data, [context.get_constant(nbtypes.intp, i)]))
+            value = builder.insert_value(value, item, i)
+        return value
+
+    return result(rec), codegen
+
+
+@intrinsic
+def _sqrt(typingctx, x):
+    """math.sqrt as LLVM's sqrt intrinsic. Numba calls libm's sqrtf for float32, which LLVM turns
+    into the (vectorisable) intrinsic only where it can prove the argument non-negative."""
+    if not isinstance(x, nbtypes.Float):
+        return None
+
+    def codegen(context, builder, signature, args):
+        fn = builder.module.declare_intrinsic("llvm.sqrt", [args[0].type])
+        return builder.call(fn, args)
+
+    return x(x), codegen
+
+
+def branches_on_ids(kernel: CPUDispatcher) -> CPUDispatcher:
+    """Mark a kernel that branches on ids passed as arguments (a distribution, a Fresnel term, ...): its
+    variants with fixed constants are inlined into their callers, where the ids are constants and the
+    other branches fold away (LLVM does not inline a function holding every branch by itself)."""
+    _branching.add(kernel)
+    return kernel
+
+
+def cast_constant(value, precision):
+    """``value`` in ``precision`` when it is a float (or a tuple of them), else unchanged."""
+    if isinstance(value, tuple):
+        return tuple(cast_constant(v, precision) for v in value)
+    if not isinstance(value, float) or precision is np.float64:
+        return value
+    info = np.finfo(precision)
+    tiny, largest = float(info.tiny), float(info.max)
+    magnitude = abs(value)
+    if 0.0 < magnitude < tiny:
+        magnitude = tiny
+    elif math.isfinite(magnitude) and magnitude > largest:
+        magnitude = largest
+    return precision(math.copysign(magnitude, value))
+
+
+def _cast_global(value, precision):
+    if isinstance(value, np.ndarray) and value.dtype == np.float64:
+        return value.astype(precision)
+    if isinstance(value, types.ModuleType):
+        return _cast_module(value, precision)
+    return cast_constant(value, precision)
+
+
+def _cast_module(module: types.ModuleType, precision) -> types.ModuleType:
+    """``math`` and shadelab's own modules with their float constants cast; other modules unchanged."""
+    if precision is np.float64 or not (module is math or module.__name__.startswith("shadelab.")):
+        return module
+    key = (module.__name__, precision)
+    if key not in _modules:
+        copy = types.ModuleType(f"{module.__name__}_{np.dtype(precision).name}")
+        for name, value in vars(module).items():
+            if not name.startswith("__"):
+                setattr(
+                    copy, name, cast_constant(value, precision) if isinstance(value, float | tuple) else value
+                )
+        if module is math:
+            copy.sqrt = _sqrt
+        _modules[key] = copy
+    return _modules[key]
+
+
+def _is_kernel(value) -> bool:
+    return isinstance(value, CPUDispatcher) and value.py_func.__module__.startswith("shadelab.")
+
+
+def variant(
+    kernel: CPUDispatcher, precision=np.float64, constants: dict[str, int] | None = None
+) -> CPUDispatcher:
+    """``kernel`` compiled again from its bytecode in ``precision`` (np.float64 or np.float32), with the
+    module globals named in ``constants`` fixed, its callees likewise (see the module docstring). The
+    same arguments give the same dispatcher."""
+    return _compiled(kernel, precision, dict(sorted((constants or {}).items())), inline=False)
+
+
+def _compiled(kernel: CPUDispatcher, precision, constants: dict[str, int], inline: bool) -> CPUDispatcher:
+    key = (kernel, precision, tuple(constants.items()), inline)
+    if key in _variants:
+        return _variants[key]
+    func = kernel.py_func
+    tag = "_".join([np.dtype(precision).name, *(f"{k}{v}" for k, v in constants.items())])
+    qualname = f"{func.__qualname__}__{tag}"
+    code = func.__code__.replace(
+        co_consts=tuple(cast_constant(c, precision) for c in func.__code__.co_consts), co_qualname=qualname
+    )
+    names = set(code.co_names)
+    glb = {k: v for k, v in func.__globals__.items() if k.startswith("__") or k in names}
+    glb.update({k: _cast_global(v, precision) for k, v in glb.items() if not k.startswith("__")})
+    glb.update({k: v for k, v in constants.items() if k in names})
+    clone = types.FunctionType(code, glb, func.__name__, func.__defaults__, func.__closure__)
+    clone.__qualname__ = qualname
+    clone.__module__ = func.__module__
+    clone.__doc__ = func.__doc__
+    options = {k: v for k, v in kernel.targetoptions.items() if k != "nopython"}
+    if inline:
+        options.pop("cache", None)
+        options["inline"] = "always"
+    compiled = _variants[key] = nb.njit(**options)(clone)
+    # With constants, the kernels that branch on ids are inlined into their callers (the rest LLVM
+    # inlines: inlining everything in Numba copies each callee's IR per call and took 15-30 s per
+    # kernel). Callees of a parallel kernel keep their call (Numba's parfor analysis fails on inlined
+    # float32 tuple constants).
+    inline_branching = bool(constants) and not kernel.targetoptions.get("parallel")
+    for name in names:  # after registering this variant: kernels may call each other in a cycle
+        value = func.__globals__.get(name)
+        if _is_kernel(value):
+            glb[name] = _compiled(value, precision, constants, inline_branching and value in _branching)
+    return compiled

@@ -1,0 +1,125 @@
+"""The kernels compiled for one model (and in float32) by shadelab.brdf.specialize give what the
+reference path gives, and the float32 loops are single precision and vectorised."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from shadelab.brdf import batch, from_spec, specialize
+from shadelab.brdf.jit import quiet_serial_parallel
+
+GOLD = {"type": "conductor", "eta": [0.143, 0.374, 1.442], "k": [3.983, 2.385, 1.603]}
+FIXED = [
+    {"brdf": "lambert", "albedo": [0.2, 0.5, 0.9]},
+    {"brdf": "microfacet", "distribution": "ggx", "alpha": 0.3, "fresnel": GOLD},
+    {
+        "brdf": "microfacet",
+        "distribution": "ggx",
+        "alpha_u": 0.15,
+        "alpha_v": 0.6,
+        "shadowing": "smith-separable",
+        "fresnel": {"type": "schlick", "f0": [0.9, 0.6, 0.3]},
+    },
+    {
+        "brdf": "microfacet",
+        "distribution": "beckmann",
+        "alpha": 0.4,
+        "fresnel": {"type": "dielectric", "eta": 1.6},
+    },
+    {"brdf": "microfacet", "distribution": "blinn-phong", "alpha": 0.5, "shadowing": "cook-torrance"},
+    {"brdf": "microfacet", "distribution": "ggx", "alpha": 0.8, "shadowing": "schlick", "multiscatter": True},
+]
+GENERIC = [
+    {"brdf": "phong", "kd": 0.4, "ks": 0.3, "exponent": 20.0},
+    {"brdf": "plastic", "albedo": [0.6, 0.2, 0.1], "alpha": 0.2},
+    {"brdf": "metallic-roughness", "base_color": [0.9, 0.5, 0.2], "metallic": 0.5, "roughness": 0.4},
+]
+
+
+def directions(rng, n: int) -> np.ndarray:
+    """(n, 3) unit vectors over the whole sphere: a quarter of the pairs have both above the horizon."""
+    w = rng.normal(size=(n, 3))
+    return w / np.linalg.norm(w, axis=1, keepdims=True)
+
+
+def reference(brdf, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
+    """f_r through eval_rows, the dispatching reference loop, float64."""
+    out = np.empty(wi.shape)
+    with quiet_serial_parallel():
+        batch.eval_rows(brdf.record, brdf._blob(), wi.ravel(), wo.ravel(), out.ravel(), 0, len(wi))
+    return out
+
+
+@pytest.fixture(scope="module")
+def pairs():
+    rng = np.random.default_rng(21)
+    n = 2 * batch.CHUNK + 37
+    return directions(rng, n), directions(rng, n)
+
+
+@pytest.mark.parametrize("spec", FIXED + GENERIC, ids=lambda s: f"{s['brdf']}-{s.get('distribution', '')}")
+def test_the_model_kernels_equal_the_reference_path(spec, pairs, monkeypatch):
+    """float64 through BRDF.eval (the kernel compiled for the model where there is one) against
+    eval_rows, and float32 within single-precision rounding of it. Lambert, the GGX conductor and the
+    multiple-scattering lobe (tables indexed at run time) also through BRDF.eval_soa and the float32
+    kernels compiled for them; the other models' float32 through the generic float32 kernel (each compiled
+    kernel costs seconds)."""
+    wi, wo = pairs
+    brdf = from_spec(spec)
+    ref = reference(brdf, wi, wo)
+    lit = (wi[:, 2] > 0) & (wo[:, 2] > 0)
+    assert 0.2 < lit.mean() < 0.3 and ref[lit].max() > 0.0
+    monkeypatch.setattr(batch, "FIXED_MIN_PAIRS", 1)
+    assert bool(batch.fixed_ids(brdf.record)) == (spec in FIXED)
+    np.testing.assert_allclose(brdf.eval(wi, wo), ref, rtol=1e-12, atol=1e-14, err_msg=str(spec))
+    if spec not in (FIXED[0], FIXED[1], FIXED[-1]):
+        monkeypatch.setattr(batch, "FIXED_MIN_PAIRS", len(wi) + 1)
+    else:
+        soa = brdf.eval_soa(wi.T, wo.T).T
+        np.testing.assert_allclose(soa, ref, rtol=1e-12, atol=1e-14, err_msg=str(spec))
+    single = brdf.eval(wi.astype(np.float32), wo.astype(np.float32))
+    single_soa = brdf.eval_soa(np.ascontiguousarray(wi.T, np.float32), np.ascontiguousarray(wo.T, np.float32))
+    assert single.dtype == single_soa.dtype == np.float32
+    scale = np.abs(ref).max(axis=1, keepdims=True)
+    for got in (single, single_soa.T):
+        error = np.abs(got - ref) - (1e-4 * np.abs(ref) + 1e-5 * scale + 1e-30)
+        assert error.max() <= 0.0, f"{spec}: float32 off by {error.max():.3g} beyond its tolerance"
+        assert not got[~lit].any()
+
+
+def test_eval_soa_checks_its_arrays():
+    brdf = from_spec({"brdf": "lambert"})
+    with pytest.raises(ValueError, match=r"shape \(3, N\)"):
+        brdf.eval_soa(np.zeros((5, 3)), np.zeros((5, 3)))
+    with pytest.raises(ValueError, match="out must be a C-contiguous float64 array of shape"):
+        brdf.eval_soa(np.zeros((3, 5)), np.zeros((3, 5)), out=np.zeros((3, 4)))
+
+
+@pytest.mark.parametrize("spec", FIXED[:2], ids=["lambert", "ggx-conductor"])
+def test_the_float32_loops_are_single_precision_and_vectorised(spec):
+    """The float32 kernel of a fixed model does no float64 arithmetic, and LLVM vectorised its loop."""
+    brdf = from_spec(spec)
+    kernel = specialize.variant(batch.model_rows_soa, np.float32, batch.fixed_ids(brdf.record))
+    rows = [np.full(64, v, np.float32) for v in (0.0, 0.6, 0.8, 0.6, 0.0, 0.8, 0.0, 0.0, 0.0)]
+    kernel(brdf.record.astype(np.float32), *rows)
+    assert rows[6][0] > 0.0
+    ir = "\n".join(kernel.inspect_llvm().values())
+    assert not re.search(r"\b(fadd|fsub|fmul|fdiv)\b[a-z ]* (<\d+ x )?double\b", ir)
+    assert "llvm.sqrt.f64" not in ir and "fpext" not in ir
+    assert re.search(r"<\d+ x float>", ir), "the loop was not vectorised"
+    if "microfacet" in spec["brdf"]:
+        assert re.search(r"llvm\.sqrt\.v\d+f32", ir)
+
+
+def test_constants_are_cast_into_the_single_precision_range():
+    f32 = np.float32
+    assert specialize.cast_constant(0.5, f32) == f32(0.5) and type(specialize.cast_constant(0.5, f32)) is f32
+    assert specialize.cast_constant(1e-300, f32) == np.finfo(f32).tiny
+    assert specialize.cast_constant(-1e-300, f32) == -np.finfo(f32).tiny
+    assert specialize.cast_constant(1e300, f32) == np.finfo(f32).max
+    assert specialize.cast_constant((0.0, (1.0, 2)), f32) == (f32(0.0), (f32(1.0), 2))
+    assert specialize.cast_constant(3, f32) == 3 and type(specialize.cast_constant(3, f32)) is int
+    assert type(specialize.cast_constant(0.5, np.float64)) is float
