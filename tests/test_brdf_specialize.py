@@ -114,6 +114,18 @@ def test_the_float32_loops_are_single_precision_and_vectorised(spec):
         assert re.search(r"llvm\.sqrt\.v\d+f32", ir)
 
 
+def test_variants_are_cached_on_disk_under_their_own_names():
+    """A variant of a cached kernel is cached too (Numba keeps caching on the dispatcher, not in its
+    target options), under a name that tells the precision and the ids."""
+    from numba.core.caching import NullCache
+
+    ids = batch.fixed_ids(from_spec({"brdf": "lambert"}).record)
+    kernel = specialize.variant(batch.eval_batch_soa, np.float32, ids)
+    assert not isinstance(kernel._cache, NullCache)
+    assert kernel.py_func.__qualname__ == "eval_batch_soa__float32_FIXED_MODEL0"
+    assert specialize.variant(batch.eval_batch_soa, np.float32, ids) is kernel
+
+
 def test_constants_are_cast_into_the_single_precision_range():
     f32 = np.float32
     assert specialize.cast_constant(0.5, f32) == f32(0.5) and type(specialize.cast_constant(0.5, f32)) is f32

@@ -30,6 +30,7 @@ import types
 import numba as nb
 import numpy as np
 from numba import types as nbtypes
+from numba.core.caching import NullCache
 from numba.core.registry import CPUDispatcher
 from numba.extending import intrinsic
 
@@ -157,8 +158,9 @@ def _compiled(kernel: CPUDispatcher, precision, constants: dict[str, int], inlin
     clone.__doc__ = func.__doc__
     options = {k: v for k, v in kernel.targetoptions.items() if k != "nopython"}
     if inline:
-        options.pop("cache", None)
         options["inline"] = "always"
+    elif not isinstance(kernel._cache, NullCache):  # caching is the dispatcher's, not a target option
+        options["cache"] = True
     compiled = _variants[key] = nb.njit(**options)(clone)
     # With constants, the kernels that branch on ids are inlined into their callers (the rest LLVM
     # inlines: inlining everything in Numba copies each callee's IR per call and took 15-30 s per
