@@ -427,8 +427,8 @@ def test_parallel_batch_equals_the_scalar_kernels(merl_grey_file):
 
 
 def test_the_lambert_vector_loop_equals_the_reference_path():
-    """eval_batch's Lambert loop (dispatch hoisted, vectorised) gives what the dispatching kernel gives,
-    over several chunks, with directions above and below the horizon."""
+    """The batch kernel compiled for Lambert (model fixed, vectorised) gives what the dispatching kernel
+    gives, over several chunks, with directions above and below the horizon."""
     rng = np.random.default_rng(10)
     n = 3 * batch.CHUNK + 17
     wi, wo = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
@@ -437,7 +437,7 @@ def test_the_lambert_vector_loop_equals_the_reference_path():
     brdf = from_spec({"brdf": "lambert", "albedo": [0.2, 0.5, 0.9]})
     fast, ref = np.empty((n, 3)), np.empty((n, 3))
     with quiet_serial_parallel():
-        batch.eval_batch(brdf.record, brdf._blob(), wi, wo, fast)
+        batch.rows_kernel(batch.eval_batch, brdf.record)(brdf.record, brdf._blob(), wi, wo, fast)
         batch.eval_rows(brdf.record, brdf._blob(), wi.reshape(-1), wo.reshape(-1), ref.reshape(-1), 0, n)
     np.testing.assert_array_equal(fast, ref)
     lit = (wi[:, 2] > 0) & (wo[:, 2] > 0)
