@@ -10,7 +10,6 @@ from hypothesis import strategies as st
 
 from shadelab.brdf import batch, from_spec, kernels
 from shadelab.brdf import record as R
-from shadelab.brdf.jit import quiet_serial_parallel
 
 PROPERTY = settings(max_examples=20, deadline=None, suppress_health_check=list(HealthCheck))
 
@@ -98,8 +97,7 @@ def random_directions(rng, n: int) -> np.ndarray:
 
 def eval_pairs(brdf, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
     out = np.empty(wi.shape)
-    with quiet_serial_parallel():  # as BRDF.eval does (see shadelab.brdf.jit)
-        batch.eval_batch(brdf.record, brdf._blob(), np.ascontiguousarray(wi), np.ascontiguousarray(wo), out)
+    batch.eval_batch(brdf.record, brdf._blob(), np.ascontiguousarray(wi), np.ascontiguousarray(wo), out)
     return out
 
 
@@ -436,9 +434,8 @@ def test_the_lambert_vector_loop_equals_the_reference_path():
     wo /= np.linalg.norm(wo, axis=1, keepdims=True)
     brdf = from_spec({"brdf": "lambert", "albedo": [0.2, 0.5, 0.9]})
     fast, ref = np.empty((n, 3)), np.empty((n, 3))
-    with quiet_serial_parallel():
-        batch.rows_kernel(batch.eval_batch, brdf.record)(brdf.record, brdf._blob(), wi, wo, fast)
-        batch.eval_rows(brdf.record, brdf._blob(), wi.reshape(-1), wo.reshape(-1), ref.reshape(-1), 0, n)
+    batch.rows_kernel(batch.eval_batch, brdf.record)(brdf.record, brdf._blob(), wi, wo, fast)
+    batch.rows(brdf.record, brdf._blob(), wi.reshape(-1), wo.reshape(-1), ref.reshape(-1))
     np.testing.assert_array_equal(fast, ref)
     lit = (wi[:, 2] > 0) & (wo[:, 2] > 0)
     assert 0.2 < lit.mean() < 0.3

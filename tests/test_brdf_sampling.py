@@ -18,7 +18,6 @@ import pytest
 from scipy import stats
 
 from shadelab.brdf import batch, from_spec
-from shadelab.brdf.jit import quiet_serial_parallel
 
 N_SAMPLES = 1_000_000
 N_CHECK = 100_000  # samples whose weight and pdf are checked against eval and pdf
@@ -205,8 +204,7 @@ def test_sample_matches_pdf(brdfs, name, mu):
     wi, weight, pdf, wo_all = wi[:N_CHECK], weight[:N_CHECK], pdf[:N_CHECK], wo_all[:N_CHECK]
     ok = pdf > 0.0
     f = np.empty_like(wi)
-    with quiet_serial_parallel():
-        batch.eval_batch(brdf.record, brdf._blob(), np.ascontiguousarray(wi), wo_all, f)
+    batch.eval_batch(brdf.record, brdf._blob(), np.ascontiguousarray(wi), wo_all, f)
     np.testing.assert_allclose(
         weight[ok] * pdf[ok, None], f[ok] * wi[ok, 2:3], rtol=1e-6, atol=1e-12, err_msg=f"{name}: weight"
     )

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from shadelab.brdf import batch, from_spec, specialize
-from shadelab.brdf.jit import quiet_serial_parallel
 
 GOLD = {"type": "conductor", "eta": [0.143, 0.374, 1.442], "k": [3.983, 2.385, 1.603]}
 FIXED = [
@@ -46,10 +45,9 @@ def directions(rng, n: int) -> np.ndarray:
 
 
 def reference(brdf, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
-    """f_r through eval_rows, the dispatching reference loop, float64."""
+    """f_r through batch.rows as compiled generically, the dispatching reference loop, float64."""
     out = np.empty(wi.shape)
-    with quiet_serial_parallel():
-        batch.eval_rows(brdf.record, brdf._blob(), wi.ravel(), wo.ravel(), out.ravel(), 0, len(wi))
+    batch.rows(brdf.record, brdf._blob(), wi.ravel(), wo.ravel(), out.ravel())
     return out
 
 
@@ -63,7 +61,7 @@ def pairs():
 @pytest.mark.parametrize("spec", FIXED + GENERIC, ids=lambda s: f"{s['brdf']}-{s.get('distribution', '')}")
 def test_the_model_kernels_equal_the_reference_path(spec, pairs, monkeypatch):
     """float64 through BRDF.eval (the kernel compiled for the model where there is one) against
-    eval_rows, and float32 within single-precision rounding of it. Lambert, the GGX conductor and the
+    the reference loop, and float32 within single-precision rounding of it. Lambert, the GGX conductor and the
     multiple-scattering lobe (tables indexed at run time) also through BRDF.eval_soa and the float32
     kernels compiled for them; the other models' float32 through the generic float32 kernel (each compiled
     kernel costs seconds)."""
@@ -102,9 +100,9 @@ def test_eval_soa_checks_its_arrays():
 def test_the_float32_loops_are_single_precision_and_vectorised(spec):
     """The float32 kernel of a fixed model does no float64 arithmetic, and LLVM vectorised its loop."""
     brdf = from_spec(spec)
-    kernel = specialize.variant(batch.model_rows_soa, np.float32, batch.fixed_ids(brdf.record))
+    kernel = specialize.variant(batch.rows_soa, np.float32, batch.fixed_ids(brdf.record))
     rows = [np.full(64, v, np.float32) for v in (0.0, 0.6, 0.8, 0.6, 0.0, 0.8, 0.0, 0.0, 0.0)]
-    kernel(brdf.record.astype(np.float32), *rows)
+    kernel(brdf.record.astype(np.float32), np.zeros(1, np.float32), *rows)
     assert rows[6][0] > 0.0
     ir = "\n".join(kernel.inspect_llvm().values())
     assert not re.search(r"\b(fadd|fsub|fmul|fdiv)\b[a-z ]* (<\d+ x )?double\b", ir)

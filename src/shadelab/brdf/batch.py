@@ -2,7 +2,7 @@
 
 Arrays are (N, 3) C-contiguous (``eval_batch_soa``: (3, N)), float64, or float32 for the variants that
 :func:`rows_kernel` compiles; the public wrappers in :mod:`shadelab.brdf.models` reshape (..., 3) inputs
-to this form. ``eval_rows`` is the reference path the fast loops are tested against.
+to this form. :func:`rows` as compiled here is the reference path the fast loops are tested against.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 
 from . import record as R
 from . import specialize
-from .jit import JIT, PARALLEL_JIT, SERIAL_PARALLEL_JIT
+from .jit import JIT, PARALLEL_JIT
 from .kernels import brdf_eval, brdf_pdf, brdf_sample
 from .lambert import lambert_eval
 from .record import LAMBERT
@@ -20,17 +20,6 @@ from .rough import microfacet_lobes
 from .specialize import record_tuple
 
 CHUNK = 16384  # pairs per parallel task: long enough for a vector loop, short enough to share the threads
-
-
-@nb.njit(**SERIAL_PARALLEL_JIT)
-def eval_rows(rec, blob, wi, wo, out, lo, hi):
-    """The reference path: out = f_r(wi, wo) for pairs lo .. hi - 1 through the dispatching kernel.
-    wi, wo, out: (3 N,) flat views of (N, 3) arrays."""
-    for k in range(lo, hi):
-        r, g, b = brdf_eval(
-            rec, blob, (wi[3 * k], wi[3 * k + 1], wi[3 * k + 2]), (wo[3 * k], wo[3 * k + 1], wo[3 * k + 2])
-        )
-        out[3 * k], out[3 * k + 1], out[3 * k + 2] = r, g, b
 
 
 ANY = -1  # a FIXED_* constant that reads its id from the record
@@ -53,41 +42,39 @@ def fixed_eval(params, wi, wo):
 
 
 @nb.njit(**JIT)
-def record_rows(rec, blob, wi, wo, out):
-    """out = f_r(wi, wo) through brdf_eval for the pairs of a chunk; wi, wo, out: (3 n,) flat views of
-    (n, 3) arrays."""
-    for k in range(wi.shape[0] // 3):
-        a, c = (wi[3 * k], wi[3 * k + 1], wi[3 * k + 2]), (wo[3 * k], wo[3 * k + 1], wo[3 * k + 2])
-        out[3 * k], out[3 * k + 1], out[3 * k + 2] = brdf_eval(rec, blob, a, c)
+def rows(rec, blob, wi, wo, out):
+    """out = f_r(wi, wo) for the pairs of a chunk; wi, wo, out: (3 n,) flat views of (n, 3) arrays.
+
+    As compiled here (FIXED_MODEL = ANY) every pair goes through brdf_eval: the reference path the
+    fixed kernels are tested against. In a variant for one model (:func:`rows_kernel`) they go through
+    :func:`fixed_eval` on the record copied into a tuple: no array reaches the inlined model code (each
+    would be reference-counted per pair, which LLVM removes only after its loop vectoriser has given
+    up), so LLVM vectorises the loop. The loops start at 0 (a chunk is a view): from a start that might
+    be negative, Numba's wrap-around of negative indices would make the accesses non-consecutive.
+    """
+    n = wi.shape[0] // 3
+    if FIXED_MODEL == ANY:
+        for k in range(n):
+            a, c = (wi[3 * k], wi[3 * k + 1], wi[3 * k + 2]), (wo[3 * k], wo[3 * k + 1], wo[3 * k + 2])
+            out[3 * k], out[3 * k + 1], out[3 * k + 2] = brdf_eval(rec, blob, a, c)
+    else:
+        params = record_tuple(rec)
+        for k in range(n):
+            a, c = (wi[3 * k], wi[3 * k + 1], wi[3 * k + 2]), (wo[3 * k], wo[3 * k + 1], wo[3 * k + 2])
+            out[3 * k], out[3 * k + 1], out[3 * k + 2] = fixed_eval(params, a, c)
 
 
 @nb.njit(**JIT)
-def model_rows(rec, wi, wo, out):
-    """:func:`record_rows` through :func:`fixed_eval` on the record copied into a tuple: no array reaches
-    the inlined model code (each would be reference-counted per pair, which LLVM removes only after its
-    loop vectoriser has given up), so LLVM vectorises the loop. The loop starts at 0 (a chunk is a view):
-    from a start that might be negative, Numba's wrap-around of negative indices would make the accesses
-    non-consecutive for LLVM."""
-    params = record_tuple(rec)
-    for k in range(wi.shape[0] // 3):
-        a, c = (wi[3 * k], wi[3 * k + 1], wi[3 * k + 2]), (wo[3 * k], wo[3 * k + 1], wo[3 * k + 2])
-        out[3 * k], out[3 * k + 1], out[3 * k + 2] = fixed_eval(params, a, c)
-
-
-@nb.njit(**JIT)
-def record_rows_soa(rec, blob, ix, iy, iz, ox, oy, oz, r, g, b):
-    """:func:`record_rows` over structure-of-arrays: wi = (ix, iy, iz), wo = (ox, oy, oz), f_r = (r, g, b),
+def rows_soa(rec, blob, ix, iy, iz, ox, oy, oz, r, g, b):
+    """:func:`rows` over structure-of-arrays: wi = (ix, iy, iz), wo = (ox, oy, oz), f_r = (r, g, b),
     each (n,) contiguous."""
-    for k in range(ix.shape[0]):
-        r[k], g[k], b[k] = brdf_eval(rec, blob, (ix[k], iy[k], iz[k]), (ox[k], oy[k], oz[k]))
-
-
-@nb.njit(**JIT)
-def model_rows_soa(rec, ix, iy, iz, ox, oy, oz, r, g, b):
-    """:func:`model_rows` over structure-of-arrays (as :func:`record_rows_soa`)."""
-    params = record_tuple(rec)
-    for k in range(ix.shape[0]):
-        r[k], g[k], b[k] = fixed_eval(params, (ix[k], iy[k], iz[k]), (ox[k], oy[k], oz[k]))
+    if FIXED_MODEL == ANY:
+        for k in range(ix.shape[0]):
+            r[k], g[k], b[k] = brdf_eval(rec, blob, (ix[k], iy[k], iz[k]), (ox[k], oy[k], oz[k]))
+    else:
+        params = record_tuple(rec)
+        for k in range(ix.shape[0]):
+            r[k], g[k], b[k] = fixed_eval(params, (ix[k], iy[k], iz[k]), (ox[k], oy[k], oz[k]))
 
 
 @nb.njit(**PARALLEL_JIT)
@@ -98,10 +85,7 @@ def eval_batch(rec, blob, wi, wo, out):
     a, b, f = wi.reshape(3 * n), wo.reshape(3 * n), out.reshape(3 * n)
     for c in nb.prange((n + CHUNK - 1) // CHUNK):
         lo, hi = 3 * c * CHUNK, 3 * min(n, (c + 1) * CHUNK)
-        if FIXED_MODEL == ANY:
-            record_rows(rec, blob, a[lo:hi], b[lo:hi], f[lo:hi])
-        else:
-            model_rows(rec, a[lo:hi], b[lo:hi], f[lo:hi])
+        rows(rec, blob, a[lo:hi], b[lo:hi], f[lo:hi])
 
 
 @nb.njit(**PARALLEL_JIT)
@@ -110,13 +94,10 @@ def eval_batch_soa(rec, blob, wi, wo, out):
     n = wi.shape[1]
     for c in nb.prange((n + CHUNK - 1) // CHUNK):
         lo, hi = c * CHUNK, min(n, (c + 1) * CHUNK)
-        i = wi[0, lo:hi], wi[1, lo:hi], wi[2, lo:hi]
+        i = wi[0, lo:hi], wi[1, lo:hi], wi[2, lo:hi]  # rows of C layout: wi[:, lo:hi][0] would not be
         o = wo[0, lo:hi], wo[1, lo:hi], wo[2, lo:hi]
         f = out[0, lo:hi], out[1, lo:hi], out[2, lo:hi]
-        if FIXED_MODEL == ANY:
-            record_rows_soa(rec, blob, i[0], i[1], i[2], o[0], o[1], o[2], f[0], f[1], f[2])
-        else:
-            model_rows_soa(rec, i[0], i[1], i[2], o[0], o[1], o[2], f[0], f[1], f[2])
+        rows_soa(rec, blob, i[0], i[1], i[2], o[0], o[1], o[2], f[0], f[1], f[2])
 
 
 def fixed_ids(rec: np.ndarray) -> dict[str, int]:
@@ -137,8 +118,8 @@ def fixed_ids(rec: np.ndarray) -> dict[str, int]:
 
 
 FIXED_MIN_PAIRS = 1 << 16
-"""Batches from this many pairs on run the kernel compiled for their model: compiling one takes 5-15 s
-(once; it is cached on disk), the generic kernel evaluates 65536 pairs in ~2 ms."""
+"""Batches from this many pairs on run the kernel compiled for their model: compiling one takes 3-5 s
+(once per combination of ids; it is cached on disk), the generic kernel evaluates 65536 pairs in ~2 ms."""
 
 
 def rows_kernel(kernel, rec: np.ndarray, precision: type = np.float64, pairs: int = FIXED_MIN_PAIRS):

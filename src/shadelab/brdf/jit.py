@@ -8,7 +8,7 @@ lets LLVM vectorise the loops. Use ``@numba.njit(**JIT)`` (``**PARALLEL_JIT`` fo
 
 import warnings
 from collections.abc import Iterator
-from contextlib import contextmanager, nullcontext
+from contextlib import contextmanager
 
 import llvmlite.binding as llvm
 import numba
@@ -42,11 +42,10 @@ WIDE_VECTORS = prefer_512_bit_vectors()
 
 NO_PARALLEL_LOOP = "(?s).*parallel=True.*no transformation for parallel execution"  # Numba's warning
 SERIAL_PARALLEL_JIT = PARALLEL_JIT
-"""For a function without a parallel loop that is called from one (``trace.render.path_row``,
-``brdf.batch.eval_rows``): Numba's parallel pipeline made the same code 1.45x faster in the tracer and
-10-20% faster for GGX evaluation than plain ``JIT`` (measured; the cause is not pinned down). Numba
-warns that it parallelised nothing; call through :func:`quiet_serial_parallel` (or
-:func:`quiet_first_call` on a hot path)."""
+"""For a function without a parallel loop that is called from one (``trace.render.path_row``): Numba's
+parallel pipeline made the same code 1.45x faster in the tracer than plain ``JIT`` (measured; the cause
+is not pinned down). Numba warns that it parallelised nothing; call through
+:func:`quiet_serial_parallel`."""
 
 
 @contextmanager
@@ -56,11 +55,3 @@ def quiet_serial_parallel() -> Iterator[None]:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", NO_PARALLEL_LOOP, NumbaPerformanceWarning)
         yield
-
-
-def quiet_first_call(dispatcher):
-    """:func:`quiet_serial_parallel` while ``dispatcher`` (a parallel kernel that calls a
-    SERIAL_PARALLEL_JIT function) has nothing compiled or loaded yet, else a context that does nothing:
-    for calls on a hot path (``BRDF.eval``), where catching warnings would cost 5 us of a 17 us call.
-    Only compiling warns, and a first call is the one that compiles or loads from the cache."""
-    return nullcontext() if dispatcher.signatures else quiet_serial_parallel()

@@ -374,6 +374,18 @@ def ggx_correlated_visibility(wi, wo, ax, ay):
 
 @branches_on_ids
 @nb.njit(**JIT)
+def visibility(shadow, dist, wi, wo, m, ax, ay):
+    """G(wi, wo, m) / (4 (n.l)(n.v)), the shadowing-masking term with the cosines of the microfacet BRDF,
+    for wi, wo above the horizon and m their half vector. GGX with the height-correlated G takes the
+    one-division form :func:`ggx_correlated_visibility`, the others :func:`shadowing_g`."""
+    if dist == R.DIST_GGX and shadow == R.SHADOW_SMITH_CORRELATED:
+        return ggx_correlated_visibility(wi, wo, ax, ay)
+    g = shadowing_g(shadow, dist, wi, wo, m, ax, ay)
+    return g / max(4.0 * wi[2] * wo[2], 1e-300)  # the product underflows below z ~ 1e-154
+
+
+@branches_on_ids
+@nb.njit(**JIT)
 def single_scatter_scalar(dist, shadow, wi, wo, ax, ay):
     """D G / (4 (n.l)(n.v)) and the half vector: the microfacet BRDF without its Fresnel factor."""
     if wi[2] <= 0.0 or wo[2] <= 0.0:
@@ -382,7 +394,4 @@ def single_scatter_scalar(dist, shadow, wi, wo, ax, ay):
     d = distribution_d(dist, m, ax, ay)
     if d <= 0.0:
         return 0.0, m
-    if dist == R.DIST_GGX and shadow == R.SHADOW_SMITH_CORRELATED:
-        return d * ggx_correlated_visibility(wi, wo, ax, ay), m
-    g = shadowing_g(shadow, dist, wi, wo, m, ax, ay)
-    return d * g / max(4.0 * wi[2] * wo[2], 1e-300), m  # the product underflows below z ~ 1e-154
+    return d * visibility(shadow, dist, wi, wo, m, ax, ay), m

@@ -130,7 +130,7 @@ def _is_kernel(value) -> bool:
 
 
 def variant(
-    kernel: CPUDispatcher, precision=np.float64, constants: dict[str, int] | None = None
+    kernel: CPUDispatcher, precision: type = np.float64, constants: dict[str, int] | None = None
 ) -> CPUDispatcher:
     """``kernel`` compiled again from its bytecode in ``precision`` (np.float64 or np.float32), with the
     module globals named in ``constants`` fixed, its callees likewise (see the module docstring). The
