@@ -12,7 +12,7 @@ import numpy as np
 
 from . import record as R
 from . import specialize
-from .jit import JIT, PARALLEL_JIT
+from .jit import JIT, PARALLEL_JIT, UNCOUNTED_JIT
 from .kernels import brdf_eval, brdf_pdf, brdf_sample
 from .lambert import lambert_eval
 from .record import LAMBERT
@@ -41,7 +41,7 @@ def fixed_eval(params, wi, wo):
     return microfacet_lobes(FIXED_DIST, FIXED_SHADOW, FIXED_FRESNEL, FIXED_MULTISCATTER != 0, params, wi, wo)
 
 
-@nb.njit(**JIT)
+@nb.njit(**UNCOUNTED_JIT)
 def rows(rec, blob, wi, wo, out):
     """out = f_r(wi, wo) for the pairs of a chunk; wi, wo, out: (3 n,) flat views of (n, 3) arrays.
 
@@ -64,7 +64,7 @@ def rows(rec, blob, wi, wo, out):
             out[3 * k], out[3 * k + 1], out[3 * k + 2] = fixed_eval(params, a, c)
 
 
-@nb.njit(**JIT)
+@nb.njit(**UNCOUNTED_JIT)
 def rows_soa(rec, blob, ix, iy, iz, ox, oy, oz, r, g, b):
     """:func:`rows` over structure-of-arrays: wi = (ix, iy, iz), wo = (ox, oy, oz), f_r = (r, g, b),
     each (n,) contiguous."""

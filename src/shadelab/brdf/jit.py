@@ -18,6 +18,12 @@ from numba.core.registry import cpu_target
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 JIT = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
 PARALLEL_JIT = {**JIT, "parallel": True}
+UNCOUNTED_JIT = {**JIT, "_nrt": False}
+"""For a kernel that allocates nothing and is called in a hot loop: Numba's runtime off, so that the
+arrays it takes and passes on are not reference-counted (two atomic updates per array and call, which
+LLVM cannot remove once the callees are inlined: 2/3 of a generic BRDF evaluation's time, 14% of the
+path tracer's). Its callees are compiled the same way where it compiles them first; it may not create
+arrays (Numba says so when it is compiled)."""
 
 
 def prefer_512_bit_vectors() -> bool:
@@ -46,6 +52,8 @@ SERIAL_PARALLEL_JIT = PARALLEL_JIT
 parallel pipeline made the same code 1.45x faster in the tracer than plain ``JIT`` (measured; the cause
 is not pinned down). Numba warns that it parallelised nothing; call through
 :func:`quiet_serial_parallel`."""
+UNCOUNTED_SERIAL_PARALLEL_JIT = {**SERIAL_PARALLEL_JIT, "_nrt": False}
+"""SERIAL_PARALLEL_JIT without reference counting (see UNCOUNTED_JIT): the tracer's row functions."""
 
 
 @contextmanager

@@ -16,7 +16,7 @@ import numba as nb
 
 from . import record as R
 from .fresnel import schlick
-from .jit import JIT
+from .jit import JIT, UNCOUNTED_JIT
 from .lambert import lambert_eval
 from .merl import merl_eval
 from .microfacet import half_vector, reflect, reflected_pdf, sample_normal
@@ -106,7 +106,7 @@ def _specular_lobe_sample(rec, wo, u1, u2):
     return reflect(wo, m)
 
 
-@nb.njit(**JIT)
+@nb.njit(**UNCOUNTED_JIT)
 def brdf_pdf(rec, blob, wo, wi):
     """Solid-angle density (1/sr) with which :func:`brdf_sample` returns wi for wo; 0 for delta lobes."""
     if rec[R.IS_DELTA] != 0.0 or wo[2] <= 0.0 or wi[2] <= 0.0:
@@ -120,7 +120,7 @@ def brdf_pdf(rec, blob, wo, wi):
     return p * spec + (1.0 - p) * diffuse
 
 
-@nb.njit(**JIT)
+@nb.njit(**UNCOUNTED_JIT)
 def brdf_sample(rec, blob, wo, u1, u2):
     """Sample an incident direction for wo with uniform numbers u1, u2 in [0, 1).
 

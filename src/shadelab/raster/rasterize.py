@@ -168,9 +168,10 @@ def _raster_tiles(
             tj1, ti1 = min(tj0 + TILE, width) - 1, min(ti0 + TILE, height) - 1
             # bary is left as it is where no triangle lands: clearing it took 60 % of the clear's time
             for i in range(ti0, ti1 + 1):
-                for j in range(tj0, tj1 + 1):
-                    depth[i, j] = np.inf
-                    face_id[i, j] = -1
+                # slices, not a loop over signed j: that one compiles to scatter stores (the negative
+                # index wrap-around), which took a quarter of the rasterization
+                depth[i, tj0 : tj1 + 1] = np.inf
+                face_id[i, tj0 : tj1 + 1] = -1
             for s in range(start[k], start[k + 1]):
                 _raster_triangle(
                     ids[s],

@@ -361,10 +361,9 @@ def shade_samples(
     for group in nb.prange(ROW_GROUPS):  # interleaved rows: every thread gets a share of the busy ones
         # per-thread copies: views into thread-local arrays keep the threads off each other's refcounts
         blob, lights, ambient = thread_arrays(env)
-        scratch = np.empty(records.shape[1])
         local_records = records.copy()
-        last_m = 0
-        plain = local_records[0]  # the record of material last_m, re-sliced only when the material changes
+        rec = local_records[0].copy()
+        rec_m = 0
         for i in range(group, n_rows, ROW_GROUPS):
             for j in range(face_id.shape[1]):
                 f = face_id[i, j]
@@ -375,9 +374,6 @@ def shade_samples(
                     depth[i, j] = np.inf
                     continue
                 m = face_material[f]
-                if m != last_m:
-                    plain = local_records[m]
-                    last_m = m
                 textured = texture_info[m, 1] > 0
                 b1, b2 = bary[i, j, 0], bary[i, j, 1]
                 b0 = 1.0 - b1 - b2
@@ -438,12 +434,14 @@ def shade_samples(
                     else:
                         r, g, b = lr, lg, lb
                 else:
-                    rec = plain
                     if textured:
                         u = b0 * uvs[v0, 0] + b1 * uvs[v1, 0] + b2 * uvs[v2, 0]
                         v = b0 * uvs[v0, 1] + b1 * uvs[v1, 1] + b2 * uvs[v2, 1]
-                        _textured_record(scratch, m, u, v, local_records, texture_info, texels)
-                        rec = scratch
+                        _textured_record(rec, m, u, v, local_records, texture_info, texels)
+                        rec_m = -1
+                    elif m != rec_m:
+                        rec[:] = local_records[m]
+                        rec_m = m
                     r, g, b = local_illumination(
                         rec,
                         blob,

@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ..brdf.jit import JIT, PARALLEL_JIT, SERIAL_PARALLEL_JIT, quiet_serial_parallel
+from ..brdf.jit import JIT, PARALLEL_JIT, UNCOUNTED_SERIAL_PARALLEL_JIT, quiet_serial_parallel
 from ..brdf.record import RECORD_SIZE
 from ..errors import ShadelabError
 from ..scene.types import Scene
@@ -100,18 +100,22 @@ def accumulate(sums, x, y, c, a, n):
         sums.normal[y, x, j] += n[j]
 
 
-@nb.njit(**SERIAL_PARALLEL_JIT)
-def path_row(ks, cam, settings, y, s_begin, s_end, sums):
-    """Add path-traced samples s_begin .. s_end - 1 of every pixel of row y to ``sums``.
+@nb.njit(**UNCOUNTED_SERIAL_PARALLEL_JIT)
+def path_row(ks, cam, settings, y, s_begin, s_end, sums, stack, scratch):
+    """Add path-traced samples s_begin .. s_end - 1 of every pixel of row y to ``sums``; stack, scratch :
+    the row's traversal stack and material scratch (:func:`row_scratch`, made by the caller).
+
+    Compiled without Numba's runtime (``shadelab.brdf.jit.UNCOUNTED_SERIAL_PARALLEL_JIT``): no array
+    it passes to the integrator is reference-counted, which took 14 % of the time (Cornell box 1.79 s
+    against 2.0 s, with brdf_sample and brdf_pdf compiled the same way); hence the caller allocates.
 
     A function of its own, called once per row, rather than the body of render_pass's parallel loop:
     Numba's parallel-loop passes then see a few lines instead of the whole inlined integrator, which
     cut the first compilation of a render from 207 s to 89 s (2 cores). It has no parallel loop, yet
     it is compiled with ``parallel=True``: as a plain njit function the same code ran 1.45x slower
-    (3.44 against 2.37 s for the Cornell box, 1.6x on one thread; its arrays allocated inside or not,
-    reference counting on or off); see ``shadelab.brdf.jit.SERIAL_PARALLEL_JIT``.
+    (3.44 against 2.37 s for the Cornell box, 1.6x on one thread); see
+    ``shadelab.brdf.jit.SERIAL_PARALLEL_JIT``.
     """
-    stack, scratch = row_scratch(ks, settings)
     for x in range(settings.width):
         for s in range(s_begin, s_end):
             key, o, d = camera_sample(cam, settings, x, y, s)
@@ -121,10 +125,9 @@ def path_row(ks, cam, settings, y, s_begin, s_end, sums):
             accumulate(sums, x, y, c, a, n)
 
 
-@nb.njit(**SERIAL_PARALLEL_JIT)
-def whitted_row(ks, cam, settings, y, s_begin, s_end, sums):
+@nb.njit(**UNCOUNTED_SERIAL_PARALLEL_JIT)
+def whitted_row(ks, cam, settings, y, s_begin, s_end, sums, stack, scratch):
     """:func:`path_row` for the Whitted integrator."""
-    stack, scratch = row_scratch(ks, settings)
     for x in range(settings.width):
         for s in range(s_begin, s_end):
             key, o, d = camera_sample(cam, settings, x, y, s)
@@ -148,7 +151,8 @@ def path_pass(ks, cam, settings, s_begin, s_end, sums, done):
     rows spread over the threads (settings : :class:`PassSettings`); then set done[0] = s_end."""
     step = row_step(settings.height)
     for k in nb.prange(settings.height):
-        path_row(ks, cam, settings, (k * step) % settings.height, s_begin, s_end, sums)
+        stack, scratch = row_scratch(ks, settings)
+        path_row(ks, cam, settings, (k * step) % settings.height, s_begin, s_end, sums, stack, scratch)
     done[0] = s_end
 
 
@@ -157,7 +161,8 @@ def whitted_pass(ks, cam, settings, s_begin, s_end, sums, done):
     """:func:`path_pass` for the Whitted integrator."""
     step = row_step(settings.height)
     for k in nb.prange(settings.height):
-        whitted_row(ks, cam, settings, (k * step) % settings.height, s_begin, s_end, sums)
+        stack, scratch = row_scratch(ks, settings)
+        whitted_row(ks, cam, settings, (k * step) % settings.height, s_begin, s_end, sums, stack, scratch)
     done[0] = s_end
 
 
