@@ -452,3 +452,23 @@ def test_cosine_power_by_squaring_matches_pow():
         got = np.array([cosine_power(c, e) for c in cosines])
         want = cosines**e
         np.testing.assert_allclose(got, want, rtol=max(e, 1.0) * 2.0**-52, atol=1e-300, err_msg=f"e = {e}")
+
+
+def test_cosine_power_squares_in_the_order_of_the_plain_loop():
+    """The fixed-step, branch-free squaring gives bit for bit what the usual loop gives (which stops at
+    the exponent's highest bit), for every whole exponent up to the limit."""
+    from shadelab.brdf.phong import MAX_SQUARING_EXPONENT, cosine_power
+
+    def plain(c, n):
+        result = 1.0
+        while n > 0:
+            if n & 1:
+                result *= c
+            c *= c
+            n >>= 1
+        return result
+
+    rng = np.random.default_rng(12)
+    for n in range(MAX_SQUARING_EXPONENT + 1):
+        for c in (float(rng.random()), 1.0, 0.999):
+            assert cosine_power(c, float(n)) == plain(c, n), (c, n)

@@ -30,9 +30,11 @@ FIXED = [
     },
     {"brdf": "microfacet", "distribution": "blinn-phong", "alpha": 0.5, "shadowing": "cook-torrance"},
     {"brdf": "microfacet", "distribution": "ggx", "alpha": 0.8, "shadowing": "schlick", "multiscatter": True},
+    {"brdf": "phong", "kd": 0.4, "ks": 0.3, "exponent": 20.0},
+    {"brdf": "blinn-phong", "kd": [0.6, 0.4, 0.3], "ks": 0.3, "exponent": 48.0, "normalized": True},
+    {"brdf": "blinn-phong", "kd": 0.5, "ks": 0.2, "exponent": 12.5},  # pow: no whole exponent
 ]
 GENERIC = [
-    {"brdf": "phong", "kd": 0.4, "ks": 0.3, "exponent": 20.0},
     {"brdf": "plastic", "albedo": [0.6, 0.2, 0.1], "alpha": 0.2},
     {"brdf": "metallic-roughness", "base_color": [0.9, 0.5, 0.2], "metallic": 0.5, "roughness": 0.4},
 ]
@@ -86,6 +88,13 @@ def test_the_model_kernels_equal_the_reference_path(spec, pairs, monkeypatch):
         error = np.abs(got - ref) - (1e-4 * np.abs(ref) + 1e-5 * scale + 1e-30)
         assert error.max() <= 0.0, f"{spec}: float32 off by {error.max():.3g} beyond its tolerance"
         assert not got[~lit].any()
+
+
+def test_phong_kernels_drop_pow_only_for_whole_exponents():
+    ids = [batch.fixed_ids(from_spec(spec).record) for spec in FIXED[-3:]]
+    assert [i["FIXED_WHOLE_EXPONENT"] for i in ids] == [1, 1, 0]
+    high = from_spec({"brdf": "phong", "exponent": 2000.0}).record
+    assert batch.fixed_ids(high)["FIXED_WHOLE_EXPONENT"] == 0
 
 
 def test_eval_soa_checks_its_arrays():

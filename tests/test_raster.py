@@ -455,3 +455,32 @@ def test_normals_facing_away_from_the_viewer_are_still_lit(mode):
     sc = scene([q], [lambert(0.5)], [directional(-toward_light, irradiance=2.0)], shading=mode)
     image = render_raster(sc).image
     np.testing.assert_allclose(image[16, 16], 0.5 / np.pi * 2.0 * 1.0, rtol=1e-5)
+
+
+def test_the_shading_kernel_compiled_for_the_model_matches_the_generic_one(monkeypatch):
+    """One Blinn-Phong material in PHONG shading: the variant of shade_samples compiled for the model
+    (whose BRDF loop LLVM vectorises) gives the generic kernel's image to rounding. shade_kernel picks a
+    variant only for frames of FIXED_MIN_SAMPLES samples or more, of one material, in PHONG shading."""
+    from shadelab.raster import shading
+
+    s = trimesh.creation.icosphere(subdivisions=2, radius=0.9)
+    sphere = mesh(s.vertices, s.faces, normals=s.vertex_normals, material=0)
+    spec = {"brdf": "blinn-phong", "kd": [0.5, 0.3, 0.2], "ks": 0.4, "exponent": 30.0}
+    lights = [
+        Light("point", np.full(3, 8.0), position=np.array([1.5, 2.0, 3.0])),
+        Light("ambient", np.array([0.05, 0.06, 0.07])),
+    ]
+    camera = persp_camera((48, 40), position=(0.3, 0.2, 3.5))
+    sc = scene([sphere], [Material("plastic", from_spec(spec))], lights, camera=camera, shading="phong")
+    records = np.asarray([from_spec(spec).record])
+    assert shading.shade_kernel(shading.PHONG, records, 48 * 40) is shading.shade_samples
+    generic = render_raster(sc).image
+    monkeypatch.setattr(shading, "FIXED_MIN_SAMPLES", 0)
+    kernel = shading.shade_kernel(shading.PHONG, records, 48 * 40)
+    assert "FIXED_MODEL" in kernel.py_func.__qualname__
+    assert shading.shade_kernel(shading.GOURAUD, records, 48 * 40) is shading.shade_samples
+    two = np.concatenate([records, records])
+    assert shading.shade_kernel(shading.PHONG, two, 48 * 40) is shading.shade_samples
+    fixed = render_raster(sc).image
+    assert (generic > 0.01).mean() > 0.3
+    np.testing.assert_allclose(fixed, generic, rtol=1e-6, atol=1e-9)

@@ -15,7 +15,8 @@ from . import specialize
 from .jit import JIT, PARALLEL_JIT, UNCOUNTED_JIT
 from .kernels import brdf_eval, brdf_pdf, brdf_sample
 from .lambert import lambert_eval
-from .record import LAMBERT
+from .phong import MAX_SQUARING_EXPONENT, phong_eval
+from .record import BLINN_PHONG, LAMBERT, PHONG
 from .rough import microfacet_lobes
 from .specialize import record_tuple
 
@@ -34,10 +35,12 @@ FIXED_MULTISCATTER = ANY
 
 @nb.njit(inline="always", **JIT)
 def fixed_eval(params, wi, wo):
-    """f_r(wi, wo) of the model the FIXED_* constants name (Lambert or the microfacet model, all its ids
-    fixed); ``params`` is the record as a tuple."""
+    """f_r(wi, wo) of the model the FIXED_* constants name (Lambert, Phong, Blinn-Phong or the microfacet
+    model, all its ids fixed); ``params`` is the record as a tuple."""
     if FIXED_MODEL == LAMBERT:
         return lambert_eval(params, wi, wo)
+    if FIXED_MODEL == PHONG or FIXED_MODEL == BLINN_PHONG:
+        return phong_eval(params, wi, wo)
     return microfacet_lobes(FIXED_DIST, FIXED_SHADOW, FIXED_FRESNEL, FIXED_MULTISCATTER != 0, params, wi, wo)
 
 
@@ -101,11 +104,16 @@ def eval_batch_soa(rec, blob, wi, wo, out):
 
 
 def fixed_ids(rec: np.ndarray) -> dict[str, int]:
-    """The FIXED_* constants for a record: its model's ids where a fixed kernel exists for it (Lambert, the
-    microfacet model), else {} (the generic kernel)."""
+    """The FIXED_* constants for a record: its model's ids where a fixed kernel exists for it (Lambert,
+    Phong and Blinn-Phong with whether cosine_power squares its exponent, the microfacet model), else {}
+    (the generic kernel)."""
     model = int(rec[R.MODEL])
     if model == R.LAMBERT:
         return {"FIXED_MODEL": model}
+    if model in (R.PHONG, R.BLINN_PHONG):
+        e = float(rec[R.EXPONENT])
+        whole = e == int(e) and 0 <= e <= MAX_SQUARING_EXPONENT
+        return {"FIXED_MODEL": model, "FIXED_WHOLE_EXPONENT": 1 if whole else 0}
     if model == R.MICROFACET and rec[R.IS_DELTA] == 0.0:
         return {
             "FIXED_MODEL": model,

@@ -22,22 +22,32 @@ from .microfacet import half_vector
 INV_PI = 1.0 / math.pi
 MIN_COS = 1e-9
 MAX_SQUARING_EXPONENT = 1024
+SQUARING_STEPS = 11  # bits of MAX_SQUARING_EXPONENT
+FIXED_WHOLE_EXPONENT = -1
+"""1 in the variants compiled for a record whose exponent cosine_power squares (a whole number up to
+MAX_SQUARING_EXPONENT); -1 (read the exponent) here."""
 
 
 @nb.njit(**JIT)
 def cosine_power(c, e):
     """c^e for c in (0, 1]. A whole exponent up to MAX_SQUARING_EXPONENT (the usual Phong exponents) is
     done by repeated squaring, about 3x faster than pow, with a relative error below e 2^-52 (2e-13 at
-    e = 1000); any other exponent by pow."""
+    e = 1000); any other exponent by pow.
+
+    The squaring takes SQUARING_STEPS steps whatever the exponent and has no branch (a step past the
+    exponent's highest bit multiplies by 1; the base then stays 1, so that no square underflows into
+    the slow subnormal numbers); the products are those of the usual loop, in its order. In a variant
+    compiled with FIXED_WHOLE_EXPONENT = 1 (see :func:`shadelab.brdf.batch.fixed_ids`) the pow branch
+    is gone too, and a loop of evaluations vectorises.
+    """
     n = int(e)
-    if n != e or n < 0 or n > MAX_SQUARING_EXPONENT:
+    if FIXED_WHOLE_EXPONENT != 1 and (n != e or n < 0 or n > MAX_SQUARING_EXPONENT):
         return c**e
     result = 1.0
-    while n > 0:
-        if n & 1:
-            result *= c
-        c *= c
+    for _ in range(SQUARING_STEPS):
+        result *= c if n & 1 else 1.0
         n >>= 1
+        c = c * c if n > 0 else 1.0
     return result
 
 

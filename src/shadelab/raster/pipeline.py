@@ -34,8 +34,8 @@ from .shading import (
     SurfaceArrays,
     mark_visible_faces,
     shade_faces,
+    shade_kernel,
     shade_points,
-    shade_samples,
     shading_points,
     zero_base_records,
 )
@@ -271,9 +271,11 @@ def shade_stage(inputs: RasterInputs, fragments: Fragments, scene: Scene) -> Sha
     depth = frame_buffer("depth", (grid_h, grid_w), np.float32)
     normal = frame_buffer("normal", (grid_h, grid_w, 3), np.float32)
     background = np.broadcast_to(np.asarray(scene.background, dtype=np.float64), 3).copy()
+    mode = SHADING_MODES[scene.render.shading]
+    kernel = shade_kernel(mode, geom.records, grid_h * grid_w)
     with dynamic_schedule():
-        shade_samples(
-            SHADING_MODES[scene.render.shading],
+        kernel(
+            mode,
             fragments.face_id,
             fragments.bary,
             surf,

@@ -29,11 +29,14 @@ import numba as nb
 import numpy as np
 
 from ..brdf import record as R
+from ..brdf import specialize
+from ..brdf.batch import ANY, FIXED_MODEL, fixed_eval, fixed_ids
 from ..brdf.frame import orthonormal_basis, to_local
-from ..brdf.jit import JIT, PARALLEL_JIT
+from ..brdf.jit import JIT, PARALLEL_JIT, UNCOUNTED_JIT
 from ..brdf.kernels import brdf_ambient, brdf_eval
+from ..brdf.specialize import record_tuple
 from ..scene.lights import light_incidence
-from .shadows import occluded
+from .shadows import STACK_SIZE, occluded
 from .textures import sample_texture
 
 FLAT = 0
@@ -121,14 +124,14 @@ def onto_horizon(w):
 
 
 @nb.njit(inline="always", **JIT)  # inlined into the shading loops (measurably faster)
-def local_illumination(rec, blob, lights, ambient, env, p, n, g, v):
+def local_illumination(rec, blob, lights, ambient, env, p, n, g, v, stack):
     """Reflected radiance (r, g, b), W/(sr m^2), at point p (world, metres) toward the viewer.
 
     n : unit shading normal; g : unit geometric normal (both on the viewer's side); v : unit direction
     toward the viewer (3-tuples, world space). rec, blob : the BRDF record and tables; lights, ambient :
     the thread's (see :func:`thread_arrays`); env : the :class:`LightingInputs`, read for the shadow
     rays (with ``env.shadows`` a ray toward each light, started ``env.offset`` metres off the surface,
-    must reach it unblocked).
+    must reach it unblocked); stack : (STACK_SIZE,) int64 work space of those rays.
     """
     t, b = orthonormal_basis(n[0], n[1], n[2])
     wo = to_local(t, b, n, v)
@@ -146,13 +149,160 @@ def local_illumination(rec, blob, lights, ambient, env, p, n, g, v):
             side = offset if g[0] * wx + g[1] * wy + g[2] * wz >= 0.0 else -offset
             ox, oy, oz = p[0] + side * g[0], p[1] + side * g[1], p[2] + side * g[2]
             bvh = env.bvh_bounds, env.bvh_links, env.bvh_triangles
-            if occluded(*bvh, ox, oy, oz, wx, wy, wz, dist - offset):
+            if occluded(*bvh, stack, ox, oy, oz, wx, wy, wz, dist - offset):
                 continue
         fr, fg, fb = brdf_eval(rec, blob, to_local(t, b, n, (wx, wy, wz)), wo)
         r += fr * er * cos_i
         gr += fg * eg * cos_i
         bl += fb * eb * cos_i
     return r, gr, bl
+
+
+# A run: up to RUN_SAMPLES consecutive samples of a row on faces of one material, which PHONG shading
+# lights together (gather_run, light_run, store_run), each step a loop over the samples that LLVM can
+# vectorise. The run's scratch is one flat array, a row of RUN_SAMPLES values per quantity (constant
+# offsets, which LLVM can tell apart; rows of a 2-d array it cannot): point, interpolated normal, the
+# side's sign, geometric normal, view direction, depth (gather_run); local view direction, tangent,
+# bitangent, light direction (world, local), irradiance, cos theta, distance to the light and the
+# radiance (light_run).
+RUN_P, RUN_N, RUN_SIGN, RUN_G, RUN_V, RUN_DEPTH = 0, 3, 6, 7, 10, 13
+RUN_WO, RUN_T, RUN_B, RUN_W, RUN_WI, RUN_E, RUN_COS, RUN_DIST, RUN_L = 14, 17, 20, 23, 26, 29, 32, 33, 34
+RUN_ROWS = 37
+RUN_SAMPLES = 128  # the scratch (37 KB) stays in the L1/L2 caches (and off mmap)
+
+
+@nb.njit(inline="always", **JIT)
+def run_get(run, row, k):
+    """Sample k's values in rows row, row + 1, row + 2 of a run's scratch, as a 3-tuple."""
+    return run[row * RUN_SAMPLES + k], run[(row + 1) * RUN_SAMPLES + k], run[(row + 2) * RUN_SAMPLES + k]
+
+
+@nb.njit(inline="always", **JIT)
+def run_set(run, row, k, v):
+    """Store the 3-tuple v as sample k's values in rows row .. row + 2 of a run's scratch (one statement
+    per row: a loop over the tuple's items, LLVM does not vectorise)."""
+    run[row * RUN_SAMPLES + k] = v[0]
+    run[(row + 1) * RUN_SAMPLES + k] = v[1]
+    run[(row + 2) * RUN_SAMPLES + k] = v[2]
+
+
+@nb.njit(**UNCOUNTED_JIT)
+def gather_run(i, cols, fids, count, bary, surf_arrays, camera, orthographic, back, run):
+    """The surface at the ``count`` samples of a run in sample row i, into rows RUN_P, RUN_N (not yet
+    unit), RUN_SIGN, RUN_G (on the viewer's side), RUN_V and RUN_DEPTH (view-axis distance, metres).
+
+    cols, fids (RUN_SAMPLES,) int64: the samples' columns and faces; bary (Hs, Ws, 2) the fragments'
+    barycentrics; surf_arrays : (faces, positions, normals, face_normals) of :class:`SurfaceArrays`;
+    camera, orthographic : the view (see :class:`LightingInputs`); back : the sign of the normal where
+    the viewer sees the back of a face (0 one-sided: black, -1 two-sided, +1 smooth glass). LLVM keeps
+    this loop scalar: it cannot rule out that the surface arrays overlap ``run``.
+    """
+    faces, positions, normals, face_normals = surf_arrays
+    for k in range(count):
+        j, f = cols[k], fids[k]
+        b1, b2 = bary[i, j, 0], bary[i, j, 1]
+        b0 = 1.0 - b1 - b2
+        v0, v1, v2 = faces[f, 0], faces[f, 1], faces[f, 2]
+        px = b0 * positions[v0, 0] + b1 * positions[v1, 0] + b2 * positions[v2, 0]
+        py = b0 * positions[v0, 1] + b1 * positions[v1, 1] + b2 * positions[v2, 1]
+        pz = b0 * positions[v0, 2] + b1 * positions[v1, 2] + b2 * positions[v2, 2]
+        gx, gy, gz = face_normals[f, 0], face_normals[f, 1], face_normals[f, 2]
+        v = view_direction(px, py, pz, camera, orthographic)
+        sign = 1.0 if gx * v[0] + gy * v[1] + gz * v[2] > 0.0 else back
+        run[RUN_DEPTH * RUN_SAMPLES + k] = (
+            (px - camera[0]) * camera[3] + (py - camera[1]) * camera[4] + (pz - camera[2]) * camera[5]
+        )
+        run_set(run, RUN_P, k, (px, py, pz))
+        nx = b0 * normals[v0, 0] + b1 * normals[v1, 0] + b2 * normals[v2, 0]
+        ny = b0 * normals[v0, 1] + b1 * normals[v1, 1] + b2 * normals[v2, 1]
+        nz = b0 * normals[v0, 2] + b1 * normals[v1, 2] + b2 * normals[v2, 2]
+        run_set(run, RUN_N, k, (nx, ny, nz))
+        run[RUN_SIGN * RUN_SAMPLES + k] = sign
+        run_set(run, RUN_G, k, (sign * gx, sign * gy, sign * gz))
+        run_set(run, RUN_V, k, v)
+
+
+@nb.njit(**UNCOUNTED_JIT)
+def light_run(rec, blob, lights, ambient, env, run, count, stack):
+    """:func:`local_illumination` at the ``count`` samples of a run (rows RUN_P .. RUN_V filled by
+    :func:`gather_run`): writes RUN_N (the unit shading normal) and RUN_L (radiance r, g, b,
+    W/(sr m^2)). The same arithmetic, sample for sample, one step per loop.
+
+    rec, blob : the material's BRDF record and tables; lights, ambient : the thread's (see
+    :func:`thread_arrays`); env : :class:`LightingInputs`; stack : (STACK_SIZE,) int64 for the shadow
+    rays. LLVM vectorises the loops of the frames, the ambient term and the light directions; the
+    BRDF loop calls the generic brdf_eval, except in the variants compiled for one model (FIXED_MODEL,
+    see :func:`shade_kernel`), where it is one straight piece of code that LLVM vectorises too.
+    """
+    dielectric = rec[R.MODEL] == R.DIELECTRIC
+    for k in range(count):
+        sign = run[RUN_SIGN * RUN_SAMPLES + k]
+        sign = 1.0 if sign == 0.0 else sign  # a black back face: lit anyway (store_run drops it)
+        nx, ny, nz = _unit(*run_get(run, RUN_N, k))
+        n = (sign * nx, sign * ny, sign * nz)
+        t, b = orthonormal_basis(n[0], n[1], n[2])
+        wo = to_local(t, b, n, run_get(run, RUN_V, k))
+        if wo[2] < MIN_VIEW_COS and not dielectric:
+            wo = onto_horizon(wo)
+        run_set(run, RUN_N, k, n)
+        run_set(run, RUN_T, k, t)
+        run_set(run, RUN_B, k, b)
+        run_set(run, RUN_WO, k, wo)
+    params = record_tuple(rec)  # the record's values in registers: no store in the loops may alias them
+    for k in range(count):
+        ka = brdf_ambient(params, blob, run[(RUN_WO + 2) * RUN_SAMPLES + k])
+        run_set(run, RUN_L, k, (ka[0] * ambient[0], ka[1] * ambient[1], ka[2] * ambient[2]))
+    for j in range(lights.shape[0]):
+        light = lights[j]
+        for k in range(count):
+            n, p = run_get(run, RUN_N, k), run_get(run, RUN_P, k)
+            wx, wy, wz, er, eg, eb, dist = light_incidence(light, p[0], p[1], p[2])
+            cos_i = n[0] * wx + n[1] * wy + n[2] * wz
+            if cos_i <= 0.0 or er + eg + eb <= 0.0:
+                cos_i = 0.0
+            run_set(run, RUN_W, k, (wx, wy, wz))
+            run_set(run, RUN_WI, k, to_local(run_get(run, RUN_T, k), run_get(run, RUN_B, k), n, (wx, wy, wz)))
+            run_set(run, RUN_E, k, (er, eg, eb))
+            run[RUN_COS * RUN_SAMPLES + k], run[RUN_DIST * RUN_SAMPLES + k] = cos_i, dist
+        if env.shadows:
+            offset = env.offset
+            bvh = env.bvh_bounds, env.bvh_links, env.bvh_triangles
+            for k in range(count):
+                if run[RUN_COS * RUN_SAMPLES + k] <= 0.0:
+                    continue
+                w, g, p = run_get(run, RUN_W, k), run_get(run, RUN_G, k), run_get(run, RUN_P, k)
+                side = offset if g[0] * w[0] + g[1] * w[1] + g[2] * w[2] >= 0.0 else -offset
+                o = (p[0] + side * g[0], p[1] + side * g[1], p[2] + side * g[2])
+                if occluded(*bvh, stack, *o, *w, run[RUN_DIST * RUN_SAMPLES + k] - offset):
+                    run[RUN_COS * RUN_SAMPLES + k] = 0.0
+        for k in range(count):
+            cos_i = run[RUN_COS * RUN_SAMPLES + k]
+            if FIXED_MODEL == ANY:
+                if cos_i <= 0.0:
+                    continue
+                f = brdf_eval(rec, blob, run_get(run, RUN_WI, k), run_get(run, RUN_WO, k))
+            else:  # evaluated everywhere (no branch), kept where lit
+                f = fixed_eval(params, run_get(run, RUN_WI, k), run_get(run, RUN_WO, k))
+            e, lit = run_get(run, RUN_E, k), cos_i > 0.0
+            run[RUN_L * RUN_SAMPLES + k] += f[0] * e[0] * cos_i if lit else 0.0
+            run[(RUN_L + 1) * RUN_SAMPLES + k] += f[1] * e[1] * cos_i if lit else 0.0
+            run[(RUN_L + 2) * RUN_SAMPLES + k] += f[2] * e[2] * cos_i if lit else 0.0
+
+
+@nb.njit(**UNCOUNTED_JIT)
+def store_run(i, cols, count, run, emission, color, depth, normal):
+    """Write the ``count`` samples of a run (after :func:`light_run`) into row i of the frame buffers
+    (see :func:`shade_samples`): radiance plus ``emission`` (3-tuple, the material's), or black on a
+    one-sided back face (RUN_SIGN 0), the unit normal and the depth."""
+    for k in range(count):
+        c = cols[k]
+        lit = run[RUN_SIGN * RUN_SAMPLES + k] != 0.0
+        radiance = run_get(run, RUN_L, k)
+        color[i, c, 0] = radiance[0] + emission[0] if lit else 0.0
+        color[i, c, 1] = radiance[1] + emission[1] if lit else 0.0
+        color[i, c, 2] = radiance[2] + emission[2] if lit else 0.0
+        normal[i, c, 0], normal[i, c, 1], normal[i, c, 2] = run_get(run, RUN_N, k)
+        depth[i, c] = run[RUN_DEPTH * RUN_SAMPLES + k]
 
 
 @nb.njit(inline="always", **JIT)
@@ -174,18 +324,26 @@ def _unit(x, y, z):
     return x * inv, y * inv, z * inv
 
 
+@nb.njit(inline="always", **JIT)
+def copy_record(dst, records, m):
+    """dst (RECORD_SIZE,) = records[m], element by element (a slice assignment may allocate a copy, which
+    the uncounted kernels cannot)."""
+    for q in range(dst.shape[0]):
+        dst[q] = records[m, q]
+
+
 @nb.njit(**JIT)
 def _textured_record(scratch, m, u, v, records, texture_info, texels):
     """Fill scratch with the record of material m, its base colour times the texture at (u, v)."""
     tr, tg, tb = sample_texture(texels, texture_info[m, 0], texture_info[m, 1], texture_info[m, 2], u, v)
-    scratch[:] = records[m]
+    copy_record(scratch, records, m)
     scratch[R.COLOR_A] *= tr
     scratch[R.COLOR_A + 1] *= tg
     scratch[R.COLOR_A + 2] *= tb
 
 
 @nb.njit(**JIT)
-def _light_point(rec, rec0, textured, blob, lights, ambient, env, p, n, g, out, row):
+def _light_point(rec, rec0, textured, blob, lights, ambient, env, p, n, g, out, row, stack):
     """Light one shading point and store (L, L0) in out[row, 0:6]; returns 1 (one point lit).
 
     The reflected radiance is affine in each channel of the base colour, L(t c) = L0 + t (L(c) - L0)
@@ -193,14 +351,14 @@ def _light_point(rec, rec0, textured, blob, lights, ambient, env, p, n, g, out, 
     of every sample. L0 (from rec0: the record with a zero base colour) is only evaluated when
     ``textured``, else stored as 0. p, n, g : point, shading and geometric normal (world, unit normals);
     blob, lights, ambient : the thread's (see :func:`thread_arrays`); env : the rest of
-    :class:`LightingInputs`.
+    :class:`LightingInputs`; stack : the shadow rays' (see :func:`local_illumination`).
     """
     v = view_direction(p[0], p[1], p[2], env.camera, env.orthographic)
-    r, gr, b = local_illumination(rec, blob, lights, ambient, env, p, n, g, v)
+    r, gr, b = local_illumination(rec, blob, lights, ambient, env, p, n, g, v, stack)
     out[row, 0], out[row, 1], out[row, 2] = r, gr, b
     r, gr, b = (0.0, 0.0, 0.0)
     if textured:
-        r, gr, b = local_illumination(rec0, blob, lights, ambient, env, p, n, g, v)
+        r, gr, b = local_illumination(rec0, blob, lights, ambient, env, p, n, g, v, stack)
     out[row, 3], out[row, 4], out[row, 5] = r, gr, b
     return 1
 
@@ -239,6 +397,7 @@ def shade_faces(mode, visible, surf, env, corner_point, face_side, face_light, p
     for c in nb.prange(ROW_GROUPS):
         blob, lights, ambient = thread_arrays(env)
         local_records, local_records0 = surf.records.copy(), surf.records0.copy()
+        stack = np.empty(STACK_SIZE, dtype=np.int64)
         count = 0
         for f in range(c * n_faces // ROW_GROUPS, (c + 1) * n_faces // ROW_GROUPS):
             if visible[f] == 0:
@@ -265,7 +424,9 @@ def shade_faces(mode, visible, surf, env, corner_point, face_side, face_light, p
             sign = -1.0 if not front and surf.records[m, R.MODEL] != R.DIELECTRIC else 1.0
             g = (sign * gx, sign * gy, sign * gz)
             rec, rec0, textured = local_records[m], local_records0[m], surf.texture_info[m, 1] > 0
-            count += _light_point(rec, rec0, textured, blob, lights, ambient, env, q, g, g, face_light, f)
+            count += _light_point(
+                rec, rec0, textured, blob, lights, ambient, env, q, g, g, face_light, f, stack
+            )
         lit[c] = count
     return lit.sum()
 
@@ -285,6 +446,7 @@ def shade_points(point_needed, point_vertex, point_material, surf, env, front_li
     for c in nb.prange(ROW_GROUPS):
         blob, lights, ambient = thread_arrays(env)
         local_records, local_records0 = surf.records.copy(), surf.records0.copy()
+        stack = np.empty(STACK_SIZE, dtype=np.int64)
         count = 0
         for s in range(c * n_points // ROW_GROUPS, (c + 1) * n_points // ROW_GROUPS):
             if point_needed[s] == 0:
@@ -299,9 +461,29 @@ def shade_points(point_needed, point_vertex, point_material, surf, env, front_li
                 if side == 1 and surf.records[m, R.MODEL] != R.DIELECTRIC:
                     n = (-n[0], -n[1], -n[2])
                 out = front_light if side == 0 else back_light
-                count += _light_point(rec, rec0, textured, blob, lights, ambient, env, p, n, n, out, s)
+                count += _light_point(rec, rec0, textured, blob, lights, ambient, env, p, n, n, out, s, stack)
         lit[c] = count
     return lit.sum()
+
+
+FIXED_MIN_SAMPLES = 1 << 20
+"""Frames with at least this many samples (1024 x 1024 at one sample per pixel) shade with a kernel
+compiled for their model: it saves ~2.5 ms a frame there (measured on the 20k-triangle sphere, 2 cores)
+and costs ~22 s to compile once per model (then it is loaded from the disk cache in ~0.1 s); see
+:func:`shade_kernel`."""
+
+
+def shade_kernel(mode: int, records: np.ndarray, samples: int):
+    """The :func:`shade_samples` to run: for PHONG shading of one material whose model has a fixed
+    kernel (:func:`shadelab.brdf.batch.fixed_ids`: Lambert, Phong, Blinn-Phong, microfacet) on a frame
+    of ``samples`` >= FIXED_MIN_SAMPLES samples, the variant compiled for that model, whose BRDF loop
+    in :func:`light_run` LLVM vectorises; else the generic kernel. records : (M, RECORD_SIZE) the
+    frame's BRDF records.
+    """
+    if mode != PHONG or records.shape[0] != 1 or samples < FIXED_MIN_SAMPLES:
+        return shade_samples
+    ids = fixed_ids(records[0])
+    return specialize.variant(shade_samples, np.float64, ids) if ids else shade_samples
 
 
 def shading_points(faces: np.ndarray, face_material: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -351,111 +533,147 @@ def shade_samples(
     modulates every sample in every mode.
     Writes color (Hs, Ws, 3) radiance, depth (Hs, Ws) view-axis distance in metres, normal (Hs, Ws, 3).
     """
-    # arrays out of the bundles once: reading one out of a tuple touches its reference count
+    n_rows, width = face_id.shape
+    lighting = face_side, face_light, corner_point, front_light, back_light
+    frame = color, depth, normal
+    for group in nb.prange(ROW_GROUPS):  # interleaved rows: every thread gets a share of the busy ones
+        work = thread_work(env, surf.records, width)
+        for i in range(group, n_rows, ROW_GROUPS):
+            shade_row(i, mode, face_id, bary, surf, env, background, lighting, frame, work)
+
+
+@nb.njit(inline="always", **JIT)
+def thread_work(env, records, width):
+    """One thread's arrays for :func:`shade_row`: (blob, lights, ambient) (:func:`thread_arrays`), its
+    copy of the records (M, RECORD_SIZE), the record of the run and that of a textured sample
+    (RECORD_SIZE,) each, a run's scratch (RUN_ROWS * RUN_SAMPLES,), its columns and faces (RUN_SAMPLES,)
+    int64 and a shadow ray's stack (STACK_SIZE,) int64. Views into thread-local arrays keep the threads
+    off each other's reference counts."""
+    blob, lights, ambient = thread_arrays(env)
+    local_records = records.copy()
+    rec, tex_rec = local_records[0].copy(), local_records[0].copy()
+    run = np.empty(RUN_ROWS * RUN_SAMPLES)
+    cols, fids = np.empty(RUN_SAMPLES, dtype=np.int64), np.empty(RUN_SAMPLES, dtype=np.int64)
+    return blob, lights, ambient, local_records, rec, tex_rec, run, cols, fids, np.empty(STACK_SIZE, np.int64)
+
+
+@nb.njit(**UNCOUNTED_JIT)
+def shade_row(i, mode, face_id, bary, surf, env, background, lighting, frame, work):
+    """Shade sample row i of the visibility buffer (see :func:`shade_samples`, whose arguments these are,
+    lighting and frame bundled in tuples); work : the thread's arrays (:func:`thread_work`).
+
+    rec, tex_rec (in work) are the records lit: assigning another array variable per sample would cost
+    two atomic reference-count updates (here, without Numba's runtime, there are none anyway). PHONG
+    collects consecutive untextured samples of one material into a run (columns ``cols``) and lights
+    them together (gather_run, light_run, store_run) when the material changes, the run is full or the
+    row ends; tex_rec holds the record with the texel in its base colour, for each textured sample.
+    """
     positions, normals, uvs, faces = surf.positions, surf.normals, surf.uvs, surf.faces
     face_material, face_normals = surf.face_material, surf.face_normals
     records, emission, texels = surf.records, surf.emission, surf.texels
     texture_info, two_sided = surf.texture_info, surf.two_sided
     camera, orthographic = env.camera, env.orthographic
-    n_rows = face_id.shape[0]
-    for group in nb.prange(ROW_GROUPS):  # interleaved rows: every thread gets a share of the busy ones
-        # per-thread copies: views into thread-local arrays keep the threads off each other's refcounts
-        blob, lights, ambient = thread_arrays(env)
-        local_records = records.copy()
-        rec = local_records[0].copy()
-        rec_m = 0
-        for i in range(group, n_rows, ROW_GROUPS):
-            for j in range(face_id.shape[1]):
-                f = face_id[i, j]
-                if f < 0:
-                    for c in range(3):
-                        color[i, j, c] = background[c]
-                        normal[i, j, c] = 0.0
-                    depth[i, j] = np.inf
-                    continue
-                m = face_material[f]
-                textured = texture_info[m, 1] > 0
-                b1, b2 = bary[i, j, 0], bary[i, j, 1]
-                b0 = 1.0 - b1 - b2
-                v0, v1, v2 = faces[f, 0], faces[f, 1], faces[f, 2]
-                px = b0 * positions[v0, 0] + b1 * positions[v1, 0] + b2 * positions[v2, 0]
-                py = b0 * positions[v0, 1] + b1 * positions[v1, 1] + b2 * positions[v2, 1]
-                pz = b0 * positions[v0, 2] + b1 * positions[v1, 2] + b2 * positions[v2, 2]
-                depth[i, j] = (
-                    (px - camera[0]) * camera[3] + (py - camera[1]) * camera[4] + (pz - camera[2]) * camera[5]
+    surf_arrays = faces, positions, normals, face_normals
+    face_side, face_light, corner_point, front_light, back_light = lighting
+    color, depth, normal = frame
+    blob, lights, ambient, local_records, rec, tex_rec, run, cols, fids, stack = work
+    width = face_id.shape[1]
+    run_m = -1
+    count = 0
+    for j in range(width + 1):
+        f = face_id[i, j] if j < width else -1
+        m = face_material[f] if f >= 0 else -1
+        if count > 0 and (m != run_m or j == width or count == RUN_SAMPLES):
+            back = 0.0
+            if two_sided[run_m]:
+                back = 1.0 if records[run_m, R.MODEL] == R.DIELECTRIC else -1.0
+            gather_run(i, cols, fids, count, bary, surf_arrays, camera, orthographic, back, run)
+            light_run(rec, blob, lights, ambient, env, run, count, stack)
+            glow = (emission[run_m, 0], emission[run_m, 1], emission[run_m, 2])
+            store_run(i, cols, count, run, glow, color, depth, normal)
+            count = 0
+        if j == width:
+            break
+        if f < 0:
+            for c in range(3):
+                color[i, j, c] = background[c]
+                normal[i, j, c] = 0.0
+            depth[i, j] = np.inf
+            continue
+        if mode == PHONG and texture_info[m, 1] <= 0:
+            if m != run_m:
+                copy_record(rec, local_records, m)
+                run_m = m
+            cols[count], fids[count] = j, f
+            count += 1
+            continue
+        textured = texture_info[m, 1] > 0
+        b1, b2 = bary[i, j, 0], bary[i, j, 1]
+        b0 = 1.0 - b1 - b2
+        v0, v1, v2 = faces[f, 0], faces[f, 1], faces[f, 2]
+        px = b0 * positions[v0, 0] + b1 * positions[v1, 0] + b2 * positions[v2, 0]
+        py = b0 * positions[v0, 1] + b1 * positions[v1, 1] + b2 * positions[v2, 1]
+        pz = b0 * positions[v0, 2] + b1 * positions[v1, 2] + b2 * positions[v2, 2]
+        depth[i, j] = (
+            (px - camera[0]) * camera[3] + (py - camera[1]) * camera[4] + (pz - camera[2]) * camera[5]
+        )
+        gx, gy, gz = face_normals[f, 0], face_normals[f, 1], face_normals[f, 2]
+        vx, vy, vz = view_direction(px, py, pz, camera, orthographic)
+        if mode == PHONG:
+            front = gx * vx + gy * vy + gz * vz > 0.0
+        else:
+            front = face_side[f] == 1
+        sign = 1.0
+        if not front:
+            if not two_sided[m]:
+                sign = 0.0  # one-sided back face: black, but the normal image still shows it
+            elif records[m, R.MODEL] != R.DIELECTRIC:
+                sign = -1.0
+        # the interpolated normal, on the viewer's side like the geometric one
+        nx = b0 * normals[v0, 0] + b1 * normals[v1, 0] + b2 * normals[v2, 0]
+        ny = b0 * normals[v0, 1] + b1 * normals[v1, 1] + b2 * normals[v2, 1]
+        nz = b0 * normals[v0, 2] + b1 * normals[v1, 2] + b2 * normals[v2, 2]
+        nx, ny, nz = _unit(nx, ny, nz)
+        if sign == 0.0:
+            for c in range(3):
+                color[i, j, c] = 0.0
+            normal[i, j, 0], normal[i, j, 1], normal[i, j, 2] = nx, ny, nz
+            continue
+        nx, ny, nz = sign * nx, sign * ny, sign * nz
+        gx, gy, gz = sign * gx, sign * gy, sign * gz
+        if mode == FLAT or mode == GOURAUD:
+            # (L, L0): lighting from the face or its corners' points, interpolated
+            if mode == FLAT:
+                lr, lg, lb = face_light[f, 0], face_light[f, 1], face_light[f, 2]
+                zr, zg, zb = face_light[f, 3], face_light[f, 4], face_light[f, 5]
+                nx, ny, nz = gx, gy, gz
+            else:
+                s0, s1, s2 = corner_point[f, 0], corner_point[f, 1], corner_point[f, 2]
+                side = front_light if front else back_light
+                lr = b0 * side[s0, 0] + b1 * side[s1, 0] + b2 * side[s2, 0]
+                lg = b0 * side[s0, 1] + b1 * side[s1, 1] + b2 * side[s2, 1]
+                lb = b0 * side[s0, 2] + b1 * side[s1, 2] + b2 * side[s2, 2]
+                zr = b0 * side[s0, 3] + b1 * side[s1, 3] + b2 * side[s2, 3]
+                zg = b0 * side[s0, 4] + b1 * side[s1, 4] + b2 * side[s2, 4]
+                zb = b0 * side[s0, 5] + b1 * side[s1, 5] + b2 * side[s2, 5]
+            if textured:
+                u = b0 * uvs[v0, 0] + b1 * uvs[v1, 0] + b2 * uvs[v2, 0]
+                v = b0 * uvs[v0, 1] + b1 * uvs[v1, 1] + b2 * uvs[v2, 1]
+                tr, tg, tb = sample_texture(
+                    texels, texture_info[m, 0], texture_info[m, 1], texture_info[m, 2], u, v
                 )
-                gx, gy, gz = face_normals[f, 0], face_normals[f, 1], face_normals[f, 2]
-                vx, vy, vz = view_direction(px, py, pz, camera, orthographic)
-                if mode == PHONG:
-                    front = gx * vx + gy * vy + gz * vz > 0.0
-                else:
-                    front = face_side[f] == 1
-                sign = 1.0
-                if not front:
-                    if not two_sided[m]:
-                        sign = 0.0  # one-sided back face: black, but the normal image still shows it
-                    elif records[m, R.MODEL] != R.DIELECTRIC:
-                        sign = -1.0
-                # the interpolated normal, on the viewer's side like the geometric one
-                nx, ny, nz = _unit(
-                    b0 * normals[v0, 0] + b1 * normals[v1, 0] + b2 * normals[v2, 0],
-                    b0 * normals[v0, 1] + b1 * normals[v1, 1] + b2 * normals[v2, 1],
-                    b0 * normals[v0, 2] + b1 * normals[v1, 2] + b2 * normals[v2, 2],
-                )
-                if sign == 0.0:
-                    for c in range(3):
-                        color[i, j, c] = 0.0
-                    normal[i, j, 0], normal[i, j, 1], normal[i, j, 2] = nx, ny, nz
-                    continue
-                nx, ny, nz = sign * nx, sign * ny, sign * nz
-                gx, gy, gz = sign * gx, sign * gy, sign * gz
-                if mode == FLAT or mode == GOURAUD:
-                    # (L, L0): lighting from the face or its corners' points, interpolated
-                    if mode == FLAT:
-                        lr, lg, lb = face_light[f, 0], face_light[f, 1], face_light[f, 2]
-                        zr, zg, zb = face_light[f, 3], face_light[f, 4], face_light[f, 5]
-                        nx, ny, nz = gx, gy, gz
-                    else:
-                        s0, s1, s2 = corner_point[f, 0], corner_point[f, 1], corner_point[f, 2]
-                        side = front_light if front else back_light
-                        lr = b0 * side[s0, 0] + b1 * side[s1, 0] + b2 * side[s2, 0]
-                        lg = b0 * side[s0, 1] + b1 * side[s1, 1] + b2 * side[s2, 1]
-                        lb = b0 * side[s0, 2] + b1 * side[s1, 2] + b2 * side[s2, 2]
-                        zr = b0 * side[s0, 3] + b1 * side[s1, 3] + b2 * side[s2, 3]
-                        zg = b0 * side[s0, 4] + b1 * side[s1, 4] + b2 * side[s2, 4]
-                        zb = b0 * side[s0, 5] + b1 * side[s1, 5] + b2 * side[s2, 5]
-                    if textured:
-                        u = b0 * uvs[v0, 0] + b1 * uvs[v1, 0] + b2 * uvs[v2, 0]
-                        v = b0 * uvs[v0, 1] + b1 * uvs[v1, 1] + b2 * uvs[v2, 1]
-                        tr, tg, tb = sample_texture(
-                            texels, texture_info[m, 0], texture_info[m, 1], texture_info[m, 2], u, v
-                        )
-                        r, g, b = zr + tr * (lr - zr), zg + tg * (lg - zg), zb + tb * (lb - zb)
-                    else:
-                        r, g, b = lr, lg, lb
-                else:
-                    if textured:
-                        u = b0 * uvs[v0, 0] + b1 * uvs[v1, 0] + b2 * uvs[v2, 0]
-                        v = b0 * uvs[v0, 1] + b1 * uvs[v1, 1] + b2 * uvs[v2, 1]
-                        _textured_record(rec, m, u, v, local_records, texture_info, texels)
-                        rec_m = -1
-                    elif m != rec_m:
-                        rec[:] = local_records[m]
-                        rec_m = m
-                    r, g, b = local_illumination(
-                        rec,
-                        blob,
-                        lights,
-                        ambient,
-                        env,
-                        (px, py, pz),
-                        (nx, ny, nz),
-                        (gx, gy, gz),
-                        (vx, vy, vz),
-                    )
-                if front or two_sided[m]:
-                    r += emission[m, 0]
-                    g += emission[m, 1]
-                    b += emission[m, 2]
-                color[i, j, 0], color[i, j, 1], color[i, j, 2] = r, g, b
-                normal[i, j, 0], normal[i, j, 1], normal[i, j, 2] = nx, ny, nz
+                r, g, b = zr + tr * (lr - zr), zg + tg * (lg - zg), zb + tb * (lb - zb)
+            else:
+                r, g, b = lr, lg, lb
+        else:  # PHONG, textured
+            u = b0 * uvs[v0, 0] + b1 * uvs[v1, 0] + b2 * uvs[v2, 0]
+            v = b0 * uvs[v0, 1] + b1 * uvs[v1, 1] + b2 * uvs[v2, 1]
+            _textured_record(tex_rec, m, u, v, local_records, texture_info, texels)
+            p, n, g = (px, py, pz), (nx, ny, nz), (gx, gy, gz)
+            r, g, b = local_illumination(tex_rec, blob, lights, ambient, env, p, n, g, (vx, vy, vz), stack)
+        if front or two_sided[m]:
+            r += emission[m, 0]
+            g += emission[m, 1]
+            b += emission[m, 2]
+        color[i, j, 0], color[i, j, 1], color[i, j, 2] = r, g, b
+        normal[i, j, 0], normal[i, j, 1], normal[i, j, 2] = nx, ny, nz

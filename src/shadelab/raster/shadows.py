@@ -17,6 +17,7 @@ import numpy as np
 from ..brdf.jit import JIT
 
 LEAF_SIZE = 4
+STACK_SIZE = 64  # nodes a traversal can have pending: the median-split tree is log2(F / LEAF_SIZE) deep
 
 
 @dataclass(frozen=True)
@@ -137,14 +138,16 @@ def _hits_triangle(tri, ox, oy, oz, dx, dy, dz, tmax):
 
 
 @nb.njit(**JIT)
-def occluded(bounds, links, triangles, ox, oy, oz, dx, dy, dz, tmax):
-    """True when a triangle blocks the ray o + t d, 0 < t < tmax (world space, d unit, metres)."""
+def occluded(bounds, links, triangles, stack, ox, oy, oz, dx, dy, dz, tmax):
+    """True when a triangle blocks the ray o + t d, 0 < t < tmax (world space, d unit, metres).
+
+    stack : (STACK_SIZE,) int64 work space for the traversal (the caller's, so that a loop of shadow
+    rays allocates nothing)."""
     if triangles.shape[0] == 0:
         return False
     ix = 1.0 / (dx if dx != 0.0 else 1e-30)
     iy = 1.0 / (dy if dy != 0.0 else 1e-30)
     iz = 1.0 / (dz if dz != 0.0 else 1e-30)
-    stack = np.empty(64, dtype=np.int64)
     stack[0] = 0
     top = 1
     while top > 0:
