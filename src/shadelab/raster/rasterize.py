@@ -124,19 +124,21 @@ def _raster_triangle(
                 continue
             e0, e1, e2 = e0 + n * step0, e1 + n * step1, e2 + n * step2
         entered = False
+        row = np.uint64(i)  # unsigned indices: no wrap-around of negative ones to compute per sample
         for j in range(jmin + n, jmax + 1):
             if e0 >= bias0 and e1 >= bias1 and e2 >= bias2:
                 entered = True
+                col = np.uint64(j)
                 l0, l1, l2 = e0 * inv_area2, e1 * inv_area2, e2 * inv_area2
                 z = l0 * z0 + l1 * z1 + l2 * z2
-                if z < depth[i, j] and z <= 1.0:
+                if z < depth[row, col] and z <= 1.0:
                     q0, q1, q2 = l0 * iw0, l1 * iw1, l2 * iw2
                     inv_q = 1.0 / (q0 + q1 + q2)
                     b0, b1, b2 = q0 * inv_q, q1 * inv_q, q2 * inv_q
-                    depth[i, j] = z
-                    face_id[i, j] = f
-                    bary[i, j, 0] = b0 * w01 + b1 * w11 + b2 * w21
-                    bary[i, j, 1] = b0 * w02 + b1 * w12 + b2 * w22
+                    depth[row, col] = z
+                    face_id[row, col] = f
+                    bary[row, col, 0] = b0 * w01 + b1 * w11 + b2 * w21
+                    bary[row, col, 1] = b0 * w02 + b1 * w12 + b2 * w22
             elif entered:
                 break
             e0 += step0

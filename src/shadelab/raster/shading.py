@@ -161,14 +161,13 @@ def local_illumination(rec, blob, lights, ambient, env, p, n, g, v, stack):
 # A run: up to RUN_SAMPLES consecutive samples of a row on faces of one material, which PHONG shading
 # lights together (gather_run, light_run, store_run), each step a loop over the samples that LLVM can
 # vectorise. The run's scratch is one flat array, a row of RUN_SAMPLES values per quantity (constant
-# offsets, which LLVM can tell apart; rows of a 2-d array it cannot): point, interpolated normal, the
-# side's sign, geometric normal, view direction, depth (gather_run); local view direction, tangent,
-# bitangent, light direction (world, local), irradiance, cos theta, distance to the light and the
-# radiance (light_run).
-RUN_P, RUN_N, RUN_SIGN, RUN_G, RUN_V, RUN_DEPTH = 0, 3, 6, 7, 10, 13
-RUN_WO, RUN_T, RUN_B, RUN_W, RUN_WI, RUN_E, RUN_COS, RUN_DIST, RUN_L = 14, 17, 20, 23, 26, 29, 32, 33, 34
-RUN_ROWS = 37
-RUN_SAMPLES = 128  # the scratch (37 KB) stays in the L1/L2 caches (and off mmap)
+# offsets, which LLVM can tell apart; rows of a 2-d array it cannot): point, interpolated normal,
+# geometric normal, depth (gather_run); the side's sign, local view direction, tangent, bitangent, light
+# direction (world, local), irradiance, cos theta, distance to the light and the radiance (light_run).
+RUN_P, RUN_N, RUN_SIGN, RUN_G, RUN_DEPTH = 0, 3, 6, 7, 10
+RUN_WO, RUN_T, RUN_B, RUN_W, RUN_WI, RUN_E, RUN_COS, RUN_DIST, RUN_L = 11, 14, 17, 20, 23, 26, 29, 30, 31
+RUN_ROWS = 34
+RUN_SAMPLES = 128  # the scratch (34 KB) stays in the L1/L2 caches (and off mmap)
 
 
 @nb.njit(inline="always", **JIT)
@@ -187,28 +186,25 @@ def run_set(run, row, k, v):
 
 
 @nb.njit(**UNCOUNTED_JIT)
-def gather_run(i, cols, fids, count, bary, surf_arrays, camera, orthographic, back, run):
+def gather_run(i, cols, fids, count, bary, surf_arrays, camera, run):
     """The surface at the ``count`` samples of a run in sample row i, into rows RUN_P, RUN_N (not yet
-    unit), RUN_SIGN, RUN_G (on the viewer's side), RUN_V and RUN_DEPTH (view-axis distance, metres).
+    unit), RUN_G (the face's) and RUN_DEPTH (view-axis distance, metres) of ``run``.
 
     cols, fids (RUN_SAMPLES,) int64: the samples' columns and faces; bary (Hs, Ws, 2) the fragments'
     barycentrics; surf_arrays : (faces, positions, normals, face_normals) of :class:`SurfaceArrays`;
-    camera, orthographic : the view (see :class:`LightingInputs`); back : the sign of the normal where
-    the viewer sees the back of a face (0 one-sided: black, -1 two-sided, +1 smooth glass). LLVM keeps
-    this loop scalar: it cannot rule out that the surface arrays overlap ``run``.
+    camera : (6,) see :class:`LightingInputs`. Loads and sums only: LLVM keeps this loop scalar (it
+    cannot rule out that the surface arrays overlap ``run``), so the rest waits for light_run's loops.
     """
     faces, positions, normals, face_normals = surf_arrays
     for k in range(count):
-        j, f = cols[k], fids[k]
+        # unsigned indices: Numba wraps signed ones around (negative from the end), instructions per load
+        j, f = np.uint64(cols[k]), np.uint64(fids[k])
         b1, b2 = bary[i, j, 0], bary[i, j, 1]
         b0 = 1.0 - b1 - b2
-        v0, v1, v2 = faces[f, 0], faces[f, 1], faces[f, 2]
+        v0, v1, v2 = np.uint64(faces[f, 0]), np.uint64(faces[f, 1]), np.uint64(faces[f, 2])
         px = b0 * positions[v0, 0] + b1 * positions[v1, 0] + b2 * positions[v2, 0]
         py = b0 * positions[v0, 1] + b1 * positions[v1, 1] + b2 * positions[v2, 1]
         pz = b0 * positions[v0, 2] + b1 * positions[v1, 2] + b2 * positions[v2, 2]
-        gx, gy, gz = face_normals[f, 0], face_normals[f, 1], face_normals[f, 2]
-        v = view_direction(px, py, pz, camera, orthographic)
-        sign = 1.0 if gx * v[0] + gy * v[1] + gz * v[2] > 0.0 else back
         run[RUN_DEPTH * RUN_SAMPLES + k] = (
             (px - camera[0]) * camera[3] + (py - camera[1]) * camera[4] + (pz - camera[2]) * camera[5]
         )
@@ -217,16 +213,15 @@ def gather_run(i, cols, fids, count, bary, surf_arrays, camera, orthographic, ba
         ny = b0 * normals[v0, 1] + b1 * normals[v1, 1] + b2 * normals[v2, 1]
         nz = b0 * normals[v0, 2] + b1 * normals[v1, 2] + b2 * normals[v2, 2]
         run_set(run, RUN_N, k, (nx, ny, nz))
-        run[RUN_SIGN * RUN_SAMPLES + k] = sign
-        run_set(run, RUN_G, k, (sign * gx, sign * gy, sign * gz))
-        run_set(run, RUN_V, k, v)
+        run_set(run, RUN_G, k, (face_normals[f, 0], face_normals[f, 1], face_normals[f, 2]))
 
 
 @nb.njit(**UNCOUNTED_JIT)
-def light_run(rec, blob, lights, ambient, env, run, count, stack):
-    """:func:`local_illumination` at the ``count`` samples of a run (rows RUN_P .. RUN_V filled by
-    :func:`gather_run`): writes RUN_N (the unit shading normal) and RUN_L (radiance r, g, b,
-    W/(sr m^2)). The same arithmetic, sample for sample, one step per loop.
+def light_run(rec, blob, lights, ambient, env, back, run, count, stack):
+    """:func:`local_illumination` at the ``count`` samples of a run (rows RUN_P, RUN_N, RUN_G filled by
+    :func:`gather_run`): writes RUN_SIGN (the side seen: 1 the front, else ``back``: 0 a one-sided
+    material, black, -1 two-sided, +1 smooth glass), RUN_N (the unit shading normal on that side) and
+    RUN_L (radiance r, g, b, W/(sr m^2)). The same arithmetic, sample for sample, one step per loop.
 
     rec, blob : the material's BRDF record and tables; lights, ambient : the thread's (see
     :func:`thread_arrays`); env : :class:`LightingInputs`; stack : (STACK_SIZE,) int64 for the shadow
@@ -235,13 +230,18 @@ def light_run(rec, blob, lights, ambient, env, run, count, stack):
     see :func:`shade_kernel`), where it is one straight piece of code that LLVM vectorises too.
     """
     dielectric = rec[R.MODEL] == R.DIELECTRIC
+    camera, orthographic = env.camera, env.orthographic
     for k in range(count):
-        sign = run[RUN_SIGN * RUN_SAMPLES + k]
+        p, g = run_get(run, RUN_P, k), run_get(run, RUN_G, k)
+        v = view_direction(p[0], p[1], p[2], camera, orthographic)
+        sign = 1.0 if g[0] * v[0] + g[1] * v[1] + g[2] * v[2] > 0.0 else back
+        run[RUN_SIGN * RUN_SAMPLES + k] = sign
+        run_set(run, RUN_G, k, (sign * g[0], sign * g[1], sign * g[2]))
         sign = 1.0 if sign == 0.0 else sign  # a black back face: lit anyway (store_run drops it)
         nx, ny, nz = _unit(*run_get(run, RUN_N, k))
         n = (sign * nx, sign * ny, sign * nz)
         t, b = orthonormal_basis(n[0], n[1], n[2])
-        wo = to_local(t, b, n, run_get(run, RUN_V, k))
+        wo = to_local(t, b, n, v)
         if wo[2] < MIN_VIEW_COS and not dielectric:
             wo = onto_horizon(wo)
         run_set(run, RUN_N, k, n)
@@ -294,15 +294,16 @@ def store_run(i, cols, count, run, emission, color, depth, normal):
     """Write the ``count`` samples of a run (after :func:`light_run`) into row i of the frame buffers
     (see :func:`shade_samples`): radiance plus ``emission`` (3-tuple, the material's), or black on a
     one-sided back face (RUN_SIGN 0), the unit normal and the depth."""
+    row = np.uint64(i)  # unsigned indices: no wrap-around of negative ones to compute per sample
     for k in range(count):
-        c = cols[k]
+        c = np.uint64(cols[k])
         lit = run[RUN_SIGN * RUN_SAMPLES + k] != 0.0
         radiance = run_get(run, RUN_L, k)
-        color[i, c, 0] = radiance[0] + emission[0] if lit else 0.0
-        color[i, c, 1] = radiance[1] + emission[1] if lit else 0.0
-        color[i, c, 2] = radiance[2] + emission[2] if lit else 0.0
-        normal[i, c, 0], normal[i, c, 1], normal[i, c, 2] = run_get(run, RUN_N, k)
-        depth[i, c] = run[RUN_DEPTH * RUN_SAMPLES + k]
+        color[row, c, 0] = radiance[0] + emission[0] if lit else 0.0
+        color[row, c, 1] = radiance[1] + emission[1] if lit else 0.0
+        color[row, c, 2] = radiance[2] + emission[2] if lit else 0.0
+        normal[row, c, 0], normal[row, c, 1], normal[row, c, 2] = run_get(run, RUN_N, k)
+        depth[row, c] = run[RUN_DEPTH * RUN_SAMPLES + k]
 
 
 @nb.njit(inline="always", **JIT)
@@ -587,8 +588,8 @@ def shade_row(i, mode, face_id, bary, surf, env, background, lighting, frame, wo
             back = 0.0
             if two_sided[run_m]:
                 back = 1.0 if records[run_m, R.MODEL] == R.DIELECTRIC else -1.0
-            gather_run(i, cols, fids, count, bary, surf_arrays, camera, orthographic, back, run)
-            light_run(rec, blob, lights, ambient, env, run, count, stack)
+            gather_run(i, cols, fids, count, bary, surf_arrays, camera, run)
+            light_run(rec, blob, lights, ambient, env, back, run, count, stack)
             glow = (emission[run_m, 0], emission[run_m, 1], emission[run_m, 2])
             store_run(i, cols, count, run, glow, color, depth, normal)
             count = 0
