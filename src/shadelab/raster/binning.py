@@ -16,7 +16,9 @@ import numpy as np
 from ..brdf.jit import PARALLEL_JIT
 from .buffers import frame_buffer, growable_buffer
 
-TILE = 32  # samples per tile side
+# samples per tile side: fewer (triangle, tile) pairs than 32 (raster stage 7.2 -> 5.9 ms on the 20k
+# sphere, 38 -> 36 ms on the 1.3M one, 2 threads), and a tile's buffers (0.5 MB) still fit the L2 cache
+TILE = 128
 CHUNKS = 64
 
 
