@@ -484,3 +484,40 @@ def test_the_shading_kernel_compiled_for_the_model_matches_the_generic_one(monke
     fixed = render_raster(sc).image
     assert (generic > 0.01).mean() > 0.3
     np.testing.assert_allclose(fixed, generic, rtol=1e-6, atol=1e-9)
+
+
+def test_phong_runs_light_as_the_per_sample_path_does():
+    """PHONG lights untextured samples in runs (shading.light_run) and textured ones one by one
+    (local_illumination). A 1 x 1 white texture changes nothing else, so the two paths must agree, here
+    with shadows, a one-sided material seen from inside (black), a two-sided one seen from behind (normal
+    flipped) and smooth glass (normal kept)."""
+    s = trimesh.creation.icosphere(subdivisions=2, radius=0.9)
+    uv = np.zeros((len(s.vertices), 2))
+    sphere = mesh(s.vertices, s.faces[: len(s.faces) // 2], normals=s.vertex_normals, uvs=uv, material=0)
+    card = mesh(
+        [[-1.2, -1, -0.5], [-0.2, -1, -0.5], [-0.7, 0.2, 0.3]], [[0, 2, 1]], uvs=np.zeros((3, 2)), material=1
+    )
+    glass = mesh(
+        [[0.3, -1, 0.8], [1.3, -1, 0.8], [0.8, 0.2, 0.2]], [[0, 2, 1]], uvs=np.zeros((3, 2)), material=2
+    )
+    specs = [
+        ({"brdf": "blinn-phong", "kd": [0.5, 0.3, 0.2], "ks": 0.4, "exponent": 30.0}, False),
+        ({"brdf": "phong", "kd": 0.6, "ks": 0.2, "exponent": 10.0}, True),
+        ({"brdf": "dielectric", "eta": 1.5}, True),
+    ]
+    lights = [
+        Light("point", np.full(3, 8.0), position=np.array([1.5, 2.0, 3.0])),
+        directional([0.3, -1.0, -0.6], irradiance=0.7),
+        Light("ambient", np.array([0.05, 0.06, 0.07])),
+    ]
+    camera = persp_camera((40, 32), position=(0.3, 0.2, 3.5))
+    images = []
+    for texture in (None, np.ones((1, 1, 3), np.float32)):
+        mats = [
+            Material(f"m{k}", from_spec(spec), two_sided=two, texture=texture)
+            for k, (spec, two) in enumerate(specs)
+        ]
+        sc = scene([sphere, card, glass], mats, lights, camera=camera, shading="phong", shadows=True)
+        images.append(render_raster(sc).image)
+    assert (images[0] > 0.01).mean() > 0.2
+    np.testing.assert_allclose(images[0], images[1], rtol=1e-6, atol=1e-9)
