@@ -72,8 +72,8 @@ def bin_stage(alive, bounds, width: int, height: int) -> TileBins:
     sample tiles of the width x height grid."""
     tiles_x, tiles_y = -(-width // TILE), -(-height // TILE)
     n_tiles = tiles_x * tiles_y
-    # one chunk per ~thread share; a single one on one thread (the prefix sums over 64 x n_tiles counts
-    # took half of the stage's 1.2 ms on the 20k sphere)
+    # CHUNKS chunks of triangle ids share the work among threads; on one thread a single chunk does (the
+    # prefix sums over 64 x n_tiles counts took half of the stage's 1.2 ms on the 20k sphere)
     chunks = CHUNKS if nb.get_num_threads() > 1 else 1
     counts = frame_buffer("bin_counts", (chunks, n_tiles), np.int64)
     counts[:] = 0

@@ -563,11 +563,12 @@ def shade_row(i, mode, face_id, bary, surf, env, background, lighting, frame, wo
     """Shade sample row i of the visibility buffer (see :func:`shade_samples`, whose arguments these are,
     lighting and frame bundled in tuples); work : the thread's arrays (:func:`thread_work`).
 
-    rec, tex_rec (in work) are the records lit: assigning another array variable per sample would cost
-    two atomic reference-count updates (here, without Numba's runtime, there are none anyway). PHONG
-    collects consecutive untextured samples of one material into a run (columns ``cols``) and lights
-    them together (gather_run, light_run, store_run) when the material changes, the run is full or the
-    row ends; tex_rec holds the record with the texel in its base colour, for each textured sample.
+    Compiled without Numba's runtime: nothing it reads out of the bundles or passes on is
+    reference-counted (slicing a record per sample used to cost two atomic updates). PHONG collects
+    consecutive untextured samples of one material into a run (columns ``cols``, record ``rec``) and
+    lights them together (gather_run, light_run, store_run) when the material changes, the run is full
+    or the row ends; the other modes and textured samples are lit one by one (``tex_rec``: the record
+    with the texel in its base colour).
     """
     positions, normals, uvs, faces = surf.positions, surf.normals, surf.uvs, surf.faces
     face_material, face_normals = surf.face_material, surf.face_normals
