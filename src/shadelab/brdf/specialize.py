@@ -16,7 +16,8 @@ every ``shadelab`` kernel it calls, with
 - ``math.sqrt`` as LLVM's square-root intrinsic in float32 (as Numba already does in float64);
 - with constants, the kernels marked :func:`branches_on_ids` inlined into their callers, where the
   ids are constants, so that one branch is left of each and LLVM inlines the rest: the loop body is one
-  piece of straight-line code that LLVM vectorises.
+  piece of straight-line code that LLVM vectorises. In float64, a callee that reads none of the
+  constants (itself or through its own callees) is called as it is.
 
 A variant is cached on disk like any kernel, under its own name (the original's qualified name with the
 precision and the constants), in the package's cache folder, whose name hashes every source file.
@@ -169,6 +170,27 @@ def _compiled(kernel: CPUDispatcher, precision, constants: dict[str, int], inlin
     inline_branching = bool(constants) and not kernel.targetoptions.get("parallel")
     for name in names:  # after registering this variant: kernels may call each other in a cycle
         value = func.__globals__.get(name)
-        if _is_kernel(value):
-            glb[name] = _compiled(value, precision, constants, inline_branching and value in _branching)
+        if not _is_kernel(value):
+            continue
+        inline_callee = inline_branching and value in _branching
+        if inline_callee or _reads_constants(value, precision, constants, set()):
+            glb[name] = _compiled(value, precision, constants, inline_callee)
     return compiled
+
+
+def _reads_constants(kernel: CPUDispatcher, precision, constants: dict[str, int], seen: set) -> bool:
+    """Whether ``kernel`` needs a variant of its own: in float32 always; in float64 when it or a kernel
+    it calls reads one of ``constants`` or branches on ids (which the constants fold only where it is
+    inlined). The others are called as they are, not compiled again (that was half of a variant's
+    compilation: 22 -> 11 s for the rasterizer's shading kernel)."""
+    if precision is not np.float64:
+        return True
+    func = kernel.py_func
+    names = set(func.__code__.co_names)
+    if names & constants.keys() or (constants and kernel in _branching):
+        return True
+    seen.add(kernel)
+    callees = (func.__globals__.get(name) for name in names)
+    return any(
+        _is_kernel(c) and c not in seen and _reads_constants(c, precision, constants, seen) for c in callees
+    )
