@@ -185,6 +185,33 @@ def run_set(run, row, k, v):
     run[(row + 2) * RUN_SAMPLES + k] = v[2]
 
 
+@nb.njit(inline="always", **JIT)
+def surface_at(faces, positions, normals, f, b1, b2):
+    """(p, n): point (world, metres) and interpolated normal (not unit) of face f at the perspective-
+    correct barycentrics (1 - b1 - b2, b1, b2); faces, positions, normals : see :class:`SurfaceArrays`.
+    The corners are indexed unsigned: Numba wraps signed indices around (negative from the end), which
+    costs instructions per load."""
+    b0 = 1.0 - b1 - b2
+    v0, v1, v2 = np.uint64(faces[f, 0]), np.uint64(faces[f, 1]), np.uint64(faces[f, 2])
+    p = (
+        b0 * positions[v0, 0] + b1 * positions[v1, 0] + b2 * positions[v2, 0],
+        b0 * positions[v0, 1] + b1 * positions[v1, 1] + b2 * positions[v2, 1],
+        b0 * positions[v0, 2] + b1 * positions[v1, 2] + b2 * positions[v2, 2],
+    )
+    n = (
+        b0 * normals[v0, 0] + b1 * normals[v1, 0] + b2 * normals[v2, 0],
+        b0 * normals[v0, 1] + b1 * normals[v1, 1] + b2 * normals[v2, 1],
+        b0 * normals[v0, 2] + b1 * normals[v1, 2] + b2 * normals[v2, 2],
+    )
+    return p, n
+
+
+@nb.njit(inline="always", **JIT)
+def view_depth(p, camera):
+    """Distance of p (world, metres) in front of the camera along its view axis (camera : (6,))."""
+    return (p[0] - camera[0]) * camera[3] + (p[1] - camera[1]) * camera[4] + (p[2] - camera[2]) * camera[5]
+
+
 @nb.njit(**UNCOUNTED_JIT)
 def gather_run(i, cols, fids, count, bary, surf_arrays, camera, run):
     """The surface at the ``count`` samples of a run in sample row i, into rows RUN_P, RUN_N (not yet
@@ -197,22 +224,11 @@ def gather_run(i, cols, fids, count, bary, surf_arrays, camera, run):
     """
     faces, positions, normals, face_normals = surf_arrays
     for k in range(count):
-        # unsigned indices: Numba wraps signed ones around (negative from the end), instructions per load
-        j, f = np.uint64(cols[k]), np.uint64(fids[k])
-        b1, b2 = bary[i, j, 0], bary[i, j, 1]
-        b0 = 1.0 - b1 - b2
-        v0, v1, v2 = np.uint64(faces[f, 0]), np.uint64(faces[f, 1]), np.uint64(faces[f, 2])
-        px = b0 * positions[v0, 0] + b1 * positions[v1, 0] + b2 * positions[v2, 0]
-        py = b0 * positions[v0, 1] + b1 * positions[v1, 1] + b2 * positions[v2, 1]
-        pz = b0 * positions[v0, 2] + b1 * positions[v1, 2] + b2 * positions[v2, 2]
-        run[RUN_DEPTH * RUN_SAMPLES + k] = (
-            (px - camera[0]) * camera[3] + (py - camera[1]) * camera[4] + (pz - camera[2]) * camera[5]
-        )
-        run_set(run, RUN_P, k, (px, py, pz))
-        nx = b0 * normals[v0, 0] + b1 * normals[v1, 0] + b2 * normals[v2, 0]
-        ny = b0 * normals[v0, 1] + b1 * normals[v1, 1] + b2 * normals[v2, 1]
-        nz = b0 * normals[v0, 2] + b1 * normals[v1, 2] + b2 * normals[v2, 2]
-        run_set(run, RUN_N, k, (nx, ny, nz))
+        j, f = np.uint64(cols[k]), np.uint64(fids[k])  # unsigned: see surface_at
+        p, n = surface_at(faces, positions, normals, f, bary[i, j, 0], bary[i, j, 1])
+        run[RUN_DEPTH * RUN_SAMPLES + k] = view_depth(p, camera)
+        run_set(run, RUN_P, k, p)
+        run_set(run, RUN_N, k, n)
         run_set(run, RUN_G, k, (face_normals[f, 0], face_normals[f, 1], face_normals[f, 2]))
 
 
@@ -612,13 +628,9 @@ def shade_row(i, mode, face_id, bary, surf, env, background, lighting, frame, wo
         textured = texture_info[m, 1] > 0
         b1, b2 = bary[i, j, 0], bary[i, j, 1]
         b0 = 1.0 - b1 - b2
-        v0, v1, v2 = faces[f, 0], faces[f, 1], faces[f, 2]
-        px = b0 * positions[v0, 0] + b1 * positions[v1, 0] + b2 * positions[v2, 0]
-        py = b0 * positions[v0, 1] + b1 * positions[v1, 1] + b2 * positions[v2, 1]
-        pz = b0 * positions[v0, 2] + b1 * positions[v1, 2] + b2 * positions[v2, 2]
-        depth[i, j] = (
-            (px - camera[0]) * camera[3] + (py - camera[1]) * camera[4] + (pz - camera[2]) * camera[5]
-        )
+        v0, v1, v2 = faces[f, 0], faces[f, 1], faces[f, 2]  # for the texture coordinates
+        (px, py, pz), raw_normal = surface_at(faces, positions, normals, f, b1, b2)
+        depth[i, j] = view_depth((px, py, pz), camera)
         gx, gy, gz = face_normals[f, 0], face_normals[f, 1], face_normals[f, 2]
         vx, vy, vz = view_direction(px, py, pz, camera, orthographic)
         if mode == PHONG:
@@ -632,10 +644,7 @@ def shade_row(i, mode, face_id, bary, surf, env, background, lighting, frame, wo
             elif records[m, R.MODEL] != R.DIELECTRIC:
                 sign = -1.0
         # the interpolated normal, on the viewer's side like the geometric one
-        nx = b0 * normals[v0, 0] + b1 * normals[v1, 0] + b2 * normals[v2, 0]
-        ny = b0 * normals[v0, 1] + b1 * normals[v1, 1] + b2 * normals[v2, 1]
-        nz = b0 * normals[v0, 2] + b1 * normals[v1, 2] + b2 * normals[v2, 2]
-        nx, ny, nz = _unit(nx, ny, nz)
+        nx, ny, nz = _unit(*raw_normal)
         if sign == 0.0:
             for c in range(3):
                 color[i, j, c] = 0.0
