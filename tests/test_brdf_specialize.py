@@ -105,20 +105,61 @@ def test_eval_soa_checks_its_arrays():
         brdf.eval_soa(np.zeros((3, 5)), np.zeros((3, 5)), out=np.zeros((3, 4)))
 
 
+FLOAT32_IR = """
+import json, sys
+import numpy as np
+from shadelab.brdf import batch, from_spec, specialize
+brdf = from_spec(json.loads(sys.argv[1]))
+kernel = specialize.variant(batch.rows_soa, np.float32, batch.fixed_ids(brdf.record))
+rows = [np.full(64, v, np.float32) for v in (0.0, 0.6, 0.8, 0.6, 0.0, 0.8, 0.0, 0.0, 0.0)]
+kernel(brdf.record.astype(np.float32), np.zeros(1, np.float32), *rows)
+print(float(rows[6][0]))
+print("\\n".join(kernel.inspect_llvm().values()))
+"""
+
+
 @pytest.mark.parametrize("spec", FIXED[:2], ids=["lambert", "ggx-conductor"])
-def test_the_float32_loops_are_single_precision_and_vectorised(spec):
-    """The float32 kernel of a fixed model does no float64 arithmetic, and LLVM vectorised its loop."""
-    brdf = from_spec(spec)
-    kernel = specialize.variant(batch.rows_soa, np.float32, batch.fixed_ids(brdf.record))
-    rows = [np.full(64, v, np.float32) for v in (0.0, 0.6, 0.8, 0.6, 0.0, 0.8, 0.0, 0.0, 0.0)]
-    kernel(brdf.record.astype(np.float32), np.zeros(1, np.float32), *rows)
-    assert rows[6][0] > 0.0
-    ir = "\n".join(kernel.inspect_llvm().values())
+def test_the_float32_loops_are_single_precision_and_vectorised(spec, tmp_path):
+    """The float32 kernel of a fixed model does no float64 arithmetic, and LLVM vectorised its loop.
+    Compiled in a process of its own with an empty Numba cache: code loaded from the cache has no IR
+    to inspect."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    result = subprocess.run(
+        [sys.executable, "-c", FLOAT32_IR, json.dumps(spec)], env=env, capture_output=True, text=True
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    first, ir = result.stdout.split("\n", 1)
+    assert float(first) > 0.0
     assert not re.search(r"\b(fadd|fsub|fmul|fdiv)\b[a-z ]* (<\d+ x )?double\b", ir)
     assert "llvm.sqrt.f64" not in ir and "fpext" not in ir
     assert re.search(r"<\d+ x float>", ir), "the loop was not vectorised"
     if "microfacet" in spec["brdf"]:
         assert re.search(r"llvm\.sqrt\.v\d+f32", ir)
+
+
+def test_float64_variants_compile_again_only_what_the_ids_change():
+    """A float64 variant compiles again the kernels that read a constant or branch on ids (inlined,
+    where the ids fold) and calls the others as they are; its values are the reference path's."""
+    from shadelab.brdf import microfacet, phong
+
+    brdf = from_spec(FIXED[1])  # GGX conductor
+    ids = tuple(sorted(batch.fixed_ids(brdf.record).items()))
+    kernel = specialize.variant(batch.rows_soa, np.float64, dict(ids))
+    compiled = {key[0]: key[3] for key in specialize._variants if key[1] is np.float64 and key[2] == ids}
+    assert compiled[microfacet.single_scatter_scalar] is True  # inlined with its ids fixed
+    assert compiled[batch.fixed_eval] is False
+    assert microfacet.half_vector not in compiled and phong.cosine_power not in compiled
+    rows = [np.full(64, v) for v in (0.0, 0.6, 0.8, 0.6, 0.0, 0.8, 0.0, 0.0, 0.0)]
+    kernel(brdf.record, np.zeros(1), *rows)
+    reference = [np.zeros(64) for _ in range(3)]
+    batch.rows_soa(brdf.record, np.zeros(1), *rows[:6], *reference)
+    assert rows[6][0] > 0.0
+    np.testing.assert_allclose(rows[6:], reference, rtol=1e-12)
 
 
 def test_variants_are_cached_on_disk_under_their_own_names():
