@@ -486,7 +486,7 @@ def shade_points(point_needed, point_vertex, point_material, surf, env, front_li
 FIXED_MIN_SAMPLES = 1 << 20
 """Frames with at least this many samples (1024 x 1024 at one sample per pixel) shade with a kernel
 compiled for their model: it saves ~2.5 ms a frame there (measured on the 20k-triangle sphere, 2 cores)
-and costs ~22 s to compile once per model (then it is loaded from the disk cache in ~0.1 s); see
+and costs 11-20 s to compile once per model (then it is loaded from the disk cache in ~0.1 s); see
 :func:`shade_kernel`."""
 
 
