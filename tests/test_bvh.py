@@ -10,7 +10,7 @@ import trimesh
 from shadelab.brdf.jit import JIT
 from shadelab.trace import brute_force_intersect, build_bvh, embree_intersect, intersect, occluded
 from shadelab.trace import bvh as bvh_module
-from shadelab.trace.bvh import COUNT, HI, LO, REF, ROW_SLOTS, WIDTH
+from shadelab.trace.bvh import COUNT, HI, LANES, LO, REF, ROW_SLOTS, WIDTH
 from shadelab.trace.surface import offset_origin
 
 HERE = Path(__file__).resolve().parent
@@ -161,7 +161,12 @@ def test_traversal_rows_group_four_children_with_boxes_rounded_outward(bunny):
             assert np.all(box[:3] <= bvh.node_bounds[k, :3]) and np.all(box[3:] >= bvh.node_bounds[k, 3:])
             assert np.abs(box - bvh.node_bounds[k]).max() < 1e-6 * scale
             if bvh.node_count[k] > 0:
-                assert (ref, n) == (-int(bvh.node_first[k]) - 1, int(bvh.node_count[k]))
+                # the leaf's groups: its triangles in leaf order, then padding lanes
+                first, count = int(bvh.node_first[k]), int(bvh.node_count[k])
+                assert n == -(-count // LANES)
+                lanes = bvh.lane_slot[(-ref - 1) * LANES : (-ref - 1 + n) * LANES]
+                np.testing.assert_array_equal(lanes[:count], np.arange(first, first + count))
+                assert np.all(lanes[count:] == -1)
                 seen_leaves += 1
             else:
                 assert n == 0 and ref not in row_node
@@ -205,6 +210,45 @@ def test_simd_row_entries_equal_the_scalar_box_test(bunny):
     differing, entered, negative = _compare_entries(bvh.nodes, o, d, t_max)
     assert differing == 0
     assert entered > 1000 and entered < 0.5 * n * bvh.nodes.shape[0] * WIDTH and negative == 0
+
+
+@nb.njit(**JIT)  # the traversal's flags, under which both tests contract products into fused multiply-adds
+def _compare_groups(groups, o, d, t_max):
+    """bvh.group_hit (SIMD) against bvh.group_hit_reference (scalar) for every group and ray.
+    Returns (differing results, hits)."""
+    differing, hits = 0, 0
+    for k in range(o.shape[0]):
+        for g in range(groups.shape[0]):
+            ox, oy, oz, dx, dy, dz = o[k, 0], o[k, 1], o[k, 2], d[k, 0], d[k, 1], d[k, 2]
+            fast = bvh_module.group_hit(groups, g, ox, oy, oz, dx, dy, dz, t_max[k])
+            ref = bvh_module.group_hit_reference(groups, g, ox, oy, oz, dx, dy, dz, t_max[k])
+            if fast[0] < np.inf:
+                hits += 1
+                differing += fast != ref  # bit for bit: t, lane, u, v
+            else:
+                differing += ref[0] < np.inf
+    return differing, hits
+
+
+def test_simd_triangle_groups_equal_the_scalar_test(bunny):
+    positions, faces = bunny
+    bvh = build_bvh(positions, faces)
+    assert bvh.groups.shape[1:] == (9, LANES) and bvh.groups.ctypes.data % 64 == 0
+    assert 0.8 < (bvh.lane_slot >= 0).mean() <= 1.0  # the SAH fills groups (leaf cost counted in groups)
+    rng = np.random.default_rng(5)
+    n = 400
+    centre = positions.mean(0)
+    o = rng.normal(size=(n, 3)) * np.ptp(positions, axis=0) * 0.3 + centre
+    d = centre + rng.normal(size=(n, 3)) * np.ptp(positions, axis=0) * 0.1 - o  # toward the bunny
+    t_max = np.where(rng.random(n) < 0.5, bvh_module.BIG, rng.random(n) * 1.5)
+    differing, hits = _compare_groups(bvh.groups, o, d, t_max)
+    assert differing == 0
+    assert hits > 300  # each ray meets the surface about twice
+    # the lanes hold the leaf-order triangles, and padding lanes (zero edges) are never hit
+    filled = bvh.lane_slot >= 0
+    by_lane = bvh.groups.transpose(0, 2, 1).reshape(-1, 9)
+    np.testing.assert_array_equal(by_lane[filled], bvh.tri_verts[bvh.lane_slot[filled]])
+    assert np.all(by_lane[~filled, 3:] == 0.0)
 
 
 def test_a_single_triangle_tree_is_hit_and_casts_shadows():

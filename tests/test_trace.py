@@ -376,7 +376,9 @@ def test_prepared_scene_holds_the_merged_triangles_in_leaf_order():
     prepared = prepare_scene(scene)
     ks, bvh = prepared.kernel, prepared.bvh
     order = bvh.tri_face  # leaf slot -> merged face
-    np.testing.assert_array_equal(ks.tri_face, np.arange(len(order)))
+    # a triangle lane's face is its leaf slot (padding lanes: -1), each face in exactly one lane
+    np.testing.assert_array_equal(ks.tri_face, bvh.lane_slot)
+    np.testing.assert_array_equal(np.sort(ks.tri_face[ks.tri_face >= 0]), np.arange(len(order)))
     # face k of the kernel scene is merged face order[k]: the same corners, normal and material
     np.testing.assert_array_equal(ks.positions[ks.faces], merged.positions[merged.faces[order]])
     np.testing.assert_array_equal(ks.normals[ks.faces], merged.normals[merged.faces[order]])

@@ -18,7 +18,8 @@ surface replaced by its two children until four are there. A row holds the four 
 plane (float32, rounded outward) and their links, so a visit tests four boxes from adjacent slots, a
 leaf child is intersected from its parent's row without a visit of its own, and a ray makes about half
 as many visits as in the binary tree. A visit tests the four boxes with SIMD instructions
-(:mod:`shadelab.trace.simd`). The nearest interior child the ray enters is visited next and
+(:mod:`shadelab.trace.simd`). A leaf's triangles lie in groups of LANES (:func:`pack_triangles`,
+component by component, padded with triangles nothing hits), and one SIMD sequence tests a group. The nearest interior child the ray enters is visited next and
 the others are pushed on a small explicit stack, so :func:`closest_hit` and :func:`any_hit` can be
 called from inside other njit kernels.
 """
@@ -31,15 +32,16 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import JIT, PARALLEL_JIT
-from .simd import LANES, box_entries
+from .simd import LANES, TRIANGLE_COMPONENTS, box_entries, nearest_triangle_hit
 
 N_BINS = 16
-MAX_LEAF = 8  # a node with more triangles is always split
+MAX_LEAF = 4  # a node with more triangles is always split
 COST_TRAVERSAL = 1.0
 COST_TRIANGLE = 1.0
 WIDTH = LANES  # children per traversal row: the boxes one SIMD box test takes
 LO, HI, REF, COUNT = 0, 3 * WIDTH, 6 * WIDTH, 7 * WIDTH  # slot bases in a row (see pack_nodes)
 ROW_SLOTS = 8 * WIDTH
+GROUP_SLOTS = TRIANGLE_COMPONENTS * LANES  # float64 slots of a leaf group of LANES triangles
 FAR_X, FAR_Y, FAR_Z = LO + HI, LO + HI + 2 * WIDTH, LO + HI + 4 * WIDTH  # far plane base = FAR_a - near base
 DIR_EPS = 1e-12  # direction components are kept at least this far from 0 so 1/d stays finite
 BIG = 1e30  # "no hit" distance
@@ -57,6 +59,10 @@ class BVH:
     depth : depth of the deepest leaf (the root is depth 0); it sizes the traversal stack (stack_size)
     nodes, links : (M, ROW_SLOTS) float32 and int32 views of one 64-byte-aligned buffer, the M rows of
         the 4-wide traversal layout (see :func:`pack_nodes`)
+    groups : (G, TRIANGLE_COMPONENTS, LANES) float64, 64-byte aligned: the leaves' triangles in groups
+        of LANES, component by component (see :func:`pack_triangles`); traversal returns a hit as the
+        lane index g LANES + j
+    lane_slot : (G LANES,) int32, the leaf-order slot of each lane (-1 for padding)
     """
 
     node_bounds: np.ndarray
@@ -67,6 +73,8 @@ class BVH:
     depth: int
     nodes: np.ndarray
     links: np.ndarray
+    groups: np.ndarray
+    lane_slot: np.ndarray
 
     @property
     def stack_size(self) -> int:
@@ -76,7 +84,14 @@ class BVH:
 
     def arrays(self):
         """The arrays the njit queries take, in their argument order."""
-        return self.nodes, self.links, self.tri_verts
+        return self.nodes, self.links, self.groups
+
+    @property
+    def lane_face(self) -> np.ndarray:
+        """(G LANES,) int32: the face index of each lane of :attr:`groups` (-1 for padding)."""
+        return np.where(self.lane_slot >= 0, self.tri_face[np.maximum(self.lane_slot, 0)], -1).astype(
+            np.int32
+        )
 
 
 @nb.njit(**JIT)
@@ -95,6 +110,13 @@ def _half_area(lo0, lo1, lo2, hi0, hi1, hi2):
     if dx < 0.0 or dy < 0.0 or dz < 0.0:
         return 0.0
     return dx * dy + dy * dz + dz * dx
+
+
+@nb.njit(cache=True, inline="always")
+def _groups(n):
+    """SIMD groups a leaf of n triangles takes: the SAH's unit of intersection cost, since one group test
+    costs what one triangle test does (:func:`group_hit`)."""
+    return (n + LANES - 1) // LANES
 
 
 @nb.njit(cache=True)
@@ -183,12 +205,14 @@ def _build_tree(tri_lo, tri_hi, centroid):
                     ln += bin_n[b]
                     if ln == 0 or right_n[b + 1] == 0:
                         continue
-                    cost = _half_area(l0, l1, l2, m0, m1, m2) * ln + right_area[b + 1] * right_n[b + 1]
+                    cost = _half_area(l0, l1, l2, m0, m1, m2) * _groups(ln) + right_area[b + 1] * _groups(
+                        right_n[b + 1]
+                    )
                     if cost < best_cost:
                         best_cost = cost
                         best_axis = axis
                         best_split = b
-        leaf_cost = COST_TRIANGLE * n
+        leaf_cost = COST_TRIANGLE * _groups(n)
         split_cost = np.inf
         if best_axis >= 0:
             split_cost = COST_TRAVERSAL + COST_TRIANGLE * best_cost / max(parent_area, 1e-300)
@@ -245,9 +269,51 @@ def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
     bounds[:, :3] -= pad
     bounds[:, 3:] += pad
     tri_verts = np.concatenate([v0[order], (v1 - v0)[order], (v2 - v0)[order]], axis=1)
-    nodes, links = pack_nodes(bounds, first, count)
     tri_verts = np.ascontiguousarray(tri_verts)
-    return BVH(bounds, first, count, tri_verts, order.astype(np.int32), int(depth), nodes, links)
+    groups, lane_slot, group_first = pack_triangles(tri_verts, first, count)
+    nodes, links = pack_nodes(bounds, np.where(count > 0, group_first, first), count)
+    return BVH(
+        bounds, first, count, tri_verts, order.astype(np.int32), int(depth), nodes, links, groups, lane_slot
+    )
+
+
+def _aligned_empty(shape: tuple[int, ...], dtype) -> np.ndarray:
+    """An uninitialised C-contiguous array whose data starts on a 64-byte (cache line) boundary."""
+    dtype = np.dtype(dtype)
+    n = int(np.prod(shape))
+    raw = np.empty(n + 64 // dtype.itemsize, dtype)
+    skip = (-raw.ctypes.data % 64) // dtype.itemsize
+    return raw[skip : skip + n].reshape(shape)
+
+
+def pack_triangles(tri_verts: np.ndarray, first: np.ndarray, count: np.ndarray):
+    """The leaves' triangles in groups of LANES for the SIMD test (:func:`group_hit`).
+
+    tri_verts : (F, 9) leaf-order rows v0, e1, e2; first, count : the binary tree's node arrays.
+    Each leaf of n triangles gets ceil(n / LANES) consecutive groups; lane j of group g holds, as
+    groups[g, k, j], component k of one of its triangles, in leaf order. Unused lanes hold a triangle
+    with zero edges, which no ray hits (its determinant is 0).
+    Returns (groups (G, TRIANGLE_COMPONENTS, LANES) float64 64-byte aligned, lane_slot (G LANES,)
+    int32 leaf-order slot of each lane or -1, group_first (N,) int32 first group of each leaf node).
+    """
+    n_nodes = count.shape[0]
+    leaves = np.flatnonzero(count > 0)
+    leaves = leaves[np.argsort(first[leaves], kind="stable")]
+    n_groups = -(-count[leaves].astype(np.int64) // LANES)
+    starts = np.concatenate([[0], np.cumsum(n_groups)[:-1]]).astype(np.int64)
+    group_first = np.zeros(n_nodes, np.int32)
+    group_first[leaves] = starts
+    total = int(n_groups.sum())
+    lane_slot = np.full(total * LANES, -1, np.int32)
+    lane = np.repeat(starts * LANES - first[leaves].astype(np.int64), count[leaves]) + np.arange(
+        len(tri_verts)
+    )
+    lane_slot[lane] = np.arange(len(tri_verts), dtype=np.int32)
+    by_lane = np.zeros((total * LANES, TRIANGLE_COMPONENTS))
+    by_lane[lane] = tri_verts
+    groups = _aligned_empty((total, TRIANGLE_COMPONENTS, LANES), np.float64)
+    groups[...] = by_lane.reshape(total, LANES, TRIANGLE_COMPONENTS).transpose(0, 2, 1)
+    return groups, lane_slot, group_first
 
 
 def _outward_float32(bounds: np.ndarray) -> np.ndarray:
@@ -314,11 +380,14 @@ def _collapse(bounds, first, count):
 def pack_nodes(bounds: np.ndarray, first: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The traversal layout of a built tree: rows of WIDTH children, ROW_SLOTS four-byte slots each.
 
+    bounds, count : the binary tree's node boxes and triangle counts; first : each interior node's first
+    child, and each leaf's first triangle group (:func:`pack_triangles`).
+
     Row r (the root's is row 0) holds, for its children c = 0..WIDTH-1, the boxes as planes in
     structure-of-arrays order (float32, rounded outward): slot LO + WIDTH a + c is the min and
     HI + WIDTH a + c the max along axis a; then, read as int32, REF + c the child's link and COUNT + c
-    its triangle count. A link >= 0 is the row of an interior child; < 0 a leaf of ``count``
-    triangles from slot -link - 1. An empty slot has an inverted box (min +inf, max -inf) that no ray
+    its number of triangle groups. A link >= 0 is the row of an interior child; < 0 a leaf whose
+    ``count`` groups start at group -link - 1. An empty slot has an inverted box (min +inf, max -inf) that no ray
     enters. Returns (nodes (M, ROW_SLOTS) float32, links (M, ROW_SLOTS) int32), two views of one
     64-byte-aligned buffer.
     """
@@ -329,9 +398,7 @@ def pack_nodes(bounds: np.ndarray, first: np.ndarray, count: np.ndarray) -> tupl
     else:
         child, child_row = _collapse(bounds, first.astype(np.int64), count.astype(np.int64))
     m = child.shape[0]
-    raw = np.empty(m * ROW_SLOTS + 16, np.float32)
-    skip = (-raw.ctypes.data % 64) // 4  # start the rows on a cache-line boundary
-    nodes = raw[skip : skip + m * ROW_SLOTS].reshape(m, ROW_SLOTS)
+    nodes = _aligned_empty((m, ROW_SLOTS), np.float32)
     links = nodes.view(np.int32)
     boxes = _outward_float32(bounds)
     for c in range(WIDTH):
@@ -343,7 +410,7 @@ def pack_nodes(bounds: np.ndarray, first: np.ndarray, count: np.ndarray) -> tupl
             nodes[:, HI + WIDTH * a + c] = np.where(present, boxes[node, 3 + a], -np.inf)
         leaf = present & (count[node] > 0)
         links[:, REF + c] = np.where(leaf, -first[node].astype(np.int64) - 1, child_row[:, c])
-        links[:, COUNT + c] = np.where(leaf, count[node], 0)
+        links[:, COUNT + c] = np.where(leaf, -(-count[node] // LANES), 0)
     return nodes, links
 
 
@@ -416,21 +483,21 @@ def child_entry(nodes, row, c, near, oi, i, t_max):
 
 
 @nb.njit(**JIT, inline="always")
-def ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max):
-    """Moller-Trumbore test against leaf slot s for 0 < t < t_max. Returns (t, u, v); t = BIG on a miss.
+def triangle_test(v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z, ox, oy, oz, dx, dy, dz, t_max):
+    """Moller-Trumbore test of the ray o + t d against the triangle v0, v0 + e1, v0 + e2 for
+    0 < t < t_max (world, metres). Returns (t, u, v); t = BIG on a miss.
 
     Both sides of the triangle are hit; u, v are the barycentric weights of v1 and v2. The tests run
-    on numerators scaled by |det|, so only an accepted hit pays for the division.
+    on numerators scaled by |det|, so only an accepted hit pays for the division. The SIMD
+    :func:`shadelab.trace.simd.nearest_triangle_hit` does this arithmetic on four triangles at once.
     """
-    e1x, e1y, e1z = tri[s, 3], tri[s, 4], tri[s, 5]
-    e2x, e2y, e2z = tri[s, 6], tri[s, 7], tri[s, 8]
     px = dy * e2z - dz * e2y
     py = dz * e2x - dx * e2z
     pz = dx * e2y - dy * e2x
     det = e1x * px + e1y * py + e1z * pz
     sign = 1.0 if det > 0.0 else -1.0
     det *= sign
-    tx, ty, tz = ox - tri[s, 0], oy - tri[s, 1], oz - tri[s, 2]
+    tx, ty, tz = ox - v0x, oy - v0y, oz - v0z
     u = (tx * px + ty * py + tz * pz) * sign
     qx = ty * e1z - tz * e1y
     qy = tz * e1x - tx * e1z
@@ -446,13 +513,49 @@ def ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max):
 
 
 @nb.njit(**JIT, inline="always")
-def closest_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
+def ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max):
+    """:func:`triangle_test` against row s of a (F, 9) table of v0, e1, e2 rows. Returns (t, u, v)."""
+    return triangle_test(
+        tri[s, 0], tri[s, 1], tri[s, 2], tri[s, 3], tri[s, 4], tri[s, 5], tri[s, 6], tri[s, 7], tri[s, 8],
+        ox, oy, oz, dx, dy, dz, t_max,
+    )  # fmt: skip
+
+
+@nb.njit(**JIT, inline="always")
+def group_hit(groups, g, ox, oy, oz, dx, dy, dz, t_max):
+    """The nearest hit among the LANES triangles of group g (:func:`pack_triangles`), one SIMD sequence.
+
+    Returns (t, lane, u, v): t = +inf when no lane has a hit with 0 < t < t_max (metres); the first
+    lane on a tie. :func:`group_hit_reference` is its scalar reference.
+    """
+    return nearest_triangle_hit(groups, g * GROUP_SLOTS, ox, oy, oz, dx, dy, dz, t_max)
+
+
+@nb.njit(**JIT, inline="always")
+def group_hit_reference(groups, g, ox, oy, oz, dx, dy, dz, t_max):
+    """:func:`group_hit` one lane at a time with :func:`triangle_test` (every lane against t_max)."""
+    best_t, best_lane, best_u, best_v = np.inf, 0, 0.0, 0.0
+    for j in range(LANES):
+        c = groups[g]
+        t, u, v = triangle_test(
+            c[0, j], c[1, j], c[2, j], c[3, j], c[4, j], c[5, j], c[6, j], c[7, j], c[8, j],
+            ox, oy, oz, dx, dy, dz, t_max,
+        )  # fmt: skip
+        if t < BIG and t < best_t:
+            best_t, best_lane, best_u, best_v = t, j, u, v
+    return best_t, best_lane, best_u, best_v
+
+
+@nb.njit(**JIT, inline="always")
+def closest_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
     """Nearest intersection of the ray o + t d, 0 < t < t_max (world, metres; d need not be unit).
 
-    nodes, links : the traversal layout (:func:`pack_nodes`); tri : (F, 9) leaf-order triangles.
+    nodes, links : the traversal layout (:func:`pack_nodes`); groups : the leaves' triangle groups
+        (:func:`pack_triangles`).
     stack : (S,) float64 scratch of at least BVH.stack_size entries (one per thread): pairs of
         (row, entry distance); a row number is exact in float64 up to 2^53 rows.
-    Returns (slot, t, u, v): the leaf-order triangle slot (-1 on a miss) and barycentrics.
+    Returns (lane, t, u, v): the lane index g LANES + j of the triangle hit (-1 on a miss; see
+    BVH.lane_slot) and the barycentric weights of its v1 and v2.
     """
     i = (safe_inverse(dx), safe_inverse(dy), safe_inverse(dz))
     oi = (ox * i[0], oy * i[1], oz * i[2])
@@ -472,11 +575,11 @@ def closest_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
                 continue
             ref = links[row, REF + c]
             if ref < 0:  # a leaf: its triangles now, which may shorten best_t for the next children
-                f = -ref - 1
-                for s in range(f, f + links[row, COUNT + c]):
-                    t, u, v = ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, best_t)
+                g0 = -ref - 1
+                for g in range(g0, g0 + links[row, COUNT + c]):
+                    t, lane, u, v = group_hit(groups, g, ox, oy, oz, dx, dy, dz, best_t)
                     if t < best_t:
-                        best_t, best_slot, best_u, best_v = t, s, u, v
+                        best_t, best_slot, best_u, best_v = t, g * LANES + lane, u, v
                 continue
             if entry < near_t:
                 ref, entry, near_row, near_t = near_row, near_t, ref, entry
@@ -501,7 +604,7 @@ def closest_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
 
 
 @nb.njit(**JIT, inline="always")
-def any_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
+def any_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
     """True when anything blocks the ray o + t d for 0 < t < t_max (a shadow query)."""
     i = (safe_inverse(dx), safe_inverse(dy), safe_inverse(dz))
     oi = (ox * i[0], oy * i[1], oz * i[2])
@@ -515,9 +618,9 @@ def any_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
                 continue
             ref = links[row, REF + c]
             if ref < 0:
-                f = -ref - 1
-                for s in range(f, f + links[row, COUNT + c]):
-                    if ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max)[0] < t_max:
+                g0 = -ref - 1
+                for g in range(g0, g0 + links[row, COUNT + c]):
+                    if group_hit(groups, g, ox, oy, oz, dx, dy, dz, t_max)[0] < t_max:
                         return True
                 continue
             stack[sp] = ref
@@ -529,14 +632,14 @@ def any_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max):
 
 
 @nb.njit(**PARALLEL_JIT)
-def _closest_batch(nodes, links, tri, tri_face, stack_size, o, d, t_max, out_t, out_f, out_uv):
+def _closest_batch(nodes, links, groups, lane_face, stack_size, o, d, t_max, out_t, out_f, out_uv):
     for i in nb.prange(o.shape[0]):
         stack = np.empty(stack_size)
         ox, oy, oz, dx, dy, dz = o[i, 0], o[i, 1], o[i, 2], d[i, 0], d[i, 1], d[i, 2]
-        slot, t, u, v = closest_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max[i])
-        if slot >= 0:
+        lane, t, u, v = closest_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max[i])
+        if lane >= 0:
             out_t[i] = t
-            out_f[i] = tri_face[slot]
+            out_f[i] = lane_face[lane]
             out_uv[i, 0] = u
             out_uv[i, 1] = v
         else:
@@ -547,11 +650,11 @@ def _closest_batch(nodes, links, tri, tri_face, stack_size, o, d, t_max, out_t, 
 
 
 @nb.njit(**PARALLEL_JIT)
-def _occluded_batch(nodes, links, tri, stack_size, o, d, t_max, out):
+def _occluded_batch(nodes, links, groups, stack_size, o, d, t_max, out):
     for i in nb.prange(o.shape[0]):
         stack = np.empty(stack_size)
         ox, oy, oz, dx, dy, dz = o[i, 0], o[i, 1], o[i, 2], d[i, 0], d[i, 1], d[i, 2]
-        out[i] = any_hit(nodes, links, tri, stack, ox, oy, oz, dx, dy, dz, t_max[i])
+        out[i] = any_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max[i])
 
 
 def _rays(origins, directions, t_max):
@@ -572,7 +675,7 @@ def intersect(bvh: BVH, origins, directions, t_max=None):
     o, d, tm = _rays(origins, directions, t_max)
     n = o.shape[0]
     t, f, uv = np.empty(n), np.empty(n, np.int32), np.empty((n, 2))
-    _closest_batch(*bvh.arrays(), bvh.tri_face, bvh.stack_size, o, d, tm, t, f, uv)
+    _closest_batch(*bvh.arrays(), bvh.lane_face, bvh.stack_size, o, d, tm, t, f, uv)
     return t, f, uv
 
 

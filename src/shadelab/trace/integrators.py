@@ -45,7 +45,7 @@ DIMS_PER_VERTEX = 6
 
 
 @nb.njit(**JIT, inline="always")
-def interaction(ks, slot, u, v, d, scratch):
+def interaction(ks, lane, u, v, d, scratch):
     """Resolve a hit for a ray of unit direction d.
 
     Returns (f, m, rec, p, ng, ns, wo, reflects, emits): face, material, its (textured) record, the
@@ -53,7 +53,7 @@ def interaction(ks, slot, u, v, d, scratch):
     toward the viewer; glass keeps its outward normals), wo = -d, and whether the face reflects and
     emits toward the viewer (a one-sided back face does neither).
     """
-    f, p, ng, ns = hit_point(ks, slot, u, v)
+    f, p, ng, ns = hit_point(ks, lane, u, v)
     m = ks.face_material[f]
     rec = material_record(ks, m, f, u, v, scratch)
     wo = (-d[0], -d[1], -d[2])
@@ -98,14 +98,14 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
     delta_chain = True
     depth = 0
     while True:
-        slot, t, u, v = trace_closest(ks, stack, o, d)
-        if slot < 0:
+        lane, t, u, v = trace_closest(ks, stack, o, d)
+        if lane < 0:
             env = ks.background if delta_chain else ks.ambient
             lr += tr * env[0]
             lg += tg * env[1]
             lb += tb * env[2]
             break
-        f, m, rec, p, ng, ns, wo, reflects, emits = interaction(ks, slot, u, v, d, scratch)
+        f, m, rec, p, ng, ns, wo, reflects, emits = interaction(ks, lane, u, v, d, scratch)
         frame = shading_frame(ns)
         tf, bf, nf = frame
         wo_local = to_local(tf, bf, nf, wo)
@@ -179,13 +179,13 @@ def whitted_radiance(ks, stack, scratch, key, o, d, max_depth):
     has_emitters = ks.emit_faces.shape[0] > 0
     depth = 0
     while True:
-        slot, t, u, v = trace_closest(ks, stack, o, d)
-        if slot < 0:
+        lane, t, u, v = trace_closest(ks, stack, o, d)
+        if lane < 0:
             lr += tr * ks.background[0]
             lg += tg * ks.background[1]
             lb += tb * ks.background[2]
             break
-        f, m, rec, p, ng, ns, wo, reflects, emits = interaction(ks, slot, u, v, d, scratch)
+        f, m, rec, p, ng, ns, wo, reflects, emits = interaction(ks, lane, u, v, d, scratch)
         frame = shading_frame(ns)
         tf, bf, nf = frame
         wo_local = to_local(tf, bf, nf, wo)

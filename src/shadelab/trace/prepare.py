@@ -38,7 +38,8 @@ class KernelScene(NamedTuple):
     face_light_pdf : (F,) float64 area density (1/m^2) of a light sample landing on the face
     lights : (L, LIGHT_RECORD_SIZE) float64 point / spot / directional lights
     ambient : (3,) ambient surround radiance La; background : (3,) radiance of escaping camera rays
-    bvh_nodes, bvh_links, tri_verts, tri_face : the BVH's traversal arrays (see :class:`~.bvh.BVH`)
+    bvh_nodes, bvh_links, tri_groups : the BVH's traversal arrays (see :class:`~.bvh.BVH`)
+    tri_face : (G LANES,) int32 the face of each triangle lane of tri_groups (-1 for padding)
     """
 
     positions: np.ndarray
@@ -61,7 +62,7 @@ class KernelScene(NamedTuple):
     background: np.ndarray
     bvh_nodes: np.ndarray
     bvh_links: np.ndarray
-    tri_verts: np.ndarray
+    tri_groups: np.ndarray
     tri_face: np.ndarray
 
 
@@ -138,7 +139,7 @@ def prepare_scene(scene: Scene) -> TraceScene:
         background=np.broadcast_to(np.asarray(scene.background, dtype=f64), 3).copy(),
         bvh_nodes=bvh.nodes,
         bvh_links=bvh.links,
-        tri_verts=c(bvh.tri_verts, f64),
-        tri_face=np.arange(len(faces), dtype=i32),
+        tri_groups=bvh.groups,
+        tri_face=bvh.lane_slot,  # faces are numbered in leaf order: a lane's face is its leaf slot
     )
     return TraceScene(kernel, bvh)

@@ -1,4 +1,4 @@
-"""Four slab tests of a BVH traversal row as one SIMD sequence.
+"""Four slab tests of a BVH traversal row, and four ray-triangle tests of a leaf group, as SIMD sequences.
 
 LLVM does not vectorise the four slab tests of a row (:func:`shadelab.trace.bvh.child_entry`, one child
 at a time) in any form they were written in, so :func:`box_entries` emits the vector instructions
@@ -8,6 +8,12 @@ and met at ``p i - o i`` with one fused multiply-add for all four boxes. The ari
 the scalar test's, so the entries are bit-identical to it (which the tests check through
 :func:`shadelab.trace.bvh.row_entries`); the scalar test stays as the reference path. Where the planes
 lie in a row is the business of :mod:`shadelab.trace.bvh`, which passes their slot offsets.
+
+:func:`nearest_triangle_hit` does the same for the triangles of a leaf: a leaf's triangles lie in groups
+of LANES, component by component (:func:`shadelab.trace.bvh.pack_triangles`), so each of the nine
+components (v0, e1 = v1 - v0, e2 = v2 - v0) of four triangles is one load, and the Moller-Trumbore test
+of :func:`shadelab.trace.bvh.triangle_test` runs on all four at once. Its scalar reference is
+:func:`shadelab.trace.bvh.group_hit_reference`.
 """
 
 from __future__ import annotations
@@ -17,7 +23,9 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-LANES = 4  # boxes per call: the children of one traversal row
+LANES = 4  # boxes per call: the children of one traversal row; triangles per leaf group
+TRIANGLE_COMPONENTS = 9  # v0, e1, e2 (xyz each): the rows of a leaf group
+MATH_FLAGS = ("nsz", "arcp", "contract", "afn", "reassoc")  # shadelab.brdf.jit.FASTMATH, as LLVM flags
 
 
 @intrinsic
@@ -47,8 +55,14 @@ def box_entries(typingctx, nodes, nx, ny, nz, fx, fy, fz, oix, oiy, oiz, ix, iy,
             return cgutils.get_or_insert_function(builder.module, fn_type, name)
 
         fma = declare(f"llvm.fma.v{LANES}f64", 3)
-        vmax = declare(f"llvm.maxnum.v{LANES}f64", 2)
-        vmin = declare(f"llvm.minnum.v{LANES}f64", 2)
+
+        # compare and select rather than llvm.maxnum / minnum, whose NaN rule costs x86 two more
+        # instructions per use; no operand is NaN (inverse directions are finite, empty slots are +-inf)
+        def vmax(pair):
+            return builder.select(builder.fcmp_ordered(">", pair[0], pair[1]), pair[0], pair[1])
+
+        def vmin(pair):
+            return builder.select(builder.fcmp_ordered("<", pair[0], pair[1]), pair[0], pair[1])
 
         def splat(x):
             one = builder.insert_element(ir.Constant(f64xn, ir.Undefined), x, ir.Constant(i32, 0))
@@ -61,11 +75,8 @@ def box_entries(typingctx, nodes, nx, ny, nz, fx, fy, fz, oix, oiy, oiz, ix, iy,
 
         near = [plane_distances(slots[a], a) for a in range(3)]
         far = [plane_distances(slots[3 + a], a) for a in range(3)]
-        t_near = builder.call(
-            vmax,
-            [builder.call(vmax, near[:2]), builder.call(vmax, [near[2], ir.Constant(f64xn, [0.0] * LANES)])],
-        )
-        t_far = builder.call(vmin, [builder.call(vmin, far[:2]), builder.call(vmin, [far[2], splat(t_max)])])
+        t_near = vmax([vmax(near[:2]), vmax([near[2], ir.Constant(f64xn, [0.0] * LANES)])])
+        t_far = vmin([vmin(far[:2]), vmin([far[2], splat(t_max)])])
         entry = builder.select(
             builder.fcmp_ordered("<=", t_near, t_far), t_near, ir.Constant(f64xn, [float("inf")] * LANES)
         )
@@ -76,4 +87,105 @@ def box_entries(typingctx, nodes, nx, ny, nz, fx, fy, fz, oix, oiy, oiz, ix, iy,
         raise TypeError("box_entries needs a C-contiguous float32 node array")
     arguments = (nodes, nx, ny, nz, fx, fy, fz, oix, oiy, oiz, ix, iy, iz, t_max)
     sig = types.UniTuple(types.float64, LANES)(*arguments)
+    return sig, codegen
+
+
+@intrinsic
+def nearest_triangle_hit(typingctx, groups, base, ox, oy, oz, dx, dy, dz, t_max):
+    """The nearest of LANES ray-triangle tests (Moller-Trumbore, both sides hit), one SIMD sequence.
+
+    groups : float64 C-contiguous array read as flat slots; base : flat slot of the group's first
+    component: component k of lane j is slot base + LANES k + j (v0 xyz, e1 xyz, e2 xyz, world metres).
+    o, d : the ray (world, metres; d need not be unit); t_max : only hits with 0 < t < t_max count.
+    Returns (t, lane, u, v): the smallest hit distance (+inf when no lane is hit), its lane (the first
+    one on a tie) and its barycentric weights of v1 and v2. Each lane's arithmetic is that of
+    :func:`shadelab.trace.bvh.triangle_test`, operation for operation and with the same math flags.
+    """
+
+    def codegen(context, builder, sig, args):
+        ary = context.make_array(sig.args[0])(context, builder, args[0])
+        start = context.cast(builder, args[1], sig.args[1], types.intp)
+        o = [context.cast(builder, args[k], sig.args[k], types.float64) for k in (2, 3, 4)]
+        d = [context.cast(builder, args[k], sig.args[k], types.float64) for k in (5, 6, 7)]
+        t_max = context.cast(builder, args[8], sig.args[8], types.float64)
+        i32 = ir.IntType(32)
+        f64xn = ir.VectorType(ir.DoubleType(), LANES)
+        ptr_type = f64xn.as_pointer()
+        intp = context.get_value_type(types.intp)
+
+        def splat(x):
+            one = builder.insert_element(ir.Constant(f64xn, ir.Undefined), x, ir.Constant(i32, 0))
+            return builder.shuffle_vector(one, one, ir.Constant(ir.VectorType(i32, LANES), [0] * LANES))
+
+        def load(k):
+            slot = builder.add(start, ir.Constant(intp, LANES * k))
+            return builder.load(builder.bitcast(builder.gep(ary.data, [slot]), ptr_type), align=8)
+
+        def mul(a, b):
+            return builder.fmul(a, b, flags=MATH_FLAGS)
+
+        def add(a, b):
+            return builder.fadd(a, b, flags=MATH_FLAGS)
+
+        def sub(a, b):
+            return builder.fsub(a, b, flags=MATH_FLAGS)
+
+        def less(op, a, b):
+            return builder.fcmp_ordered(op, a, b, flags=MATH_FLAGS)
+
+        v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z = (load(k) for k in range(TRIANGLE_COMPONENTS))
+        ox, oy, oz = (splat(x) for x in o)
+        dx, dy, dz = (splat(x) for x in d)
+        zero = ir.Constant(f64xn, [0.0] * LANES)
+        px = sub(mul(dy, e2z), mul(dz, e2y))
+        py = sub(mul(dz, e2x), mul(dx, e2z))
+        pz = sub(mul(dx, e2y), mul(dy, e2x))
+        det = add(add(mul(e1x, px), mul(e1y, py)), mul(e1z, pz))
+        sign = builder.select(
+            less(">", det, zero), ir.Constant(f64xn, [1.0] * LANES), ir.Constant(f64xn, [-1.0] * LANES)
+        )
+        det = mul(det, sign)
+        tx, ty, tz = sub(ox, v0x), sub(oy, v0y), sub(oz, v0z)
+        u = mul(add(add(mul(tx, px), mul(ty, py)), mul(tz, pz)), sign)
+        qx = sub(mul(ty, e1z), mul(tz, e1y))
+        qy = sub(mul(tz, e1x), mul(tx, e1z))
+        qz = sub(mul(tx, e1y), mul(ty, e1x))
+        v = mul(add(add(mul(dx, qx), mul(dy, qy)), mul(dz, qz)), sign)
+        t = mul(add(add(mul(e2x, qx), mul(e2y, qy)), mul(e2z, qz)), sign)
+        inside = builder.and_(less(">=", u, zero), less(">=", v, zero))
+        inside = builder.and_(inside, less("<=", add(u, v), det))
+        inside = builder.and_(inside, less(">", det, zero))
+        inside = builder.and_(inside, less(">", t, zero))
+        inside = builder.and_(inside, less("<", t, mul(splat(t_max), det)))
+        inv = builder.fdiv(ir.Constant(f64xn, [1.0] * LANES), det, flags=MATH_FLAGS)
+        infinity = ir.Constant(f64xn, [float("inf")] * LANES)
+        hit_t = builder.select(inside, mul(t, inv), infinity)
+        nearest = hit_t  # a min-reduction tree whose every lane ends with the smallest value
+        width = LANES
+        while width > 1:
+            width //= 2
+            mask = [
+                (lane + width) % LANES if (lane % (2 * width)) < width else lane - width
+                for lane in range(LANES)
+            ]
+            other = builder.shuffle_vector(nearest, nearest, ir.Constant(ir.VectorType(i32, LANES), mask))
+            nearest = builder.select(less("<", other, nearest), other, nearest)
+        best = builder.extract_element(nearest, ir.Constant(i32, 0))
+        equal = builder.fcmp_ordered("==", hit_t, splat(best))
+        bits = builder.zext(builder.bitcast(equal, ir.IntType(LANES)), i32)
+        cttz = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(i32, [i32, ir.IntType(1)]), "llvm.cttz.i32"
+        )
+        lane = builder.call(cttz, [bits, ir.Constant(ir.IntType(1), 0)])
+        lane = builder.and_(lane, ir.Constant(i32, LANES - 1))  # no lane equal (a NaN t): lane 0
+        inv_lane = builder.extract_element(inv, lane)
+        u_lane = mul(builder.extract_element(u, lane), inv_lane)
+        v_lane = mul(builder.extract_element(v, lane), inv_lane)
+        values = [best, builder.sext(lane, intp), u_lane, v_lane]
+        return context.make_tuple(builder, sig.return_type, values)
+
+    if not (isinstance(groups, types.Array) and groups.dtype == types.float64 and groups.layout == "C"):
+        raise TypeError("nearest_triangle_hit needs a C-contiguous float64 triangle group array")
+    arguments = (groups, base, ox, oy, oz, dx, dy, dz, t_max)
+    sig = types.Tuple((types.float64, types.intp, types.float64, types.float64))(*arguments)
     return sig, codegen

@@ -88,22 +88,22 @@ def offset_origin(p, n, w):
 
 @nb.njit(**JIT, inline="always")
 def trace_closest(ks, stack, o, d):
-    """(slot, t, u, v) of the nearest hit along o + t d, slot -1 on a miss."""
-    nodes, links, tri = ks.bvh_nodes, ks.bvh_links, ks.tri_verts
+    """(lane, t, u, v) of the nearest hit along o + t d (lane: the BVH's triangle lane), -1 on a miss."""
+    nodes, links, tri = ks.bvh_nodes, ks.bvh_links, ks.tri_groups
     return closest_hit(nodes, links, tri, stack, o[0], o[1], o[2], d[0], d[1], d[2], BIG)
 
 
 @nb.njit(**JIT, inline="always")
 def unoccluded(ks, stack, o, d, t_max):
     """True when nothing lies on o + t d for 0 < t < t_max."""
-    nodes, links, tri = ks.bvh_nodes, ks.bvh_links, ks.tri_verts
+    nodes, links, tri = ks.bvh_nodes, ks.bvh_links, ks.tri_groups
     return not any_hit(nodes, links, tri, stack, o[0], o[1], o[2], d[0], d[1], d[2], t_max)
 
 
 @nb.njit(**JIT, inline="always")
-def hit_point(ks, slot, u, v):
+def hit_point(ks, lane, u, v):
     """Face index, position, geometric normal (front side) and shading normal (same side) of a hit."""
-    f = ks.tri_face[slot]
+    f = ks.tri_face[lane]
     i0, i1, i2 = ks.faces[f, 0], ks.faces[f, 1], ks.faces[f, 2]
     w = 1.0 - u - v
     P, N = ks.positions, ks.normals
