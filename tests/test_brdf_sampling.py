@@ -18,6 +18,7 @@ import pytest
 from scipy import stats
 
 from shadelab.brdf import batch, from_spec
+from shadelab.brdf.sampling import unit_circle
 
 N_SAMPLES = 1_000_000
 N_CHECK = 100_000  # samples whose weight and pdf are checked against eval and pdf
@@ -248,3 +249,26 @@ def test_delta_lobes_sample_the_mirror_direction(spec, f0):
     f0 = np.array(f0)
     np.testing.assert_allclose(weight, f0 + (1 - f0) * 0.5**5, rtol=1e-12)
     assert np.all(brdf.eval(wi, wo) == 0.0) and brdf.pdf(wo, wi) == 0.0
+
+
+@nb.njit(cache=True)
+def _unit_circle_values(u):
+    out = np.empty((u.size, 2))
+    for i in range(u.size):
+        out[i, 0], out[i, 1] = unit_circle(u[i])
+    return out
+
+
+def test_unit_circle_is_cos_and_sin_of_a_turn_to_3e16():
+    """The warps' azimuth polynomial against cos / sin of 2 pi u in extended precision, over random
+    turns and the quadrant and octant boundaries, where its folding changes branch."""
+    rng = np.random.default_rng(21)
+    edges = np.arange(9) / 8.0
+    u = np.concatenate([rng.random(200_000), edges[:-1], np.nextafter(edges[1:], 0.0), edges[1:-1] + 1e-17])
+    values = _unit_circle_values(u)
+    two_pi = 2 * np.arccos(np.longdouble(-1))
+    exact = np.stack([np.cos(two_pi * u.astype(np.longdouble)), np.sin(two_pi * u.astype(np.longdouble))], 1)
+    assert float(np.abs(values - exact).max()) < 3e-16
+    np.testing.assert_array_equal(
+        values[200_000:200_008:2], [[1, 0], [0, 1], [-1, 0], [0, -1]]
+    )  # exact quarter turns

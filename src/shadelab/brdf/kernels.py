@@ -23,7 +23,7 @@ from .microfacet import half_vector, reflect, reflected_pdf, sample_normal
 from .multiscatter import compensation_probability, energy_lookup
 from .phong import phong_eval
 from .rough import metallic_roughness_eval, microfacet_eval, plastic_eval
-from .sampling import cosine_hemisphere, cosine_power_around, cosine_power_pdf, luminance
+from .sampling import cosine_hemisphere, cosine_power_around, cosine_power_pdf, luminance, unit_circle
 from .specular import glass_sample, mirror_sample
 
 INV_PI = 1.0 / math.pi
@@ -99,8 +99,8 @@ def _specular_lobe_sample(rec, wo, u1, u2):
         e = rec[R.EXPONENT]
         cos_t = u1 ** (1.0 / (e + 1.0))
         sin_t = math.sqrt(max(0.0, 1.0 - cos_t * cos_t))
-        phi = 2.0 * math.pi * u2
-        return reflect(wo, (sin_t * math.cos(phi), sin_t * math.sin(phi), cos_t))
+        c, s = unit_circle(u2)
+        return reflect(wo, (sin_t * c, sin_t * s, cos_t))
     dist = R.DIST_GGX if model == R.METALLIC_ROUGHNESS else int(rec[R.DIST])
     m = sample_normal(dist, wo, rec[R.ALPHA_U], rec[R.ALPHA_V], u1, u2)
     return reflect(wo, m)

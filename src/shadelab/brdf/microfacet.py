@@ -16,6 +16,7 @@ import numpy as np
 
 from . import record as R
 from .jit import JIT
+from .sampling import unit_circle
 from .specialize import branches_on_ids
 
 INV_PI = 1.0 / math.pi
@@ -200,9 +201,9 @@ def ggx_sample_visible(wo, ax, ay, u1, u2):
     t2y = vz * t1x - vx * t1z
     t2z = vx * t1y - vy * t1x
     r = math.sqrt(u1)
-    phi = 2.0 * math.pi * u2
-    p1 = r * math.cos(phi)
-    p2 = r * math.sin(phi)
+    c, s_phi = unit_circle(u2)
+    p1 = r * c
+    p2 = r * s_phi
     s = 0.5 * (1.0 + vz)
     p2 = (1.0 - s) * math.sqrt(max(0.0, 1.0 - p1 * p1)) + s * p2
     p3 = math.sqrt(max(0.0, 1.0 - p1 * p1 - p2 * p2))
@@ -255,8 +256,8 @@ def _beckmann_visible_slopes(cos_theta, u1, u2):
     Newton iteration, slope y is Gaussian)."""
     if cos_theta > 0.99999:
         r = math.sqrt(-math.log(max(1.0 - u1, 1e-300)))
-        phi = 2.0 * math.pi * u2
-        return r * math.cos(phi), r * math.sin(phi)
+        c, s = unit_circle(u2)
+        return r * c, r * s
     sin_theta = math.sqrt(max(0.0, 1.0 - cos_theta * cos_theta))
     tan_theta = sin_theta / cos_theta
     cot_theta = 1.0 / tan_theta
@@ -307,8 +308,8 @@ def blinn_phong_sample(alpha, u1, u2):
     e = blinn_phong_exponent(alpha)
     cos_t = u1 ** (1.0 / (e + 2.0))
     sin_t = math.sqrt(max(0.0, 1.0 - cos_t * cos_t))
-    phi = 2.0 * math.pi * u2
-    return (sin_t * math.cos(phi), sin_t * math.sin(phi), cos_t)
+    c, s = unit_circle(u2)
+    return (sin_t * c, sin_t * s, cos_t)
 
 
 @nb.njit(**JIT)
