@@ -227,6 +227,9 @@ def _compare_groups(groups, o, d, t_max):
                 differing += fast != ref  # bit for bit: t, lane, u, v
             else:
                 differing += ref[0] < np.inf
+            differing += bvh_module.group_blocks(groups, g, ox, oy, oz, dx, dy, dz, t_max[k]) != (
+                ref[0] < np.inf
+            )
     return differing, hits
 
 

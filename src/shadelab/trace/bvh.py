@@ -36,7 +36,7 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import JIT, PARALLEL_JIT
-from .simd import LANES, TRIANGLE_COMPONENTS, box_entries, nearest_triangle_hit
+from .simd import LANES, TRIANGLE_COMPONENTS, any_triangle_hit, box_entries, nearest_triangle_hit
 
 N_BINS = 16
 MAX_LEAF = 4  # a node with more triangles is always split
@@ -536,6 +536,12 @@ def group_hit(groups, g, ox, oy, oz, dx, dy, dz, t_max):
 
 
 @nb.njit(**JIT, inline="always")
+def group_blocks(groups, g, ox, oy, oz, dx, dy, dz, t_max):
+    """True when a triangle of group g is hit for 0 < t < t_max: :func:`group_hit`'s test alone."""
+    return any_triangle_hit(groups, g * GROUP_SLOTS, ox, oy, oz, dx, dy, dz, t_max)
+
+
+@nb.njit(**JIT, inline="always")
 def group_hit_reference(groups, g, ox, oy, oz, dx, dy, dz, t_max):
     """:func:`group_hit` one lane at a time with :func:`triangle_test` (every lane against t_max)."""
     best_t, best_lane, best_u, best_v = np.inf, 0, 0.0, 0.0
@@ -624,7 +630,7 @@ def any_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
             if ref < 0:
                 g0 = -ref - 1
                 for g in range(g0, g0 + links[row, COUNT + c]):
-                    if group_hit(groups, g, ox, oy, oz, dx, dy, dz, t_max)[0] < t_max:
+                    if group_blocks(groups, g, ox, oy, oz, dx, dy, dz, t_max):
                         return True
                 continue
             stack[sp] = ref

@@ -90,6 +90,75 @@ def box_entries(typingctx, nodes, nx, ny, nz, fx, fy, fz, oix, oiy, oiz, ix, iy,
     return sig, codegen
 
 
+F64XN = ir.VectorType(ir.DoubleType(), LANES)
+
+
+def _splat(builder, x):
+    i32 = ir.IntType(32)
+    one = builder.insert_element(ir.Constant(F64XN, ir.Undefined), x, ir.Constant(i32, 0))
+    return builder.shuffle_vector(one, one, ir.Constant(ir.VectorType(i32, LANES), [0] * LANES))
+
+
+def _triangle_lanes(context, builder, sig, args):
+    """The Moller-Trumbore arithmetic of :func:`shadelab.trace.bvh.triangle_test` on LANES triangles.
+    Returns (inside <LANES x i1>, t, u, v, det) vectors: the lanes hit, and their distances and
+    barycentric weights still scaled by the determinant."""
+    ary = context.make_array(sig.args[0])(context, builder, args[0])
+    start = context.cast(builder, args[1], sig.args[1], types.intp)
+    o = [context.cast(builder, args[k], sig.args[k], types.float64) for k in (2, 3, 4)]
+    d = [context.cast(builder, args[k], sig.args[k], types.float64) for k in (5, 6, 7)]
+    t_max = context.cast(builder, args[8], sig.args[8], types.float64)
+    ptr_type = F64XN.as_pointer()
+    intp = context.get_value_type(types.intp)
+
+    def load(k):
+        slot = builder.add(start, ir.Constant(intp, LANES * k))
+        return builder.load(builder.bitcast(builder.gep(ary.data, [slot]), ptr_type), align=8)
+
+    def mul(a, b):
+        return builder.fmul(a, b, flags=MATH_FLAGS)
+
+    def add(a, b):
+        return builder.fadd(a, b, flags=MATH_FLAGS)
+
+    def sub(a, b):
+        return builder.fsub(a, b, flags=MATH_FLAGS)
+
+    def less(op, a, b):
+        return builder.fcmp_ordered(op, a, b, flags=MATH_FLAGS)
+
+    v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z = (load(k) for k in range(TRIANGLE_COMPONENTS))
+    ox, oy, oz = (_splat(builder, x) for x in o)
+    dx, dy, dz = (_splat(builder, x) for x in d)
+    zero = ir.Constant(F64XN, [0.0] * LANES)
+    px = sub(mul(dy, e2z), mul(dz, e2y))
+    py = sub(mul(dz, e2x), mul(dx, e2z))
+    pz = sub(mul(dx, e2y), mul(dy, e2x))
+    det = add(add(mul(e1x, px), mul(e1y, py)), mul(e1z, pz))
+    sign = builder.select(
+        less(">", det, zero), ir.Constant(F64XN, [1.0] * LANES), ir.Constant(F64XN, [-1.0] * LANES)
+    )
+    det = mul(det, sign)
+    tx, ty, tz = sub(ox, v0x), sub(oy, v0y), sub(oz, v0z)
+    u = mul(add(add(mul(tx, px), mul(ty, py)), mul(tz, pz)), sign)
+    qx = sub(mul(ty, e1z), mul(tz, e1y))
+    qy = sub(mul(tz, e1x), mul(tx, e1z))
+    qz = sub(mul(tx, e1y), mul(ty, e1x))
+    v = mul(add(add(mul(dx, qx), mul(dy, qy)), mul(dz, qz)), sign)
+    t = mul(add(add(mul(e2x, qx), mul(e2y, qy)), mul(e2z, qz)), sign)
+    inside = builder.and_(less(">=", u, zero), less(">=", v, zero))
+    inside = builder.and_(inside, less("<=", add(u, v), det))
+    inside = builder.and_(inside, less(">", det, zero))
+    inside = builder.and_(inside, less(">", t, zero))
+    inside = builder.and_(inside, less("<", t, mul(_splat(builder, t_max), det)))
+    return inside, t, u, v, det
+
+
+def _check_groups(groups, name):
+    if not (isinstance(groups, types.Array) and groups.dtype == types.float64 and groups.layout == "C"):
+        raise TypeError(f"{name} needs a C-contiguous float64 triangle group array")
+
+
 @intrinsic
 def nearest_triangle_hit(typingctx, groups, base, ox, oy, oz, dx, dy, dz, t_max):
     """The nearest of LANES ray-triangle tests (Moller-Trumbore, both sides hit), one SIMD sequence.
@@ -100,92 +169,61 @@ def nearest_triangle_hit(typingctx, groups, base, ox, oy, oz, dx, dy, dz, t_max)
     Returns (t, lane, u, v): the smallest hit distance (+inf when no lane is hit), its lane (the first
     one on a tie) and its barycentric weights of v1 and v2. Each lane's arithmetic is that of
     :func:`shadelab.trace.bvh.triangle_test`, operation for operation and with the same math flags.
+    A group with no lane hit (most of those a ray tests) branches out before the divisions.
     """
 
     def codegen(context, builder, sig, args):
-        ary = context.make_array(sig.args[0])(context, builder, args[0])
-        start = context.cast(builder, args[1], sig.args[1], types.intp)
-        o = [context.cast(builder, args[k], sig.args[k], types.float64) for k in (2, 3, 4)]
-        d = [context.cast(builder, args[k], sig.args[k], types.float64) for k in (5, 6, 7)]
-        t_max = context.cast(builder, args[8], sig.args[8], types.float64)
+        inside, t, u, v, det = _triangle_lanes(context, builder, sig, args)
         i32 = ir.IntType(32)
-        f64xn = ir.VectorType(ir.DoubleType(), LANES)
-        ptr_type = f64xn.as_pointer()
+        f64 = ir.DoubleType()
         intp = context.get_value_type(types.intp)
-
-        def splat(x):
-            one = builder.insert_element(ir.Constant(f64xn, ir.Undefined), x, ir.Constant(i32, 0))
-            return builder.shuffle_vector(one, one, ir.Constant(ir.VectorType(i32, LANES), [0] * LANES))
-
-        def load(k):
-            slot = builder.add(start, ir.Constant(intp, LANES * k))
-            return builder.load(builder.bitcast(builder.gep(ary.data, [slot]), ptr_type), align=8)
-
-        def mul(a, b):
-            return builder.fmul(a, b, flags=MATH_FLAGS)
-
-        def add(a, b):
-            return builder.fadd(a, b, flags=MATH_FLAGS)
-
-        def sub(a, b):
-            return builder.fsub(a, b, flags=MATH_FLAGS)
-
-        def less(op, a, b):
-            return builder.fcmp_ordered(op, a, b, flags=MATH_FLAGS)
-
-        v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z = (load(k) for k in range(TRIANGLE_COMPONENTS))
-        ox, oy, oz = (splat(x) for x in o)
-        dx, dy, dz = (splat(x) for x in d)
-        zero = ir.Constant(f64xn, [0.0] * LANES)
-        px = sub(mul(dy, e2z), mul(dz, e2y))
-        py = sub(mul(dz, e2x), mul(dx, e2z))
-        pz = sub(mul(dx, e2y), mul(dy, e2x))
-        det = add(add(mul(e1x, px), mul(e1y, py)), mul(e1z, pz))
-        sign = builder.select(
-            less(">", det, zero), ir.Constant(f64xn, [1.0] * LANES), ir.Constant(f64xn, [-1.0] * LANES)
-        )
-        det = mul(det, sign)
-        tx, ty, tz = sub(ox, v0x), sub(oy, v0y), sub(oz, v0z)
-        u = mul(add(add(mul(tx, px), mul(ty, py)), mul(tz, pz)), sign)
-        qx = sub(mul(ty, e1z), mul(tz, e1y))
-        qy = sub(mul(tz, e1x), mul(tx, e1z))
-        qz = sub(mul(tx, e1y), mul(ty, e1x))
-        v = mul(add(add(mul(dx, qx), mul(dy, qy)), mul(dz, qz)), sign)
-        t = mul(add(add(mul(e2x, qx), mul(e2y, qy)), mul(e2z, qz)), sign)
-        inside = builder.and_(less(">=", u, zero), less(">=", v, zero))
-        inside = builder.and_(inside, less("<=", add(u, v), det))
-        inside = builder.and_(inside, less(">", det, zero))
-        inside = builder.and_(inside, less(">", t, zero))
-        inside = builder.and_(inside, less("<", t, mul(splat(t_max), det)))
-        inv = builder.fdiv(ir.Constant(f64xn, [1.0] * LANES), det, flags=MATH_FLAGS)
-        infinity = ir.Constant(f64xn, [float("inf")] * LANES)
-        hit_t = builder.select(inside, mul(t, inv), infinity)
-        nearest = hit_t  # a min-reduction tree whose every lane ends with the smallest value
-        width = LANES
-        while width > 1:
-            width //= 2
-            mask = [
-                (lane + width) % LANES if (lane % (2 * width)) < width else lane - width
-                for lane in range(LANES)
-            ]
-            other = builder.shuffle_vector(nearest, nearest, ir.Constant(ir.VectorType(i32, LANES), mask))
-            nearest = builder.select(less("<", other, nearest), other, nearest)
-        best = builder.extract_element(nearest, ir.Constant(i32, 0))
-        equal = builder.fcmp_ordered("==", hit_t, splat(best))
-        bits = builder.zext(builder.bitcast(equal, ir.IntType(LANES)), i32)
-        cttz = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(i32, [i32, ir.IntType(1)]), "llvm.cttz.i32"
-        )
-        lane = builder.call(cttz, [bits, ir.Constant(ir.IntType(1), 0)])
-        lane = builder.and_(lane, ir.Constant(i32, LANES - 1))  # no lane equal (a NaN t): lane 0
-        inv_lane = builder.extract_element(inv, lane)
-        u_lane = mul(builder.extract_element(u, lane), inv_lane)
-        v_lane = mul(builder.extract_element(v, lane), inv_lane)
-        values = [best, builder.sext(lane, intp), u_lane, v_lane]
+        bits = builder.zext(builder.bitcast(inside, ir.IntType(LANES)), i32)
+        out_t = cgutils.alloca_once_value(builder, ir.Constant(f64, float("inf")))
+        out_lane = cgutils.alloca_once_value(builder, ir.Constant(intp, 0))
+        out_u = cgutils.alloca_once_value(builder, ir.Constant(f64, 0.0))
+        out_v = cgutils.alloca_once_value(builder, ir.Constant(f64, 0.0))
+        with builder.if_then(builder.icmp_unsigned("!=", bits, ir.Constant(i32, 0)), likely=False):
+            inv = builder.fdiv(ir.Constant(F64XN, [1.0] * LANES), det, flags=MATH_FLAGS)
+            infinity = ir.Constant(F64XN, [float("inf")] * LANES)
+            hit_t = builder.select(inside, builder.fmul(t, inv, flags=MATH_FLAGS), infinity)
+            nearest = hit_t  # a min-reduction tree whose every lane ends with the smallest value
+            width = LANES
+            while width > 1:
+                width //= 2
+                mask = [lane + width if lane % (2 * width) < width else lane - width for lane in range(LANES)]
+                other = builder.shuffle_vector(nearest, nearest, ir.Constant(ir.VectorType(i32, LANES), mask))
+                nearest = builder.select(builder.fcmp_ordered("<", other, nearest), other, nearest)
+            best = builder.extract_element(nearest, ir.Constant(i32, 0))
+            equal = builder.fcmp_ordered("==", hit_t, _splat(builder, best))
+            first = builder.zext(builder.bitcast(equal, ir.IntType(LANES)), i32)
+            cttz = cgutils.get_or_insert_function(
+                builder.module, ir.FunctionType(i32, [i32, ir.IntType(1)]), "llvm.cttz.i32"
+            )
+            lane = builder.call(cttz, [first, ir.Constant(ir.IntType(1), 0)])
+            lane = builder.and_(lane, ir.Constant(i32, LANES - 1))  # no lane equal (a NaN t): lane 0
+            inv_lane = builder.extract_element(inv, lane)
+            builder.store(best, out_t)
+            builder.store(builder.sext(lane, intp), out_lane)
+            builder.store(builder.fmul(builder.extract_element(u, lane), inv_lane, flags=MATH_FLAGS), out_u)
+            builder.store(builder.fmul(builder.extract_element(v, lane), inv_lane, flags=MATH_FLAGS), out_v)
+        values = [builder.load(x) for x in (out_t, out_lane, out_u, out_v)]
         return context.make_tuple(builder, sig.return_type, values)
 
-    if not (isinstance(groups, types.Array) and groups.dtype == types.float64 and groups.layout == "C"):
-        raise TypeError("nearest_triangle_hit needs a C-contiguous float64 triangle group array")
+    _check_groups(groups, "nearest_triangle_hit")
     arguments = (groups, base, ox, oy, oz, dx, dy, dz, t_max)
     sig = types.Tuple((types.float64, types.intp, types.float64, types.float64))(*arguments)
     return sig, codegen
+
+
+@intrinsic
+def any_triangle_hit(typingctx, groups, base, ox, oy, oz, dx, dy, dz, t_max):
+    """Whether any of the LANES triangles of :func:`nearest_triangle_hit`'s group is hit for
+    0 < t < t_max (a shadow query: no divisions, no search for the nearest)."""
+
+    def codegen(context, builder, sig, args):
+        inside = _triangle_lanes(context, builder, sig, args)[0]
+        bits = builder.bitcast(inside, ir.IntType(LANES))
+        return builder.icmp_unsigned("!=", bits, ir.Constant(ir.IntType(LANES), 0))
+
+    _check_groups(groups, "any_triangle_hit")
+    return types.boolean(groups, base, ox, oy, oz, dx, dy, dz, t_max), codegen
