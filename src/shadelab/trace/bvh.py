@@ -557,6 +557,32 @@ def group_hit_reference(groups, g, ox, oy, oz, dx, dy, dz, t_max):
 
 
 @nb.njit(**JIT, inline="always")
+def _closest_child(links, groups, stack, row, c, entry, ox, oy, oz, dx, dy, dz, hit, near_row, near_t, sp):
+    """Child c of ``row`` in :func:`closest_hit`, entered at ``entry``: a leaf's triangles are tested
+    now (which may shorten the hit), the nearest interior child is kept in (near_row, near_t) and the
+    others are pushed. hit : (t, lane, u, v) so far. Returns (hit, near_row, near_t, sp)."""
+    best_t = hit[0]
+    if entry > best_t:  # missed (+inf), or entered beyond a hit found in this row's leaves
+        return hit, near_row, near_t, sp
+    ref = links[row, REF + c]
+    if ref < 0:
+        best_t, best_lane, best_u, best_v = hit
+        g0 = -ref - 1
+        for g in range(g0, g0 + links[row, COUNT + c]):
+            t, lane, u, v = group_hit(groups, g, ox, oy, oz, dx, dy, dz, best_t)
+            if t < best_t:
+                best_t, best_lane, best_u, best_v = t, g * LANES + lane, u, v
+        return (best_t, best_lane, best_u, best_v), near_row, near_t, sp
+    if entry < near_t:
+        ref, entry, near_row, near_t = near_row, near_t, ref, entry
+    if ref >= 0:
+        stack[sp] = ref
+        stack[sp + 1] = entry
+        sp += 2
+    return hit, near_row, near_t, sp
+
+
+@nb.njit(**JIT, inline="always")
 def closest_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
     """Nearest intersection of the ray o + t d, 0 < t < t_max (world, metres; d need not be unit).
 
@@ -579,24 +605,21 @@ def closest_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
     while True:
         near_row, near_t = -1, BIG  # the nearest interior child, visited next; the others are pushed
         entries = row_entries(nodes, row, near, oi, i, best_t)
-        for c in range(WIDTH):
-            entry = entries[c]
-            if entry > best_t:  # missed (+inf), or entered beyond a hit found in this row's leaves
-                continue
-            ref = links[row, REF + c]
-            if ref < 0:  # a leaf: its triangles now, which may shorten best_t for the next children
-                g0 = -ref - 1
-                for g in range(g0, g0 + links[row, COUNT + c]):
-                    t, lane, u, v = group_hit(groups, g, ox, oy, oz, dx, dy, dz, best_t)
-                    if t < best_t:
-                        best_t, best_slot, best_u, best_v = t, g * LANES + lane, u, v
-                continue
-            if entry < near_t:
-                ref, entry, near_row, near_t = near_row, near_t, ref, entry
-            if ref >= 0:
-                stack[sp] = ref
-                stack[sp + 1] = entry
-                sp += 2
+        # the four children one after the other, written out: a loop indexes the tuple through a jump table
+        hit = (best_t, best_slot, best_u, best_v)
+        hit, near_row, near_t, sp = _closest_child(
+            links, groups, stack, row, 0, entries[0], ox, oy, oz, dx, dy, dz, hit, near_row, near_t, sp
+        )
+        hit, near_row, near_t, sp = _closest_child(
+            links, groups, stack, row, 1, entries[1], ox, oy, oz, dx, dy, dz, hit, near_row, near_t, sp
+        )
+        hit, near_row, near_t, sp = _closest_child(
+            links, groups, stack, row, 2, entries[2], ox, oy, oz, dx, dy, dz, hit, near_row, near_t, sp
+        )
+        hit, near_row, near_t, sp = _closest_child(
+            links, groups, stack, row, 3, entries[3], ox, oy, oz, dx, dy, dz, hit, near_row, near_t, sp
+        )
+        best_t, best_slot, best_u, best_v = hit
         if near_row >= 0 and near_t <= best_t:
             row = near_row
             continue
@@ -614,6 +637,23 @@ def closest_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
 
 
 @nb.njit(**JIT, inline="always")
+def _any_child(links, groups, stack, row, c, entry, ox, oy, oz, dx, dy, dz, t_max, sp):
+    """Child c of ``row`` in :func:`any_hit`: a leaf's triangles are tested, an interior child entered
+    before t_max is pushed. Returns (blocked, sp)."""
+    if entry > t_max:
+        return False, sp
+    ref = links[row, REF + c]
+    if ref < 0:
+        g0 = -ref - 1
+        for g in range(g0, g0 + links[row, COUNT + c]):
+            if group_blocks(groups, g, ox, oy, oz, dx, dy, dz, t_max):
+                return True, sp
+        return False, sp
+    stack[sp] = ref
+    return False, sp + 1
+
+
+@nb.njit(**JIT, inline="always")
 def any_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
     """True when anything blocks the ray o + t d for 0 < t < t_max (a shadow query)."""
     i = (safe_inverse(dx), safe_inverse(dy), safe_inverse(dz))
@@ -623,18 +663,18 @@ def any_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
     sp = 0
     while True:
         entries = row_entries(nodes, row, near, oi, i, t_max)
-        for c in range(WIDTH):
-            if entries[c] > t_max:
-                continue
-            ref = links[row, REF + c]
-            if ref < 0:
-                g0 = -ref - 1
-                for g in range(g0, g0 + links[row, COUNT + c]):
-                    if group_blocks(groups, g, ox, oy, oz, dx, dy, dz, t_max):
-                        return True
-                continue
-            stack[sp] = ref
-            sp += 1
+        blocked, sp = _any_child(links, groups, stack, row, 0, entries[0], ox, oy, oz, dx, dy, dz, t_max, sp)
+        if blocked:
+            return True
+        blocked, sp = _any_child(links, groups, stack, row, 1, entries[1], ox, oy, oz, dx, dy, dz, t_max, sp)
+        if blocked:
+            return True
+        blocked, sp = _any_child(links, groups, stack, row, 2, entries[2], ox, oy, oz, dx, dy, dz, t_max, sp)
+        if blocked:
+            return True
+        blocked, sp = _any_child(links, groups, stack, row, 3, entries[3], ox, oy, oz, dx, dy, dz, t_max, sp)
+        if blocked:
+            return True
         if sp == 0:
             return False
         sp -= 1
