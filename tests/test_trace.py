@@ -367,6 +367,24 @@ def test_shadelab_render_dispatches_to_the_tracer():
     assert image.shape == (8, 8, 3) and image.dtype == np.float32 and image.mean() > 0
 
 
+def test_flat_faces_take_the_face_normal_and_smooth_ones_interpolate():
+    from shadelab.trace.prepare import prepare_scene
+    from shadelab.trace.surface import hit_point
+
+    box = prepare_scene(cornell()).kernel
+    assert box.face_flat.all()  # the box's corners carry their faces' normals
+    sphere = prepare_scene(inside_sphere(0.5, 1.0, 2)).kernel
+    assert not sphere.face_flat.any()  # a smooth icosphere: every corner normal is radial
+    for ks in (box, sphere):
+        for lane in np.flatnonzero(ks.tri_face >= 0)[:40]:
+            f, p, ng, ns = hit_point(ks, lane, 0.3, 0.2)
+            corners = ks.normals[ks.faces[f]]
+            interpolated = 0.5 * corners[0] + 0.3 * corners[1] + 0.2 * corners[2]
+            interpolated /= np.linalg.norm(interpolated)
+            np.testing.assert_allclose(ns, interpolated * np.sign(interpolated @ ng), atol=1e-9)
+            assert (np.asarray(ns) == ng).all() == bool(ks.face_flat[f])
+
+
 def test_prepared_scene_holds_the_merged_triangles_in_leaf_order():
     from shadelab.scene.geometry import merge_meshes
     from shadelab.trace.prepare import prepare_scene

@@ -30,6 +30,8 @@ class KernelScene(NamedTuple):
     uvs : (V, 2) float64 texture coordinates (zeros when the meshes have none)
     faces : (F, 3) int64, counter-clockwise seen from the front; face_material : (F,) int32
     face_normals : (F, 3) float64 unit geometric normals (front side, from the winding)
+    face_flat : (F,) bool, the face's three vertex normals are its geometric normal (either side, to
+        1e-9): its shading normal is the geometric one, with no interpolation
     records : (M, RECORD_SIZE) float64, blob : (B,) float64 (see shadelab.brdf.record)
     emission : (M, 3) float64 radiance W/(sr m^2); two_sided : (M,) bool
     texels : (T, 3) float32 all base-colour textures, concatenated row-major, linear RGB
@@ -48,6 +50,7 @@ class KernelScene(NamedTuple):
     faces: np.ndarray
     face_material: np.ndarray
     face_normals: np.ndarray
+    face_flat: np.ndarray
     records: np.ndarray
     blob: np.ndarray
     emission: np.ndarray
@@ -73,6 +76,19 @@ class TraceScene:
 
     kernel: KernelScene
     bvh: BVH
+
+
+FLAT_TOLERANCE = 1e-9
+
+
+def flat_faces(corner_normals: np.ndarray, face_normals: np.ndarray) -> np.ndarray:
+    """(F,) bool: faces whose corner normals (F, 3, 3) all equal their unit face normal (F, 3), or all
+    its opposite, to FLAT_TOLERANCE per component: interpolated and normalised, those give the face
+    normal again (turned to its side), so hits on them skip the interpolation."""
+    n = face_normals[:, None, :]
+    same = np.abs(corner_normals - n).max(axis=(1, 2)) <= FLAT_TOLERANCE
+    opposite = np.abs(corner_normals + n).max(axis=(1, 2)) <= FLAT_TOLERANCE
+    return np.ascontiguousarray(same | opposite)
 
 
 def _first_use_order(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
@@ -125,6 +141,7 @@ def prepare_scene(scene: Scene) -> TraceScene:
         faces=c(faces, i64),
         face_material=c(face_material, i32),
         face_normals=c(face_normals, f64),
+        face_flat=flat_faces(normals[faces], face_normals),
         records=c(g.records, f64),
         blob=c(g.blob, f64),
         emission=c(emission, f64),

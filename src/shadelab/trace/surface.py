@@ -113,6 +113,8 @@ def hit_point(ks, lane, u, v):
         w * P[i0, 2] + u * P[i1, 2] + v * P[i2, 2],
     )
     ng = (ks.face_normals[f, 0], ks.face_normals[f, 1], ks.face_normals[f, 2])
+    if ks.face_flat[f]:  # what the interpolation below gives (to 1e-9), without its square root and division
+        return f, p, ng, ng
     ns = (
         w * N[i0, 0] + u * N[i1, 0] + v * N[i2, 0],
         w * N[i0, 1] + u * N[i1, 1] + v * N[i2, 1],
