@@ -39,7 +39,7 @@ from ..brdf.jit import JIT, PARALLEL_JIT
 from .simd import LANES, TRIANGLE_COMPONENTS, any_triangle_hit, box_entries, nearest_triangle_hit
 
 N_BINS = 16
-MAX_LEAF = 4  # a node with more triangles is always split
+MAX_LEAF = 16  # a node with more triangles is always split (four SIMD groups)
 COST_TRAVERSAL = 1.0
 COST_TRIANGLE = 1.0
 WIDTH = LANES  # children per traversal row: the boxes one SIMD box test takes
