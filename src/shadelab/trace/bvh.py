@@ -11,8 +11,7 @@ The build is top-down: at each node the triangle centroids are dropped into ``N_
 each axis, and the split between bins with the lowest surface-area-heuristic cost is taken (or a
 leaf, when that is cheaper). A leaf's intersection cost is counted in SIMD groups of LANES triangles
 (one group test costs about one triangle test), so leaves fill their groups: the Cornell box plus a
-1.3M-triangle icosphere has 94% of its lanes filled, against 42% with the cost counted per triangle,
-and 1.5x the closest-hit throughput on rays leaving the icosphere.
+1.3M-triangle icosphere has 94% of its lanes filled, against 42% with the cost counted per triangle.
 
 Traversal reads a second layout of the same tree, made for it (:func:`pack_nodes`): a 4-wide tree.
 Each binary interior node whose children are not already grouped into a row becomes one 128-byte
