@@ -131,6 +131,9 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
         if depth + 1 >= depth_limit:
             break
         base = 2 + DIMS_PER_VERTEX * depth
+        # the next segment first: it does not depend on the light samples, and its arithmetic then
+        # overlaps theirs (the light sample's square root and division wait on each other)
+        weight, pdf, is_delta, o, d = next_segment(ks, rec, p, ng, frame, wo_local, key, base)
         if rec[R.IS_DELTA] == 0.0:
             if ks.lights.shape[0] > 0:
                 dr, dg, db = point_lights(ks, stack, rec, p, ng, frame, wo_local)
@@ -144,7 +147,6 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
                 lr += tr * c[0] * w
                 lg += tg * c[1] * w
                 lb += tb * c[2] * w
-        weight, pdf, is_delta, o, d = next_segment(ks, rec, p, ng, frame, wo_local, key, base)
         if not pdf > 0.0:
             break
         tr *= weight[0]
