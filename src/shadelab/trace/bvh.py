@@ -662,6 +662,7 @@ def any_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
     sp = 0
     while True:
         entries = row_entries(nodes, row, near, oi, i, t_max)
+        # written out, child by child, as in closest_hit (a loop indexes the tuple through a jump table)
         blocked, sp = _any_child(links, groups, stack, row, 0, entries[0], ox, oy, oz, dx, dy, dz, t_max, sp)
         if blocked:
             return True
