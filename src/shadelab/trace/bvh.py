@@ -30,6 +30,7 @@ kernels.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numba as nb
 import numpy as np
@@ -89,7 +90,7 @@ class BVH:
         """The arrays the njit queries take, in their argument order."""
         return self.nodes, self.links, self.groups
 
-    @property
+    @cached_property
     def lane_face(self) -> np.ndarray:
         """(G LANES,) int32: the face index of each lane of :attr:`groups` (-1 for padding)."""
         return np.where(self.lane_slot >= 0, self.tri_face[np.maximum(self.lane_slot, 0)], -1).astype(
@@ -544,8 +545,8 @@ def group_blocks(groups, g, ox, oy, oz, dx, dy, dz, t_max):
 def group_hit_reference(groups, g, ox, oy, oz, dx, dy, dz, t_max):
     """:func:`group_hit` one lane at a time with :func:`triangle_test` (every lane against t_max)."""
     best_t, best_lane, best_u, best_v = np.inf, 0, 0.0, 0.0
+    c = groups[g]
     for j in range(LANES):
-        c = groups[g]
         t, u, v = triangle_test(
             c[0, j], c[1, j], c[2, j], c[3, j], c[4, j], c[5, j], c[6, j], c[7, j], c[8, j],
             ox, oy, oz, dx, dy, dz, t_max,
@@ -636,11 +637,11 @@ def closest_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
 
 
 @nb.njit(**JIT, inline="always")
-def _any_child(links, groups, stack, row, c, entry, ox, oy, oz, dx, dy, dz, t_max, sp):
-    """Child c of ``row`` in :func:`any_hit`: a leaf's triangles are tested, an interior child entered
-    before t_max is pushed. Returns (blocked, sp)."""
-    if entry > t_max:
-        return False, sp
+def _any_child(links, groups, stack, row, c, entry, ox, oy, oz, dx, dy, dz, t_max, blocked, sp):
+    """Child c of ``row`` in :func:`any_hit`, unless an earlier child already ``blocked`` the ray: a
+    leaf's triangles are tested, an interior child entered before t_max is pushed. Returns (blocked, sp)."""
+    if blocked or entry > t_max:
+        return blocked, sp
     ref = links[row, REF + c]
     if ref < 0:
         g0 = -ref - 1
@@ -663,16 +664,18 @@ def any_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
     while True:
         entries = row_entries(nodes, row, near, oi, i, t_max)
         # written out, child by child, as in closest_hit (a loop indexes the tuple through a jump table)
-        blocked, sp = _any_child(links, groups, stack, row, 0, entries[0], ox, oy, oz, dx, dy, dz, t_max, sp)
-        if blocked:
-            return True
-        blocked, sp = _any_child(links, groups, stack, row, 1, entries[1], ox, oy, oz, dx, dy, dz, t_max, sp)
-        if blocked:
-            return True
-        blocked, sp = _any_child(links, groups, stack, row, 2, entries[2], ox, oy, oz, dx, dy, dz, t_max, sp)
-        if blocked:
-            return True
-        blocked, sp = _any_child(links, groups, stack, row, 3, entries[3], ox, oy, oz, dx, dy, dz, t_max, sp)
+        blocked, sp = _any_child(
+            links, groups, stack, row, 0, entries[0], ox, oy, oz, dx, dy, dz, t_max, False, sp
+        )
+        blocked, sp = _any_child(
+            links, groups, stack, row, 1, entries[1], ox, oy, oz, dx, dy, dz, t_max, blocked, sp
+        )
+        blocked, sp = _any_child(
+            links, groups, stack, row, 2, entries[2], ox, oy, oz, dx, dy, dz, t_max, blocked, sp
+        )
+        blocked, sp = _any_child(
+            links, groups, stack, row, 3, entries[3], ox, oy, oz, dx, dy, dz, t_max, blocked, sp
+        )
         if blocked:
             return True
         if sp == 0:

@@ -23,9 +23,19 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from ..brdf.jit import FASTMATH
+
 LANES = 4  # boxes per call: the children of one traversal row; triangles per leaf group
 TRIANGLE_COMPONENTS = 9  # v0, e1, e2 (xyz each): the rows of a leaf group
-MATH_FLAGS = ("nsz", "arcp", "contract", "afn", "reassoc")  # shadelab.brdf.jit.FASTMATH, as LLVM flags
+MATH_FLAGS = tuple(sorted(FASTMATH))  # the kernels' fast-math flags, on the instructions emitted here
+F64XN = ir.VectorType(ir.DoubleType(), LANES)
+
+
+def _splat(builder, x):
+    """The float64 x in all LANES lanes of a vector."""
+    i32 = ir.IntType(32)
+    one = builder.insert_element(ir.Constant(F64XN, ir.Undefined), x, ir.Constant(i32, 0))
+    return builder.shuffle_vector(one, one, ir.Constant(ir.VectorType(i32, LANES), [0] * LANES))
 
 
 @intrinsic
@@ -47,14 +57,9 @@ def box_entries(typingctx, nodes, nx, ny, nz, fx, fy, fz, oix, oiy, oiz, ix, iy,
             args[k] = context.cast(builder, args[k], sig.args[k], types.float64)
         slots, oi, inv, t_max = args[1:7], args[7:10], args[10:13], args[13]
         i32 = ir.IntType(32)
-        f64xn = ir.VectorType(ir.DoubleType(), LANES)
         f32xn_ptr = ir.VectorType(ir.FloatType(), LANES).as_pointer()
-
-        def declare(name, n_args):
-            fn_type = ir.FunctionType(f64xn, [f64xn] * n_args)
-            return cgutils.get_or_insert_function(builder.module, fn_type, name)
-
-        fma = declare(f"llvm.fma.v{LANES}f64", 3)
+        fma_type = ir.FunctionType(F64XN, [F64XN] * 3)
+        fma = cgutils.get_or_insert_function(builder.module, fma_type, f"llvm.fma.v{LANES}f64")
 
         # compare and select rather than llvm.maxnum / minnum, whose NaN rule costs x86 two more
         # instructions per use; no operand is NaN (inverse directions are finite, empty slots are +-inf)
@@ -64,21 +69,19 @@ def box_entries(typingctx, nodes, nx, ny, nz, fx, fy, fz, oix, oiy, oiz, ix, iy,
         def vmin(pair):
             return builder.select(builder.fcmp_ordered("<", pair[0], pair[1]), pair[0], pair[1])
 
-        def splat(x):
-            one = builder.insert_element(ir.Constant(f64xn, ir.Undefined), x, ir.Constant(i32, 0))
-            return builder.shuffle_vector(one, one, ir.Constant(ir.VectorType(i32, LANES), [0] * LANES))
-
         def plane_distances(slot, axis):
             ptr = builder.bitcast(builder.gep(ary.data, [slot]), f32xn_ptr)
-            planes = builder.fpext(builder.load(ptr, align=4), f64xn)
-            return builder.call(fma, [planes, splat(inv[axis]), splat(builder.fneg(oi[axis]))])
+            planes = builder.fpext(builder.load(ptr, align=4), F64XN)
+            return builder.call(
+                fma, [planes, _splat(builder, inv[axis]), _splat(builder, builder.fneg(oi[axis]))]
+            )
 
         near = [plane_distances(slots[a], a) for a in range(3)]
         far = [plane_distances(slots[3 + a], a) for a in range(3)]
-        t_near = vmax([vmax(near[:2]), vmax([near[2], ir.Constant(f64xn, [0.0] * LANES)])])
-        t_far = vmin([vmin(far[:2]), vmin([far[2], splat(t_max)])])
+        t_near = vmax([vmax(near[:2]), vmax([near[2], ir.Constant(F64XN, [0.0] * LANES)])])
+        t_far = vmin([vmin(far[:2]), vmin([far[2], _splat(builder, t_max)])])
         entry = builder.select(
-            builder.fcmp_ordered("<=", t_near, t_far), t_near, ir.Constant(f64xn, [float("inf")] * LANES)
+            builder.fcmp_ordered("<=", t_near, t_far), t_near, ir.Constant(F64XN, [float("inf")] * LANES)
         )
         values = [builder.extract_element(entry, ir.Constant(i32, c)) for c in range(LANES)]
         return context.make_tuple(builder, sig.return_type, values)
@@ -88,15 +91,6 @@ def box_entries(typingctx, nodes, nx, ny, nz, fx, fy, fz, oix, oiy, oiz, ix, iy,
     arguments = (nodes, nx, ny, nz, fx, fy, fz, oix, oiy, oiz, ix, iy, iz, t_max)
     sig = types.UniTuple(types.float64, LANES)(*arguments)
     return sig, codegen
-
-
-F64XN = ir.VectorType(ir.DoubleType(), LANES)
-
-
-def _splat(builder, x):
-    i32 = ir.IntType(32)
-    one = builder.insert_element(ir.Constant(F64XN, ir.Undefined), x, ir.Constant(i32, 0))
-    return builder.shuffle_vector(one, one, ir.Constant(ir.VectorType(i32, LANES), [0] * LANES))
 
 
 def _triangle_lanes(context, builder, sig, args):

@@ -89,15 +89,15 @@ def offset_origin(p, n, w):
 @nb.njit(**JIT, inline="always")
 def trace_closest(ks, stack, o, d):
     """(lane, t, u, v) of the nearest hit along o + t d (lane: the BVH's triangle lane), -1 on a miss."""
-    nodes, links, tri = ks.bvh_nodes, ks.bvh_links, ks.tri_groups
-    return closest_hit(nodes, links, tri, stack, o[0], o[1], o[2], d[0], d[1], d[2], BIG)
+    nodes, links, groups = ks.bvh_nodes, ks.bvh_links, ks.tri_groups
+    return closest_hit(nodes, links, groups, stack, o[0], o[1], o[2], d[0], d[1], d[2], BIG)
 
 
 @nb.njit(**JIT, inline="always")
 def unoccluded(ks, stack, o, d, t_max):
     """True when nothing lies on o + t d for 0 < t < t_max."""
-    nodes, links, tri = ks.bvh_nodes, ks.bvh_links, ks.tri_groups
-    return not any_hit(nodes, links, tri, stack, o[0], o[1], o[2], d[0], d[1], d[2], t_max)
+    nodes, links, groups = ks.bvh_nodes, ks.bvh_links, ks.tri_groups
+    return not any_hit(nodes, links, groups, stack, o[0], o[1], o[2], d[0], d[1], d[2], t_max)
 
 
 @nb.njit(**JIT, inline="always")
