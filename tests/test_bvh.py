@@ -266,3 +266,51 @@ def test_a_single_triangle_tree_is_hit_and_casts_shadows():
     np.testing.assert_allclose(uv[0], [0.25, 0.25])
     assert occluded(bvh, o, d).tolist() == [True, False]
     assert occluded(bvh, o, d, 0.5).tolist() == [False, False]
+
+
+def room_with_fine_sphere(subdivisions: int = 5):
+    """A closed 2 m cube of 12 triangles around an icosphere of radius 0.3 m (20 4^s triangles)."""
+    room = trimesh.creation.box(extents=(2.0, 2.0, 2.0))
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=0.3)
+    positions = np.concatenate([room.vertices, sphere.vertices + [0.2, -0.3, 0.1]])
+    faces = np.concatenate([room.faces, sphere.faces + len(room.vertices)])
+    return positions, faces, len(room.faces)
+
+
+def test_split_keys_are_centroids_and_log2_box_areas():
+    v0 = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    v1 = np.array([[2.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    v2 = np.array([[0.0, 3.0, 0.0], [2.0, 0.0, 0.0]])  # the second one is a segment: a box of no area
+    lo, hi = np.minimum(np.minimum(v0, v1), v2), np.maximum(np.maximum(v0, v1), v2)
+    keys = bvh_module.split_keys((v0 + v1 + v2) / 3, lo, hi)
+    np.testing.assert_allclose(keys[:, :3], [[2 / 3, 1.0, 0.0], [1.0, 0.0, 0.0]])
+    assert keys[0, bvh_module.SIZE_KEY] == pytest.approx(np.log2(6.0))  # 2 x 3 box
+    scene = (2.0 + 3.0) ** 2  # the scene box's edge sum, squared
+    assert keys[1, bvh_module.SIZE_KEY] == pytest.approx(np.log2(scene) - 60)
+
+
+def test_size_splits_part_a_room_from_the_fine_mesh_inside_it():
+    positions, faces, n_room = room_with_fine_sphere()
+    bvh = build_bvh(positions, faces)
+    # the root's two children: the room's 12 large triangles alone, and the sphere
+    kids = bvh.node_first[0], bvh.node_first[0] + 1
+    subtree_faces = []
+    for kid in kids:
+        stack, found = [kid], []
+        while stack:
+            node = stack.pop()
+            first, count = bvh.node_first[node], bvh.node_count[node]
+            if count > 0:
+                found += bvh.tri_face[first : first + count].tolist()
+            else:
+                stack += [bvh.node_first[node], bvh.node_first[node] + 1]
+        subtree_faces.append(sorted(found))
+    assert sorted(subtree_faces, key=len)[0] == list(range(n_room))
+    # and the tree still finds what brute force finds, walls and sphere alike
+    rng = np.random.default_rng(5)
+    o = rng.uniform(-0.9, 0.9, size=(3000, 3))
+    d = rng.normal(size=(3000, 3))
+    t_ref, f_ref, _ = brute_force_intersect(positions, faces, o, d)
+    t, f, _ = intersect(bvh, o, d)
+    np.testing.assert_array_equal(f, f_ref)
+    assert 0.05 < (f >= n_room).mean() < 0.5

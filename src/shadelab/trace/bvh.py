@@ -9,7 +9,14 @@ to the mesh's face index.
 
 The build is top-down: at each node the triangle centroids are dropped into ``N_BINS`` bins along
 each axis, and the split between bins with the lowest surface-area-heuristic cost is taken (or a
-leaf, when that is cheaper). A leaf's intersection cost is counted in SIMD groups of LANES triangles
+leaf, when that is cheaper). Where the triangles of a node differ in size by a large factor (box areas
+2^SIZE_SPLIT_MIN_LOG2 apart or more), their size is binned as a fourth axis: centroids cannot part the
+walls of a room from a fine mesh inside it (the walls' centroids lie all around the mesh's), so
+without it the walls' triangles ended in leaves deep inside the mesh's subtrees, every box above them
+stretched to the whole room, and a ray had to descend into the mesh to reach a wall (the Cornell box
+with a 1.3M-triangle icosphere: 4.6 row visits per random ray inside the box, 2.5 with size splits).
+Below that factor the size axis is left out: on the plain Cornell box (areas 2^4.5 apart) its SAH-cheaper
+tree rendered 5% slower. A leaf's intersection cost is counted in SIMD groups of LANES triangles
 (one group test costs about one triangle test), so leaves fill their groups: the Cornell box plus a
 1.3M-triangle icosphere has 94% of its lanes filled, against 42% with the cost counted per triangle.
 
@@ -42,6 +49,9 @@ N_BINS = 16
 MAX_LEAF = 16  # a node with more triangles is always split (four SIMD groups)
 COST_TRAVERSAL = 1.0
 COST_TRIANGLE = 1.0
+SPLIT_KEYS = 4  # what triangles are binned by: centroid x, y, z and the log2 of their box area
+SIZE_KEY = 3
+SIZE_SPLIT_MIN_LOG2 = 8.0  # size splits are tried where box areas in a node differ by 2^8 or more
 WIDTH = LANES  # children per traversal row: the boxes one SIMD box test takes
 LO, HI, REF, COUNT = 0, 3 * WIDTH, 6 * WIDTH, 7 * WIDTH  # slot bases in a row (see pack_nodes)
 ROW_SLOTS = 8 * WIDTH
@@ -124,8 +134,9 @@ def _groups(n):
 
 
 @nb.njit(cache=True)
-def _build_tree(tri_lo, tri_hi, centroid):
-    """Binned SAH build. tri_lo, tri_hi, centroid: (F, 3). Returns the node arrays, order, depth."""
+def _build_tree(tri_lo, tri_hi, keys):
+    """Binned SAH build. tri_lo, tri_hi : (F, 3) triangle boxes; keys : (F, SPLIT_KEYS) what triangles are
+    binned by (:func:`split_keys`). Returns the node arrays, order, depth."""
     n_tris = tri_lo.shape[0]
     max_nodes = max(1, 2 * n_tris - 1)
     bounds = np.empty((max_nodes, 6))
@@ -138,7 +149,7 @@ def _build_tree(tri_lo, tri_hi, centroid):
     bin_n = np.empty(N_BINS, np.int64)
     right_area = np.empty(N_BINS)
     right_n = np.empty(N_BINS, np.int64)
-    lo, hi, clo, chi = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    lo, hi, clo, chi = np.empty(3), np.empty(3), np.empty(SPLIT_KEYS), np.empty(SPLIT_KEYS)
 
     stack_node = np.empty(256, np.int64)
     stack_start = np.empty(256, np.int64)
@@ -154,14 +165,17 @@ def _build_tree(tri_lo, tri_hi, centroid):
         node, start, end, depth = stack_node[sp], stack_start[sp], stack_end[sp], stack_depth[sp]
         max_depth = max(max_depth, depth)
         for k in range(3):
-            lo[k], hi[k], clo[k], chi[k] = np.inf, -np.inf, np.inf, -np.inf
+            lo[k], hi[k] = np.inf, -np.inf
+        for k in range(SPLIT_KEYS):
+            clo[k], chi[k] = np.inf, -np.inf
         for i in range(start, end):
             t = order[i]
             for k in range(3):
                 lo[k] = min(lo[k], tri_lo[t, k])
                 hi[k] = max(hi[k], tri_hi[t, k])
-                clo[k] = min(clo[k], centroid[t, k])
-                chi[k] = max(chi[k], centroid[t, k])
+            for k in range(SPLIT_KEYS):
+                clo[k] = min(clo[k], keys[t, k])
+                chi[k] = max(chi[k], keys[t, k])
         for k in range(3):
             bounds[node, k] = lo[k]
             bounds[node, 3 + k] = hi[k]
@@ -173,9 +187,9 @@ def _build_tree(tri_lo, tri_hi, centroid):
         best_split = 0
         n_bins = min(N_BINS, 4 + n // 4)  # small nodes need fewer candidate planes
         if n > 1:
-            for axis in range(3):
+            for axis in range(SPLIT_KEYS):
                 extent = chi[axis] - clo[axis]
-                if extent <= 0.0:
+                if extent <= 0.0 or (axis == SIZE_KEY and extent < SIZE_SPLIT_MIN_LOG2):
                     continue
                 scale = n_bins * (1.0 - 1e-9) / extent
                 for b in range(n_bins):
@@ -185,7 +199,7 @@ def _build_tree(tri_lo, tri_hi, centroid):
                         bin_hi[b, k] = -np.inf
                 for i in range(start, end):
                     t = order[i]
-                    b = _bin_of(centroid[t, axis], clo[axis], scale, n_bins)
+                    b = _bin_of(keys[t, axis], clo[axis], scale, n_bins)
                     bin_n[b] += 1
                     for k in range(3):
                         bin_lo[b, k] = min(bin_lo[b, k], tri_lo[t, k])
@@ -232,14 +246,14 @@ def _build_tree(tri_lo, tri_hi, centroid):
             scale = n_bins * (1.0 - 1e-9) / extent
             i, j = start, end - 1
             while i <= j:
-                b = _bin_of(centroid[order[i], best_axis], clo[best_axis], scale, n_bins)
+                b = _bin_of(keys[order[i], best_axis], clo[best_axis], scale, n_bins)
                 if b <= best_split:
                     i += 1
                 else:
                     order[i], order[j] = order[j], order[i]
                     j -= 1
             mid = i
-        if mid == start or mid == end:  # all centroids coincide: split the list in half
+        if mid == start or mid == end:  # all keys coincide: split the list in half
             mid = start + n // 2
         left = n_nodes
         n_nodes += 2
@@ -250,6 +264,22 @@ def _build_tree(tri_lo, tri_hi, centroid):
         stack_node[sp], stack_start[sp], stack_end[sp], stack_depth[sp] = left, start, mid, depth + 1
         sp += 1
     return bounds[:n_nodes].copy(), first[:n_nodes].copy(), count[:n_nodes].copy(), order, max_depth
+
+
+def split_keys(centroid: np.ndarray, tri_lo: np.ndarray, tri_hi: np.ndarray) -> np.ndarray:
+    """(F, SPLIT_KEYS) float64: what the build bins each triangle by. Columns 0-2 the centroid (world,
+    metres), column SIZE_KEY the log2 of its box's half surface area (m^2; boxes of no area count as
+    2^-60 of the scene's, so one point triangle does not stretch the bins).
+
+    centroid, tri_lo, tri_hi : (F, 3) the triangles' centroids and boxes.
+    """
+    extent = tri_hi - tri_lo
+    half_area = extent[:, 0] * extent[:, 1] + extent[:, 1] * extent[:, 2] + extent[:, 2] * extent[:, 0]
+    scene = float((tri_hi.max(axis=0) - tri_lo.min(axis=0)).sum()) ** 2
+    keys = np.empty((centroid.shape[0], SPLIT_KEYS))
+    keys[:, :3] = centroid
+    keys[:, SIZE_KEY] = np.log2(np.maximum(half_area, scene * 2.0**-60 + 1e-300))
+    return keys
 
 
 def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
@@ -266,8 +296,8 @@ def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
     v0, v1, v2 = positions[faces[:, 0]], positions[faces[:, 1]], positions[faces[:, 2]]
     tri_lo = np.minimum(np.minimum(v0, v1), v2)
     tri_hi = np.maximum(np.maximum(v0, v1), v2)
-    centroid = (v0 + v1 + v2) / 3.0
-    bounds, first, count, order, depth = _build_tree(tri_lo, tri_hi, centroid)
+    keys = split_keys((v0 + v1 + v2) / 3.0, tri_lo, tri_hi)
+    bounds, first, count, order, depth = _build_tree(tri_lo, tri_hi, keys)
     # enlarge boxes by a relative epsilon so flat boxes and rounding never lose a hit
     pad = 1e-9 * (1.0 + np.abs(bounds).max(axis=1, keepdims=True))
     bounds[:, :3] -= pad
