@@ -236,7 +236,7 @@ def _compare_groups(groups, o, d, t_max):
 def test_simd_triangle_groups_equal_the_scalar_test(bunny):
     positions, faces = bunny
     bvh = build_bvh(positions, faces)
-    assert bvh.groups.shape[1:] == (9, LANES) and bvh.groups.ctypes.data % 64 == 0
+    assert bvh.groups.shape[1:] == (12, LANES) and bvh.groups.ctypes.data % 64 == 0
     assert 0.8 < (bvh.lane_slot >= 0).mean() <= 1.0  # the SAH fills groups (leaf cost counted in groups)
     rng = np.random.default_rng(5)
     n = 400
@@ -249,7 +249,7 @@ def test_simd_triangle_groups_equal_the_scalar_test(bunny):
     assert hits > 300  # each ray meets the surface about twice
     # the lanes hold the leaf-order triangles, and padding lanes (zero edges) are never hit
     filled = bvh.lane_slot >= 0
-    by_lane = bvh.groups.transpose(0, 2, 1).reshape(-1, 9)
+    by_lane = bvh.groups.transpose(0, 2, 1).reshape(-1, 12)
     np.testing.assert_array_equal(by_lane[filled], bvh.tri_verts[bvh.lane_slot[filled]])
     assert np.all(by_lane[~filled, 3:] == 0.0)
 
@@ -314,3 +314,36 @@ def test_size_splits_part_a_room_from_the_fine_mesh_inside_it():
     t, f, _ = intersect(bvh, o, d)
     np.testing.assert_array_equal(f, f_ref)
     assert 0.05 < (f >= n_room).mean() < 0.5
+
+
+def test_the_stored_normal_test_agrees_with_textbook_moller_trumbore():
+    rng = np.random.default_rng(11)
+    n = 20000
+    v0, e1, e2 = rng.normal(size=(3, n, 3))
+    nrm = np.cross(e1, e2)
+    o = rng.normal(size=(n, 3)) * 2.0
+    d = v0 + 0.3 * e1 + 0.3 * e2 + rng.normal(size=(n, 3)) * 0.2 - o  # toward points in or near each
+    t_max = np.where(rng.random(n) < 0.3, rng.random(n), bvh_module.BIG)
+    stored, textbook = _both_tests(v0, e1, e2, nrm, o, d, t_max)
+    hit = textbook[:, 0] < bvh_module.BIG
+    assert 0.2 < hit.mean() < 0.8
+    # the same rays hit, except within rounding of an edge or of t_max
+    assert np.count_nonzero(hit != (stored[:, 0] < bvh_module.BIG)) <= 2
+    both = hit & (stored[:, 0] < bvh_module.BIG)
+    np.testing.assert_allclose(stored[both], textbook[both], rtol=1e-9, atol=1e-12)
+
+
+@nb.njit(**JIT)
+def _both_tests(v0, e1, e2, nrm, o, d, t_max):
+    out = np.empty((v0.shape[0], 3))
+    ref = np.empty((v0.shape[0], 3))
+    for k in range(v0.shape[0]):
+        a, b, c, m = v0[k], e1[k], e2[k], nrm[k]
+        ox, oy, oz, dx, dy, dz, tm = o[k, 0], o[k, 1], o[k, 2], d[k, 0], d[k, 1], d[k, 2], t_max[k]
+        out[k] = bvh_module.triangle_test(
+            a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], m[0], m[1], m[2], ox, oy, oz, dx, dy, dz, tm
+        )
+        ref[k] = bvh_module.moller_trumbore(
+            a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], ox, oy, oz, dx, dy, dz, tm
+        )
+    return out, ref

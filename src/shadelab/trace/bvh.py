@@ -4,8 +4,8 @@ The build output is a binary tree flattened into arrays. Node ``i`` has the box 
 (min xyz, max xyz). An interior node (``node_count[i] == 0``) has its two children at
 ``node_first[i]`` and ``node_first[i] + 1``; a leaf holds the triangles
 ``node_first[i] .. node_first[i] + node_count[i] - 1`` of the leaf-ordered triangle table
-``tri_verts`` (v0, e1 = v1 - v0, e2 = v2 - v0 per row), and ``tri_face`` maps a leaf-order slot back
-to the mesh's face index.
+``tri_verts`` (v0, e1 = v1 - v0, e2 = v2 - v0, n = e1 x e2 per row), and ``tri_face`` maps a leaf-order
+slot back to the mesh's face index.
 
 The build is top-down: at each node the triangle centroids are dropped into ``N_BINS`` bins along
 each axis, and the split between bins with the lowest surface-area-heuristic cost is taken (or a
@@ -68,7 +68,8 @@ class BVH:
     node_bounds : (N, 6) float64, world-space box (min x, y, z, max x, y, z), metres
     node_first : (N,) int32, first child (interior) or first triangle slot (leaf)
     node_count : (N,) int32, 0 for interior nodes, number of triangles for leaves
-    tri_verts : (F, 9) float64, per leaf-order slot: v0, e1 = v1 - v0, e2 = v2 - v0 (world, metres)
+    tri_verts : (F, TRIANGLE_COMPONENTS) float64, per leaf-order slot: v0, e1 = v1 - v0, e2 = v2 - v0 (world,
+        metres) and the unnormalised normal n = e1 x e2 (m^2)
     tri_face : (F,) int32, the face index of each leaf-order slot
     depth : depth of the deepest leaf (the root is depth 0); it sizes the traversal stack (stack_size)
     nodes, links : (M, ROW_SLOTS) float32 and int32 views of one 64-byte-aligned buffer, the M rows of
@@ -302,8 +303,8 @@ def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
     pad = 1e-9 * (1.0 + np.abs(bounds).max(axis=1, keepdims=True))
     bounds[:, :3] -= pad
     bounds[:, 3:] += pad
-    tri_verts = np.concatenate([v0[order], (v1 - v0)[order], (v2 - v0)[order]], axis=1)
-    tri_verts = np.ascontiguousarray(tri_verts)
+    e1, e2 = v1 - v0, v2 - v0
+    tri_verts = np.ascontiguousarray(np.concatenate([v0, e1, e2, np.cross(e1, e2)], axis=1)[order])
     groups, lane_slot, group_first = pack_triangles(tri_verts, first, count)
     nodes, links = pack_nodes(bounds, np.where(count > 0, group_first, first), count)
     return BVH(
@@ -323,7 +324,8 @@ def _aligned_empty(shape: tuple[int, ...], dtype) -> np.ndarray:
 def pack_triangles(tri_verts: np.ndarray, first: np.ndarray, count: np.ndarray):
     """The leaves' triangles in groups of LANES for the SIMD test (:func:`group_hit`).
 
-    tri_verts : (F, 9) leaf-order rows v0, e1, e2; first, count : the binary tree's node arrays.
+    tri_verts : (F, TRIANGLE_COMPONENTS) leaf-order rows v0, e1, e2, n; first, count : the binary tree's
+    node arrays.
     Each leaf of n triangles gets ceil(n / LANES) consecutive groups; lane j of group g holds, as
     groups[g, k, j], component k of one of its triangles, in leaf order. Unused lanes hold a triangle
     with zero edges, which no ray hits (its determinant is 0).
@@ -517,14 +519,39 @@ def child_entry(nodes, row, c, near, oi, i, t_max):
 
 
 @nb.njit(**JIT, inline="always")
-def triangle_test(v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z, ox, oy, oz, dx, dy, dz, t_max):
-    """Moller-Trumbore test of the ray o + t d against the triangle v0, v0 + e1, v0 + e2 for
-    0 < t < t_max (world, metres). Returns (t, u, v); t = BIG on a miss.
+def triangle_test(v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z, nx, ny, nz, ox, oy, oz, dx, dy, dz, t_max):
+    """Test of the ray o + t d against the triangle v0, v0 + e1, v0 + e2 (unnormalised normal
+    n = e1 x e2) for 0 < t < t_max (world, metres). Returns (t, u, v); t = BIG on a miss.
 
-    Both sides of the triangle are hit; u, v are the barycentric weights of v1 and v2. The tests run
-    on numerators scaled by |det|, so only an accepted hit pays for the division. The SIMD
-    :func:`shadelab.trace.simd.nearest_triangle_hit` does this arithmetic on four triangles at once.
+    Cramer's rule on o + t d = v0 + u e1 + v e2, with c = v0 - o and r = d x c: det = d.n,
+    t = c.n / det, u = -e2.r / det, v = e1.r / det (Moller-Trumbore's solution, with the normal
+    stored: one cross product per test instead of two). Both sides of the triangle are hit; u, v are
+    the barycentric weights of v1 and v2. The tests run on numerators scaled by |det|, so only an
+    accepted hit pays for the division. The SIMD :func:`shadelab.trace.simd.nearest_triangle_hit` does
+    this arithmetic on four triangles at once; :func:`moller_trumbore` is the textbook form.
     """
+    cx, cy, cz = v0x - ox, v0y - oy, v0z - oz
+    rx = dy * cz - dz * cy
+    ry = dz * cx - dx * cz
+    rz = dx * cy - dy * cx
+    det = dx * nx + dy * ny + dz * nz
+    sign = 1.0 if det > 0.0 else -1.0
+    det *= sign
+    u = (e2x * rx + e2y * ry + e2z * rz) * -sign
+    v = (e1x * rx + e1y * ry + e1z * rz) * sign
+    t = (cx * nx + cy * ny + cz * nz) * sign
+    # one combined test (bitwise &: no unpredictable early exits)
+    inside = (u >= 0.0) & (v >= 0.0) & (u + v <= det) & (det > 0.0) & (t > 0.0) & (t < t_max * det)
+    if not inside:
+        return BIG, 0.0, 0.0
+    inv = 1.0 / det
+    return t * inv, u * inv, v * inv
+
+
+@nb.njit(**JIT, inline="always")
+def moller_trumbore(v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z, ox, oy, oz, dx, dy, dz, t_max):
+    """The Moller-Trumbore test as published (no stored normal): :func:`triangle_test`'s reference, and
+    the brute-force intersector's test. Same arguments (less n) and result."""
     px = dy * e2z - dz * e2y
     py = dz * e2x - dx * e2z
     pz = dx * e2y - dy * e2x
@@ -538,7 +565,6 @@ def triangle_test(v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z, ox, oy, oz, dx, d
     qz = tx * e1y - ty * e1x
     v = (dx * qx + dy * qy + dz * qz) * sign
     t = (e2x * qx + e2y * qy + e2z * qz) * sign
-    # one combined test (bitwise &: no unpredictable early exits)
     inside = (u >= 0.0) & (v >= 0.0) & (u + v <= det) & (det > 0.0) & (t > 0.0) & (t < t_max * det)
     if not inside:
         return BIG, 0.0, 0.0
@@ -548,8 +574,8 @@ def triangle_test(v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z, ox, oy, oz, dx, d
 
 @nb.njit(**JIT, inline="always")
 def ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max):
-    """:func:`triangle_test` against row s of a (F, 9) table of v0, e1, e2 rows. Returns (t, u, v)."""
-    return triangle_test(
+    """:func:`moller_trumbore` against row s of a (F, 9) table of v0, e1, e2 rows. Returns (t, u, v)."""
+    return moller_trumbore(
         tri[s, 0], tri[s, 1], tri[s, 2], tri[s, 3], tri[s, 4], tri[s, 5], tri[s, 6], tri[s, 7], tri[s, 8],
         ox, oy, oz, dx, dy, dz, t_max,
     )  # fmt: skip
@@ -579,7 +605,7 @@ def group_hit_reference(groups, g, ox, oy, oz, dx, dy, dz, t_max):
     for j in range(LANES):
         t, u, v = triangle_test(
             c[0, j], c[1, j], c[2, j], c[3, j], c[4, j], c[5, j], c[6, j], c[7, j], c[8, j],
-            ox, oy, oz, dx, dy, dz, t_max,
+            c[9, j], c[10, j], c[11, j], ox, oy, oz, dx, dy, dz, t_max,
         )  # fmt: skip
         if t < BIG and t < best_t:
             best_t, best_lane, best_u, best_v = t, j, u, v

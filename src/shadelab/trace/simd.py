@@ -11,8 +11,8 @@ lie in a row is the business of :mod:`shadelab.trace.bvh`, which passes their sl
 
 :func:`nearest_triangle_hit` does the same for the triangles of a leaf: a leaf's triangles lie in groups
 of LANES, component by component (:func:`shadelab.trace.bvh.pack_triangles`), so each of the nine
-components (v0, e1 = v1 - v0, e2 = v2 - v0) of four triangles is one load, and the Moller-Trumbore test
-of :func:`shadelab.trace.bvh.triangle_test` runs on all four at once. Its scalar reference is
+components (v0, e1 = v1 - v0, e2 = v2 - v0, n = e1 x e2) of four triangles is one load, and the test of
+:func:`shadelab.trace.bvh.triangle_test` runs on all four at once. Its scalar reference is
 :func:`shadelab.trace.bvh.group_hit_reference`.
 """
 
@@ -26,7 +26,7 @@ from numba.extending import intrinsic
 from ..brdf.jit import FASTMATH
 
 LANES = 4  # boxes per call: the children of one traversal row; triangles per leaf group
-TRIANGLE_COMPONENTS = 9  # v0, e1, e2 (xyz each): the rows of a leaf group
+TRIANGLE_COMPONENTS = 12  # v0, e1, e2, n = e1 x e2 (xyz each): the rows of a leaf group
 MATH_FLAGS = tuple(sorted(FASTMATH))  # the kernels' fast-math flags, on the instructions emitted here
 F64XN = ir.VectorType(ir.DoubleType(), LANES)
 
@@ -94,7 +94,7 @@ def box_entries(typingctx, nodes, nx, ny, nz, fx, fy, fz, oix, oiy, oiz, ix, iy,
 
 
 def _triangle_lanes(context, builder, sig, args):
-    """The Moller-Trumbore arithmetic of :func:`shadelab.trace.bvh.triangle_test` on LANES triangles.
+    """The arithmetic of :func:`shadelab.trace.bvh.triangle_test` on LANES triangles.
     Returns (inside <LANES x i1>, t, u, v, det) vectors: the lanes hit, and their distances and
     barycentric weights still scaled by the determinant."""
     ary = context.make_array(sig.args[0])(context, builder, args[0])
@@ -121,25 +121,22 @@ def _triangle_lanes(context, builder, sig, args):
     def less(op, a, b):
         return builder.fcmp_ordered(op, a, b, flags=MATH_FLAGS)
 
-    v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z = (load(k) for k in range(TRIANGLE_COMPONENTS))
+    v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z, nx, ny, nz = (load(k) for k in range(TRIANGLE_COMPONENTS))
     ox, oy, oz = (_splat(builder, x) for x in o)
     dx, dy, dz = (_splat(builder, x) for x in d)
     zero = ir.Constant(F64XN, [0.0] * LANES)
-    px = sub(mul(dy, e2z), mul(dz, e2y))
-    py = sub(mul(dz, e2x), mul(dx, e2z))
-    pz = sub(mul(dx, e2y), mul(dy, e2x))
-    det = add(add(mul(e1x, px), mul(e1y, py)), mul(e1z, pz))
+    cx, cy, cz = sub(v0x, ox), sub(v0y, oy), sub(v0z, oz)
+    rx = sub(mul(dy, cz), mul(dz, cy))
+    ry = sub(mul(dz, cx), mul(dx, cz))
+    rz = sub(mul(dx, cy), mul(dy, cx))
+    det = add(add(mul(dx, nx), mul(dy, ny)), mul(dz, nz))
     sign = builder.select(
         less(">", det, zero), ir.Constant(F64XN, [1.0] * LANES), ir.Constant(F64XN, [-1.0] * LANES)
     )
     det = mul(det, sign)
-    tx, ty, tz = sub(ox, v0x), sub(oy, v0y), sub(oz, v0z)
-    u = mul(add(add(mul(tx, px), mul(ty, py)), mul(tz, pz)), sign)
-    qx = sub(mul(ty, e1z), mul(tz, e1y))
-    qy = sub(mul(tz, e1x), mul(tx, e1z))
-    qz = sub(mul(tx, e1y), mul(ty, e1x))
-    v = mul(add(add(mul(dx, qx), mul(dy, qy)), mul(dz, qz)), sign)
-    t = mul(add(add(mul(e2x, qx), mul(e2y, qy)), mul(e2z, qz)), sign)
+    u = mul(add(add(mul(e2x, rx), mul(e2y, ry)), mul(e2z, rz)), builder.fneg(sign))
+    v = mul(add(add(mul(e1x, rx), mul(e1y, ry)), mul(e1z, rz)), sign)
+    t = mul(add(add(mul(cx, nx), mul(cy, ny)), mul(cz, nz)), sign)
     inside = builder.and_(less(">=", u, zero), less(">=", v, zero))
     inside = builder.and_(inside, less("<=", add(u, v), det))
     inside = builder.and_(inside, less(">", det, zero))
@@ -155,10 +152,11 @@ def _check_groups(groups, name):
 
 @intrinsic
 def nearest_triangle_hit(typingctx, groups, base, ox, oy, oz, dx, dy, dz, t_max):
-    """The nearest of LANES ray-triangle tests (Moller-Trumbore, both sides hit), one SIMD sequence.
+    """The nearest of LANES ray-triangle tests (both sides hit), one SIMD sequence.
 
     groups : float64 C-contiguous array read as flat slots; base : flat slot of the group's first
-    component: component k of lane j is slot base + LANES k + j (v0 xyz, e1 xyz, e2 xyz, world metres).
+    component: component k of lane j is slot base + LANES k + j (v0 xyz, e1 xyz, e2 xyz in world metres,
+    n = e1 x e2 xyz).
     o, d : the ray (world, metres; d need not be unit); t_max : only hits with 0 < t < t_max count.
     Returns (t, lane, u, v): the smallest hit distance (+inf when no lane is hit), its lane (the first
     one on a tie) and its barycentric weights of v1 and v2. Each lane's arithmetic is that of
