@@ -183,7 +183,10 @@ def energy_conserving_specs(draw):
             rough["alpha"] = min(rough["alpha"], 0.2)
         if rough["shadowing"] == "schlick":
             rough["shadowing"] = "smith-separable"
-        return {"brdf": "microfacet", **rough, "fresnel": draw(fresnels), "multiscatter": draw(st.booleans())}
+        # anisotropic lobes: the compensation conserves energy over the azimuth, not per direction (see
+        # test_anisotropic_multiscatter_conserves_energy_over_the_azimuth)
+        multiscatter = "alpha" in rough and draw(st.booleans())
+        return {"brdf": "microfacet", **rough, "fresnel": draw(fresnels), "multiscatter": multiscatter}
     if kind == "plastic":
         return {
             "brdf": "plastic",
@@ -201,6 +204,36 @@ def test_energy_conserving_models_reflect_at_most_the_incident_light(spec, mus, 
     # plastic: E(mu) of a near-smooth coat is tabulated coarsely at grazing: +2.3% (alpha 0.01, 88 deg)
     slack = 0.03 if spec["brdf"] == "plastic" else 0.0
     assert_albedo_at_most_one(from_spec(spec), mus, seed=seed % 1000, slack=slack)
+
+
+def albedo_at_azimuth(brdf, mu: float, phi: float, n: int = 100_000, seed: int = 0) -> float:
+    """E(mu, phi), red channel, by the model's own sampling, for the view direction at azimuth phi."""
+    rng = np.random.default_rng(seed)
+    s = np.sqrt(1.0 - mu * mu)
+    wo = np.ascontiguousarray(np.broadcast_to([s * np.cos(phi), s * np.sin(phi), mu], (n, 3)))
+    wi, weight, pdf = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
+    batch.sample_batch(brdf.record, brdf._blob(), wo, rng.random((n, 2)), wi, weight, pdf)
+    return float(weight[:, 0].mean())
+
+
+def test_anisotropic_multiscatter_conserves_energy_over_the_azimuth():
+    """Kulla-Conty's table E(mu) is one-dimensional: for an anisotropic lobe it holds the azimuth average,
+    so a white conductor reflects all the light averaged over the view azimuth (and, isotropic, in every
+    direction), but along the rough axis more and along the smooth one less (measured: up to +5.8% and
+    -7.8% at mu = 0.5 for alpha = (1, 0.25)). A table in (mu, phi) would need 32 more record slots."""
+    white = {"type": "schlick", "f0": [1.0, 1.0, 1.0]}
+    spec = {"brdf": "microfacet", "distribution": "ggx", "shadowing": "smith-correlated", "fresnel": white}
+    phis = (np.arange(8) + 0.5) * (np.pi / 2) / 8
+    isotropic = from_spec({**spec, "alpha": 0.5, "multiscatter": True})
+    for mu in (0.9, 0.5):
+        iso = [albedo_at_azimuth(isotropic, mu, p) for p in phis]
+        np.testing.assert_allclose(iso, 1.0, atol=0.01)
+        aniso = from_spec({**spec, "alpha_u": 1.0, "alpha_v": 0.25, "multiscatter": True})
+        e = np.array([albedo_at_azimuth(aniso, mu, p) for p in phis])
+        assert abs(e.mean() - 1.0) < 0.01
+        assert e[0] > e[-1] and e.max() < 1.07 and e.min() > 0.9  # brighter looking along the rough axis
+        single = from_spec({**spec, "alpha_u": 1.0, "alpha_v": 0.25, "multiscatter": False})
+        assert np.mean([albedo_at_azimuth(single, mu, p) for p in phis]) < e.mean() - 0.03
 
 
 def test_classic_phong_reflects_more_than_it_receives():

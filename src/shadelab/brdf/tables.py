@@ -26,12 +26,18 @@ STRATA = 64  # STRATA^2 samples per table entry
 
 @nb.njit(**JIT)
 def directional_albedo_rgb(rec, blob, mu, strata):
-    """E(mu) = int f cos dwi for a view direction at cosine mu (azimuth averaged over 4 angles), RGB."""
+    """E(mu) = int f cos dwi for a view direction at cosine mu, RGB, averaged over the view azimuth.
+
+    Every lobe here is mirror-symmetric about both tangent axes (an anisotropic distribution depends on
+    m_x^2 and m_y^2), so the average over a quarter turn is the average over the whole: 4 azimuths at
+    the midpoints of [0, pi/2]. (Four angles spread over the whole turn, as before, fell on the four
+    mirror images of 45 degrees: the table held E at 45 degrees only.)
+    """
     sin_o = np.sqrt(max(0.0, 1.0 - mu * mu))
     total = np.zeros(3)
     n_phi = 4
     for k in range(n_phi):
-        phi = (k + 0.5) * 2.0 * np.pi / n_phi
+        phi = (k + 0.5) * 0.5 * np.pi / n_phi
         wo = (sin_o * np.cos(phi), sin_o * np.sin(phi), mu)
         for i in range(strata):
             for j in range(strata):
