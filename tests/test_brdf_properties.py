@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 from shadelab.brdf import batch, from_spec, kernels
 from shadelab.brdf import record as R
 
-PROPERTY = settings(max_examples=20, deadline=None, suppress_health_check=list(HealthCheck))
+# derandomized: CI draws the same examples every run, so a failure there can be reproduced here
+PROPERTY = settings(max_examples=20, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
 
 unit = st.floats(0.0, 1.0)
 rgb = st.lists(unit, min_size=3, max_size=3)
