@@ -519,6 +519,17 @@ def child_entry(nodes, row, c, near, oi, i, t_max):
 
 
 @nb.njit(**JIT, inline="always")
+def scaled_hit(t, u, v, det, t_max):
+    """(t, u, v) of a hit from numerators scaled by det >= 0, or (BIG, 0, 0) outside the triangle or
+    0 < t < t_max: one combined test (bitwise &: no unpredictable early exits), then one division."""
+    inside = (u >= 0.0) & (v >= 0.0) & (u + v <= det) & (det > 0.0) & (t > 0.0) & (t < t_max * det)
+    if not inside:
+        return BIG, 0.0, 0.0
+    inv = 1.0 / det
+    return t * inv, u * inv, v * inv
+
+
+@nb.njit(**JIT, inline="always")
 def triangle_test(v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z, nx, ny, nz, ox, oy, oz, dx, dy, dz, t_max):
     """Test of the ray o + t d against the triangle v0, v0 + e1, v0 + e2 (unnormalised normal
     n = e1 x e2) for 0 < t < t_max (world, metres). Returns (t, u, v); t = BIG on a miss.
@@ -540,12 +551,7 @@ def triangle_test(v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z, nx, ny, nz, ox, o
     u = (e2x * rx + e2y * ry + e2z * rz) * -sign
     v = (e1x * rx + e1y * ry + e1z * rz) * sign
     t = (cx * nx + cy * ny + cz * nz) * sign
-    # one combined test (bitwise &: no unpredictable early exits)
-    inside = (u >= 0.0) & (v >= 0.0) & (u + v <= det) & (det > 0.0) & (t > 0.0) & (t < t_max * det)
-    if not inside:
-        return BIG, 0.0, 0.0
-    inv = 1.0 / det
-    return t * inv, u * inv, v * inv
+    return scaled_hit(t, u, v, det, t_max)
 
 
 @nb.njit(**JIT, inline="always")
@@ -565,11 +571,7 @@ def moller_trumbore(v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z, ox, oy, oz, dx,
     qz = tx * e1y - ty * e1x
     v = (dx * qx + dy * qy + dz * qz) * sign
     t = (e2x * qx + e2y * qy + e2z * qz) * sign
-    inside = (u >= 0.0) & (v >= 0.0) & (u + v <= det) & (det > 0.0) & (t > 0.0) & (t < t_max * det)
-    if not inside:
-        return BIG, 0.0, 0.0
-    inv = 1.0 / det
-    return t * inv, u * inv, v * inv
+    return scaled_hit(t, u, v, det, t_max)
 
 
 @nb.njit(**JIT, inline="always")
