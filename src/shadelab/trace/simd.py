@@ -10,7 +10,7 @@ the scalar test's, so the entries are bit-identical to it (which the tests check
 lie in a row is the business of :mod:`shadelab.trace.bvh`, which passes their slot offsets.
 
 :func:`nearest_triangle_hit` does the same for the triangles of a leaf: a leaf's triangles lie in groups
-of LANES, component by component (:func:`shadelab.trace.bvh.pack_triangles`), so each of the nine
+of LANES, component by component (:func:`shadelab.trace.bvh.pack_triangles`), so each of the twelve
 components (v0, e1 = v1 - v0, e2 = v2 - v0, n = e1 x e2) of four triangles is one load, and the test of
 :func:`shadelab.trace.bvh.triangle_test` runs on all four at once. Its scalar reference is
 :func:`shadelab.trace.bvh.group_hit_reference`.
