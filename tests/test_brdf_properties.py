@@ -133,10 +133,14 @@ def test_classic_phong_is_not_reciprocal():
 # ---------------------------------------------------------------------------------------- energy bounds
 
 
-def albedo_by_sampling(brdf, mu: float, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Directional albedo E(mu) = int f cos dwi by the model's own sampling: (mean (3,), std error (3,))."""
+def albedo_by_sampling(
+    brdf, mu: float, n: int, seed: int, phi: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Directional albedo E(mu) = int f cos dwi by the model's own sampling: (mean (3,), std error (3,)).
+    phi : the view azimuth (radians), random when None."""
     rng = np.random.default_rng(seed)
-    phi = rng.random() * 2 * np.pi
+    if phi is None:
+        phi = rng.random() * 2 * np.pi
     s = np.sqrt(max(0.0, 1 - mu * mu))
     wo = np.ascontiguousarray(np.broadcast_to([s * np.cos(phi), s * np.sin(phi), mu], (n, 3)))
     u = rng.random((n, 2))
@@ -207,16 +211,6 @@ def test_energy_conserving_models_reflect_at_most_the_incident_light(spec, mus, 
     assert_albedo_at_most_one(from_spec(spec), mus, seed=seed % 1000, slack=slack)
 
 
-def albedo_at_azimuth(brdf, mu: float, phi: float, n: int = 100_000, seed: int = 0) -> float:
-    """E(mu, phi), red channel, by the model's own sampling, for the view direction at azimuth phi."""
-    rng = np.random.default_rng(seed)
-    s = np.sqrt(1.0 - mu * mu)
-    wo = np.ascontiguousarray(np.broadcast_to([s * np.cos(phi), s * np.sin(phi), mu], (n, 3)))
-    wi, weight, pdf = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
-    batch.sample_batch(brdf.record, brdf._blob(), wo, rng.random((n, 2)), wi, weight, pdf)
-    return float(weight[:, 0].mean())
-
-
 def test_anisotropic_multiscatter_conserves_energy_over_the_azimuth():
     """Kulla-Conty's table E(mu) is one-dimensional: for an anisotropic lobe it holds the azimuth average,
     so a white conductor reflects all the light averaged over the view azimuth (and, isotropic, in every
@@ -226,15 +220,18 @@ def test_anisotropic_multiscatter_conserves_energy_over_the_azimuth():
     spec = {"brdf": "microfacet", "distribution": "ggx", "shadowing": "smith-correlated", "fresnel": white}
     phis = (np.arange(8) + 0.5) * (np.pi / 2) / 8
     isotropic = from_spec({**spec, "alpha": 0.5, "multiscatter": True})
+    aniso = from_spec({**spec, "alpha_u": 1.0, "alpha_v": 0.25, "multiscatter": True})
+    single = from_spec({**spec, "alpha_u": 1.0, "alpha_v": 0.25, "multiscatter": False})
+
+    def red_albedo(brdf, mu):  # over the azimuths phis, 100k samples each
+        return np.array([albedo_by_sampling(brdf, mu, 100_000, 0, phi)[0][0] for phi in phis])
+
     for mu in (0.9, 0.5):
-        iso = [albedo_at_azimuth(isotropic, mu, p) for p in phis]
-        np.testing.assert_allclose(iso, 1.0, atol=0.01)
-        aniso = from_spec({**spec, "alpha_u": 1.0, "alpha_v": 0.25, "multiscatter": True})
-        e = np.array([albedo_at_azimuth(aniso, mu, p) for p in phis])
+        np.testing.assert_allclose(red_albedo(isotropic, mu), 1.0, atol=0.01)
+        e = red_albedo(aniso, mu)
         assert abs(e.mean() - 1.0) < 0.01
         assert e[0] > e[-1] and e.max() < 1.07 and e.min() > 0.9  # brighter looking along the rough axis
-        single = from_spec({**spec, "alpha_u": 1.0, "alpha_v": 0.25, "multiscatter": False})
-        assert np.mean([albedo_at_azimuth(single, mu, p) for p in phis]) < e.mean() - 0.03
+        assert red_albedo(single, mu).mean() < e.mean() - 0.03
 
 
 def test_classic_phong_reflects_more_than_it_receives():

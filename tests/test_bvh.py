@@ -247,10 +247,12 @@ def test_simd_triangle_groups_equal_the_scalar_test(bunny):
     differing, hits = _compare_groups(bvh.groups, o, d, t_max)
     assert differing == 0
     assert hits > 300  # each ray meets the surface about twice
-    # the lanes hold the leaf-order triangles, and padding lanes (zero edges) are never hit
+    # the lanes hold the mesh's triangles (v0, e1, e2, n = e1 x e2); padding lanes have zero edges
     filled = bvh.lane_slot >= 0
     by_lane = bvh.groups.transpose(0, 2, 1).reshape(-1, 12)
-    np.testing.assert_array_equal(by_lane[filled], bvh.tri_verts[bvh.lane_slot[filled]])
+    v0, v1, v2 = (positions[faces[bvh.lane_face[filled], k]] for k in range(3))
+    e1, e2 = v1 - v0, v2 - v0
+    np.testing.assert_array_equal(by_lane[filled], np.concatenate([v0, e1, e2, np.cross(e1, e2)], axis=1))
     assert np.all(by_lane[~filled, 3:] == 0.0)
 
 

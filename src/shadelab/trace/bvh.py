@@ -3,8 +3,7 @@
 The build output is a binary tree flattened into arrays. Node ``i`` has the box ``node_bounds[i]``
 (min xyz, max xyz). An interior node (``node_count[i] == 0``) has its two children at
 ``node_first[i]`` and ``node_first[i] + 1``; a leaf holds the triangles
-``node_first[i] .. node_first[i] + node_count[i] - 1`` of the leaf-ordered triangle table
-``tri_verts`` (v0, e1 = v1 - v0, e2 = v2 - v0, n = e1 x e2 per row), and ``tri_face`` maps a leaf-order
+``node_first[i] .. node_first[i] + node_count[i] - 1`` in leaf order, and ``tri_face`` maps a leaf-order
 slot back to the mesh's face index.
 
 The build is top-down: at each node the triangle centroids are dropped into ``N_BINS`` bins along
@@ -68,8 +67,6 @@ class BVH:
     node_bounds : (N, 6) float64, world-space box (min x, y, z, max x, y, z), metres
     node_first : (N,) int32, first child (interior) or first triangle slot (leaf)
     node_count : (N,) int32, 0 for interior nodes, number of triangles for leaves
-    tri_verts : (F, TRIANGLE_COMPONENTS) float64, per leaf-order slot: v0, e1 = v1 - v0, e2 = v2 - v0 (world,
-        metres) and the unnormalised normal n = e1 x e2 (m^2)
     tri_face : (F,) int32, the face index of each leaf-order slot
     depth : depth of the deepest leaf (the root is depth 0); it sizes the traversal stack (stack_size)
     nodes, links : (M, ROW_SLOTS) float32 and int32 views of one 64-byte-aligned buffer, the M rows of
@@ -83,7 +80,6 @@ class BVH:
     node_bounds: np.ndarray
     node_first: np.ndarray
     node_count: np.ndarray
-    tri_verts: np.ndarray
     tri_face: np.ndarray
     depth: int
     nodes: np.ndarray
@@ -304,12 +300,10 @@ def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
     bounds[:, :3] -= pad
     bounds[:, 3:] += pad
     e1, e2 = v1 - v0, v2 - v0
-    tri_verts = np.ascontiguousarray(np.concatenate([v0, e1, e2, np.cross(e1, e2)], axis=1)[order])
+    tri_verts = np.concatenate([v0, e1, e2, np.cross(e1, e2)], axis=1)[order]
     groups, lane_slot, group_first = pack_triangles(tri_verts, first, count)
     nodes, links = pack_nodes(bounds, np.where(count > 0, group_first, first), count)
-    return BVH(
-        bounds, first, count, tri_verts, order.astype(np.int32), int(depth), nodes, links, groups, lane_slot
-    )
+    return BVH(bounds, first, count, order.astype(np.int32), int(depth), nodes, links, groups, lane_slot)
 
 
 def _aligned_empty(shape: tuple[int, ...], dtype) -> np.ndarray:
@@ -324,8 +318,8 @@ def _aligned_empty(shape: tuple[int, ...], dtype) -> np.ndarray:
 def pack_triangles(tri_verts: np.ndarray, first: np.ndarray, count: np.ndarray):
     """The leaves' triangles in groups of LANES for the SIMD test (:func:`group_hit`).
 
-    tri_verts : (F, TRIANGLE_COMPONENTS) leaf-order rows v0, e1, e2, n; first, count : the binary tree's
-    node arrays.
+    tri_verts : (F, TRIANGLE_COMPONENTS) leaf-order rows v0, e1 = v1 - v0, e2 = v2 - v0 (world, metres) and
+    the unnormalised normal n = e1 x e2 (m^2); first, count : the binary tree's node arrays.
     Each leaf of n triangles gets ceil(n / LANES) consecutive groups; lane j of group g holds, as
     groups[g, k, j], component k of one of its triangles, in leaf order. Unused lanes hold a triangle
     with zero edges, which no ray hits (its determinant is 0).
