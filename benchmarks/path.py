@@ -6,8 +6,11 @@
 
 Prints the render time after a first (compiling) run, samples per second, the RMSE against a
 high-sample reference image (cached under benchmarks/.cache/; rendered by Mitsuba's LLVM variant when
-available, else by shadelab), and the cost ratio of the box plus a 1.3M-triangle icosphere (subdivisions
-8) over the plain box, with Mitsuba's own ratio for the same icosphere in its box when it is installed.
+available, else by shadelab) and time x MSE (the time to a given noise, up to a constant), for both
+of shadelab's samplers and for Mitsuba's independent (its default), ldsampler (the construction of
+shadelab's stratified sampler) and multijitter samplers; then the cost ratio of the box plus a
+1.3M-triangle icosphere (subdivisions 8) over the plain box, with Mitsuba's own ratio for the same
+icosphere in its box when it is installed.
 Mitsuba runs with a box pixel filter so that both estimate the same image.
 Peer figures (Mitsuba 3.9 LLVM): ~1.06 s, scalar ~3.1 s, RMSE 0.025 against its own 8192-spp image.
 """
@@ -99,22 +102,25 @@ def mitsuba_module():
     return mi
 
 
-def mitsuba_cornell(mi, resolution: int, spp: int, max_depth: int) -> dict:
+def mitsuba_cornell(mi, resolution: int, spp: int, max_depth: int, sampler: str = "independent") -> dict:
     """Mitsuba's own Cornell box as a scene dict, set up like ours (box pixel filter) for the current
-    variant."""
+    variant; sampler : Mitsuba's sampler plugin ("independent" is its default, "ldsampler" the
+    construction of shadelab's stratified sampler, a padded (0, 2)-sequence)."""
     scene_dict = mi.cornell_box()
     scene_dict["sensor"]["film"]["width"] = resolution
     scene_dict["sensor"]["film"]["height"] = resolution
     scene_dict["sensor"]["film"]["rfilter"] = {"type": "box"}
-    scene_dict["sensor"]["sampler"]["sample_count"] = spp
+    scene_dict["sensor"]["sampler"] = {"type": sampler, "sample_count": spp}
     scene_dict["integrator"]["max_depth"] = max_depth
     return scene_dict
 
 
-def mitsuba_render(mi, variant: str, resolution: int, spp: int, max_depth: int, seed: int = 0):
+def mitsuba_render(
+    mi, variant: str, resolution: int, spp: int, max_depth: int, seed: int = 0, sampler: str = "independent"
+):
     """(image (H, W, 3) float32, seconds of the second of two renders) for Mitsuba's own Cornell box."""
     mi.set_variant(variant)
-    scene = mi.load_dict(mitsuba_cornell(mi, resolution, spp, max_depth))
+    scene = mi.load_dict(mitsuba_cornell(mi, resolution, spp, max_depth, sampler))
     times = []
     for _ in range(2):
         t0 = time.perf_counter()
@@ -212,33 +218,39 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     timed_render(cornell_scene(8, 1, args.max_depth))
     print(f"first run (compile or cache load): {time.perf_counter() - t0:.2f} s")
-    result, seconds = timed_render(scene, args.repeats)
     samples = args.resolution**2 * args.spp
-    print(
-        f"shadelab path  {args.resolution}x{args.resolution} {args.spp} spp max_depth {args.max_depth}: "
-        f"{seconds:.3f} s  ({samples / seconds / 1e6:.2f} Msamples/s)"
-    )
-
+    print(f"Cornell box {args.resolution}x{args.resolution}, {args.spp} spp, max_depth {args.max_depth}")
     reference, ref_path = reference_image(args, mi)
-    print(f"reference: {ref_path.name}")
-    print(
-        f"shadelab RMSE vs reference: {rmse(result.image, reference):.4f}   "
-        f"mean {result.image.mean():.4f} vs {reference.mean():.4f}"
-    )
+    print(f"reference: {ref_path.name}; time x MSE (1e-4 s): lower is better, equal noise in less time")
+
+    def row(name: str, image, t: float) -> None:
+        e = rmse(image, reference)
+        print(
+            f"{name:34s} {t:6.3f} s  {samples / t / 1e6:5.2f} Msamples/s  RMSE {e:.4f}  "
+            f"time x MSE {t * e * e * 1e4:.3f}  mean {image.mean():.4f} vs {reference.mean():.4f}"
+        )
+
+    seconds = None  # the default sampler's time, the scale ratio's denominator with the preparation
+    for sampler in ("stratified", "independent"):
+        run = dataclasses.replace(scene, render=dataclasses.replace(scene.render, sampler=sampler))
+        result, t = timed_render(run, args.repeats)
+        row(f"shadelab path, {sampler}", result.image, t)
+        if sampler == scene.render.sampler:
+            seconds = t
 
     if mi is not None:
-        for variant in ("llvm_ad_rgb", "scalar_rgb"):
+        runs = [("llvm_ad_rgb", s) for s in ("independent", "ldsampler", "multijitter")]
+        for variant, sampler in runs + [("scalar_rgb", "independent")]:
             if variant not in mi.variants():
                 continue
             try:
-                image, t_mi = mitsuba_render(mi, variant, args.resolution, args.spp, args.max_depth)
+                image, t_mi = mitsuba_render(
+                    mi, variant, args.resolution, args.spp, args.max_depth, sampler=sampler
+                )
             except Exception as e:  # noqa: BLE001 - Mitsuba's LLVM backend may be unavailable
                 print(f"mitsuba {variant}: failed ({str(e).splitlines()[0]})")
                 continue
-            print(
-                f"mitsuba {variant:12s}: {t_mi:.3f} s  RMSE vs reference {rmse(image, reference):.4f}  "
-                f"mean {image.mean():.4f}"
-            )
+            row(f"mitsuba {variant}, {sampler}", image, t_mi)
     else:
         print("mitsuba: not installed (pip install mitsuba)")
 

@@ -114,6 +114,7 @@ def _run(*args, cwd=None):
         (["render", "{scene}", "-o", "{tmp}/no/such/dir/x.png"], "does not exist"),
         (["render", "{scene}", "-o", "{tmp}/x.gif"], ".gif"),
         (["render", "{scene}", "-o", "{tmp}/x.png", "--shading", "smooth"], "shading"),
+        (["render", "{scene}", "-o", "{tmp}/x.png", "--sampler", "sobol"], "sampler = 'sobol'"),
         (["render", "{scene}", "-o", "{tmp}/x.png", "--width", "300000", "--height", "300000"], "bytes"),
         (["compare", "{scene}", "-o", "{tmp}/x.png", "--shading", "flat,wobbly"], "wobbly"),
     ],

@@ -204,6 +204,7 @@ shadows = true
 cull_backfaces = true
 rr_depth = 2
 tonemap = "aces"
+sampler = "independent"
 """
     scene = load_scene(
         write_scene(tmp_path, minimal(extra, top="background = [0.1, 0.2, 0.3]"), {"tri.obj": TRIANGLE_OBJ})
@@ -227,6 +228,9 @@ tonemap = "aces"
         2,
         "aces",
     )
+    assert r.sampler == "independent"
+    bad_sampler = minimal('[render]\nsampler = "sobol"\n')
+    expect_error(write_scene(tmp_path, bad_sampler), r"\[render\] sampler.*stratified.*independent")
     np.testing.assert_array_equal(scene.background, [0.1, 0.2, 0.3])
     in_render = minimal("[render]\nbackground = 0.5\n")
     np.testing.assert_array_equal(load_scene(write_scene(tmp_path, in_render)).background, [0.5] * 3)

@@ -27,8 +27,13 @@ CORNELL_REFERENCE = HERE / "data" / "trace" / "cornell-32x32-8192spp.npy"
 
 
 def standard_error_of_mean(result) -> float:
-    """Standard error of the image mean (all pixels, all channels) from the per-pixel variances."""
-    return float(math.sqrt(result.variance.astype(np.float64).sum()) / result.variance.size)
+    """Standard error of the image mean (all pixels, all channels) from the per-pixel variances.
+
+    The three channels of a pixel come from the same paths (in a grey scene they are the same numbers),
+    so they are taken as fully correlated: a pixel's channel mean has the mean of the three standard
+    errors (counting them as independent understated the error by sqrt(3) in grey scenes)."""
+    per_pixel = np.sqrt(result.variance.astype(np.float64)).mean(axis=-1)
+    return float(math.sqrt((per_pixel**2).sum()) / per_pixel.size)
 
 
 def inside_sphere(rho, emission, max_depth, spp=8, resolution=16, lights=(), subdivisions=3, **render_kw):
@@ -104,14 +109,37 @@ def test_cornell_box_is_unbiased_and_noise_falls_as_one_over_sqrt_spp(cornell_re
     # the other ~1000 pixels measure the noise of the light transport itself
     transport = ref.max(axis=-1) < 1.0
     rmse = {}
-    for spp in (4, 64):
-        result = render_trace(cornell(spp=spp, seed=11))
+    for spp in (4, 64):  # independent samples: the Monte Carlo rate (stratified ones converge faster)
+        result = render_trace(cornell(spp=spp, seed=11, sampler="independent"))
         sigma = standard_error_of_mean(result)
         assert abs(result.image.mean() - ref.mean()) < 5 * sigma
         rmse[spp] = float(np.sqrt(np.mean(((result.image - ref) ** 2)[transport])))
     # RMSE^2 = sigma^2 / spp (+ the reference's own sigma^2 / 8192)
     expected_ratio = math.sqrt((1 / 4 + 1 / 8192) / (1 / 64 + 1 / 8192))
     assert 0.85 * expected_ratio < rmse[4] / rmse[64] < 1.15 * expected_ratio
+
+
+def test_stratified_sampler_is_unbiased_and_less_noisy_than_independent(cornell_reference):
+    ref = cornell_reference.astype(np.float64)
+    transport = ref.max(axis=-1) < 1.0
+    rmse = {}
+    for sampler in ("independent", "stratified"):
+        result = render_trace(cornell(spp=64, seed=11, sampler=sampler))
+        # the per-pixel sample variance overstates a stratified mean's error: a conservative bound
+        assert abs(result.image.mean() - ref.mean()) < 5 * standard_error_of_mean(result)
+        assert np.abs(block_z_scores(result, ref, 2)).max() < 5
+        rmse[sampler] = float(np.sqrt(np.mean(((result.image - ref) ** 2)[transport])))
+    # 0.80 here; at 256 x 256 (benchmarks/path.py) 0.42
+    assert rmse["stratified"] < 0.9 * rmse["independent"]
+
+
+def test_bad_sampler_is_a_shadelab_error():
+    message = r"\[render\] sampler = 'sobol': expected one of stratified, independent"
+    with pytest.raises(ShadelabError, match=message):
+        cornell(spp=1, sampler="sobol")  # shadelab.render's overrides
+    scene = cornell(spp=1)
+    with pytest.raises(ShadelabError, match=message):
+        render_trace(dataclasses.replace(scene, render=dataclasses.replace(scene.render, sampler="sobol")))
 
 
 def block_z_scores(result, ref, blocks):

@@ -12,6 +12,7 @@ from .scene.types import Camera, RenderSettings, Scene
 _RENDER_KEYS = {f.name for f in dataclasses.fields(RenderSettings)}
 _CAMERA_KEYS = {f.name for f in dataclasses.fields(Camera)}
 INTEGRATORS = ("raster", "whitted", "path")
+SAMPLERS = ("stratified", "independent")  # shadelab.trace.sampler.SAMPLERS, without importing the tracer
 
 
 def with_overrides(scene: Scene, **overrides) -> Scene:
@@ -49,6 +50,8 @@ def with_overrides(scene: Scene, **overrides) -> Scene:
         raise ShadelabError(
             f"[render] integrator = {settings.integrator!r}: expected one of {', '.join(INTEGRATORS)}"
         )
+    if settings.sampler not in SAMPLERS:
+        raise ShadelabError(f"[render] sampler = {settings.sampler!r}: expected one of {', '.join(SAMPLERS)}")
     camera = dataclasses.replace(scene.camera, **camera_kw)
     return dataclasses.replace(scene, render=settings, camera=camera, materials=materials)
 

@@ -30,6 +30,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--height", type=int, help="image height in pixels")
     p.add_argument("--max-depth", type=int, dest="max_depth", help="path segments (tracers)")
     p.add_argument("--seed", type=int, help="random seed (tracers)")
+    p.add_argument("--sampler", help="stratified | independent (tracers)")
     p.add_argument("--tonemap", help="clamp | reinhard | aces (PNG output only)")
     p.add_argument("--shadows", action="store_true", default=None, help="raster: shadow rays to each light")
 
@@ -118,6 +119,7 @@ def _common_overrides(args) -> dict:
         "height": args.height,
         "max_depth": args.max_depth,
         "seed": args.seed,
+        "sampler": args.sampler,
         "tonemap": args.tonemap,
         "shadows": args.shadows,
     }

@@ -53,6 +53,7 @@ RENDER_CHOICES = {
     "integrator": ("raster", "whitted", "path"),
     "shading": ("flat", "gouraud", "phong"),
     "tonemap": ("clamp", "reinhard", "aces"),
+    "sampler": ("stratified", "independent"),
 }
 RENDER_KEYS = tuple(f.name for f in dataclasses.fields(RenderSettings)) + ("background",)
 DEFAULT_MATERIAL_SPEC = {"brdf": "lambert", "albedo": [0.8, 0.8, 0.8]}

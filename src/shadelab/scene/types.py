@@ -122,6 +122,7 @@ class RenderSettings:
     shadows: bool = False
     cull_backfaces: bool = False
     rr_depth: int = 5  # path tracer: Russian roulette starts after this many segments
+    sampler: str = "stratified"  # tracers: stratified | independent (see shadelab.trace.sampler)
     tonemap: str = "clamp"  # clamp | reinhard | aces (8-bit outputs only)
 
 

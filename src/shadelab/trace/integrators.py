@@ -2,9 +2,10 @@
 
 Both return the radiance (W/(sr m^2), linear RGB) carried back along one camera ray, plus the
 first-hit albedo and shading normal (auxiliary buffers for denoisers). Random numbers come from
-:mod:`shadelab.trace.rng`: dimensions 0 and 1 jitter the pixel, then each path vertex ``depth``
-uses dimensions ``2 + 6 depth + (0: emitter pick, 1-2: point on the emitter, 3-4: BRDF sample,
-5: Russian roulette)``.
+:mod:`shadelab.trace.sampler` (``key``, a SampleKey): the camera jitters the pixel with two, then each
+path vertex ``depth`` takes six from :func:`~shadelab.trace.sampler.vertex_samples` (emitter pick,
+point on the emitter, BRDF sample, Russian roulette), stratified over the pixel's samples at the
+first vertices.
 
 Depth is counted as Mitsuba counts it: ``max_depth`` = 1 shows only emitters seen directly,
 2 adds direct light, and so on; ``max_depth <= 0`` means no limit (Russian roulette ends paths).
@@ -20,7 +21,7 @@ from ..brdf import record as R
 from ..brdf.frame import to_local, to_world
 from ..brdf.jit import JIT
 from ..brdf.kernels import brdf_ambient, brdf_sample
-from .rng import uniform
+from .sampler import vertex_samples
 from .surface import (
     area_light_sample,
     hit_point,
@@ -41,7 +42,6 @@ WHITTED = 0
 PATH = 1
 
 MAX_BOUNCES = 1 << 16  # safety net for max_depth <= 0 in a scene where Russian roulette never ends a path
-DIMS_PER_VERTEX = 6
 
 
 @nb.njit(**JIT, inline="always")
@@ -67,15 +67,13 @@ def interaction(ks, lane, u, v, d, scratch):
 
 
 @nb.njit(**JIT, inline="always")
-def next_segment(ks, rec, p, ng, frame, wo_local, key, base):
-    """Sample the BRDF at a path vertex (random dimensions base + 3, base + 4) for the next ray.
+def next_segment(ks, rec, p, ng, frame, wo_local, u1, u2):
+    """Sample the BRDF at a path vertex with the uniform numbers u1, u2 for the next ray.
 
     Returns (weight = f cos / pdf rgb, pdf, is_delta, origin, direction): the ray starts off the surface
     on the side it leaves by; pdf is 0 when the BRDF gave no direction.
     """
-    wi_local, weight, pdf, is_delta = brdf_sample(
-        rec, ks.blob, wo_local, uniform(key, base + 3), uniform(key, base + 4)
-    )
+    wi_local, weight, pdf, is_delta = brdf_sample(rec, ks.blob, wo_local, u1, u2)
     tf, bf, nf = frame
     wi = to_world(tf, bf, nf, wi_local)
     return weight, pdf, is_delta, offset_origin(p, ng, wi), wi
@@ -130,10 +128,10 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
             lb += tb * e[2] * w
         if depth + 1 >= depth_limit:
             break
-        base = 2 + DIMS_PER_VERTEX * depth
+        us = vertex_samples(key, depth)
         # the next segment first: it does not depend on the light samples, and its arithmetic then
         # overlaps theirs (the light sample's square root and division wait on each other)
-        weight, pdf, is_delta, o, d = next_segment(ks, rec, p, ng, frame, wo_local, key, base)
+        weight, pdf, is_delta, o, d = next_segment(ks, rec, p, ng, frame, wo_local, us[3], us[4])
         if rec[R.IS_DELTA] == 0.0:
             if ks.lights.shape[0] > 0:
                 dr, dg, db = point_lights(ks, stack, rec, p, ng, frame, wo_local)
@@ -141,7 +139,7 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
                 lg += tg * dg
                 lb += tb * db
             if has_emitters and strategy != STRATEGY_BRDF:
-                light_u = (uniform(key, base), uniform(key, base + 1), uniform(key, base + 2))
+                light_u = (us[0], us[1], us[2])
                 c, pdf_light, pdf_brdf = area_light_sample(ks, stack, rec, p, ng, frame, wo_local, light_u)
                 w = power_heuristic(pdf_light, pdf_brdf) if strategy == STRATEGY_MIS else 1.0
                 lr += tr * c[0] * w
@@ -160,7 +158,7 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
         depth += 1
         if depth >= rr_depth:
             q = min(max(tr, max(tg, tb)), 0.95)
-            if uniform(key, base + 5) >= q:
+            if us[5] >= q:
                 break
             tr /= q
             tg /= q
@@ -204,11 +202,11 @@ def whitted_radiance(ks, stack, scratch, key, o, d, max_depth):
             lb += tb * e[2]
         if depth + 1 >= depth_limit:
             break
-        base = 2 + DIMS_PER_VERTEX * depth
+        us = vertex_samples(key, depth)
         if rec[R.IS_DELTA] == 0.0:
             dr, dg, db = point_lights(ks, stack, rec, p, ng, frame, wo_local)
             if has_emitters:
-                light_u = (uniform(key, base), uniform(key, base + 1), uniform(key, base + 2))
+                light_u = (us[0], us[1], us[2])
                 c, pdf_light, pdf_brdf = area_light_sample(ks, stack, rec, p, ng, frame, wo_local, light_u)
                 dr += c[0]
                 dg += c[1]
@@ -218,7 +216,7 @@ def whitted_radiance(ks, stack, scratch, key, o, d, max_depth):
             lg += tg * (dg + ka[1] * ks.ambient[1])
             lb += tb * (db + ka[2] * ks.ambient[2])
             break
-        weight, pdf, is_delta, o, d = next_segment(ks, rec, p, ng, frame, wo_local, key, base)
+        weight, pdf, is_delta, o, d = next_segment(ks, rec, p, ng, frame, wo_local, us[3], us[4])
         if not pdf > 0.0:
             break
         tr *= weight[0]

@@ -21,7 +21,7 @@ from ..errors import ShadelabError
 from ..scene.types import Scene
 from .integrators import PATH, STRATEGIES, WHITTED, path_radiance, whitted_radiance
 from .prepare import TraceScene, prepare_scene
-from .rng import path_key, uniform
+from .sampler import SAMPLERS, TABLE_ROWS, make_sampler, pixel_jitter, pixel_table, sample_key
 from .surface import camera_ray, camera_record
 
 
@@ -72,18 +72,22 @@ class Accumulators(NamedTuple):
 
 
 @nb.njit(**JIT, inline="always")
-def row_scratch(ks, settings):
-    """A row's traversal stack and material scratch (see surface.material_record)."""
+def row_scratch(ks, settings, sampler):
+    """A row's traversal stack, material scratch (see surface.material_record) and sampler table (see
+    sampler.pixel_table; no rows for the independent sampler)."""
     scratch = np.empty((ks.records.shape[0] + 1, RECORD_SIZE))
     scratch[:-1] = ks.records
-    return np.empty(settings.stack_size), scratch
+    rows = TABLE_ROWS if sampler.net.shape[0] > 0 else 0
+    return np.empty(settings.stack_size), scratch, np.empty((rows, 3), np.uint64)
 
 
 @nb.njit(**JIT, inline="always")
-def camera_sample(cam, settings, x, y, s):
-    """The random key and the jittered camera ray (origin, direction) of sample s of pixel (x, y)."""
-    key = path_key(settings.seed, y * settings.width + x, s)
-    o, d = camera_ray(cam, settings.width, settings.height, x, y, uniform(key, 0), uniform(key, 1))
+def camera_sample(cam, settings, sampler, table, x, y, s):
+    """The sample key (:class:`shadelab.trace.sampler.SampleKey`) and the jittered camera ray (origin,
+    direction) of sample s of pixel (x, y); table : the pixel's sampler table."""
+    key = sample_key(sampler, table, settings.seed, y * settings.width + x, s)
+    jx, jy = pixel_jitter(key)
+    o, d = camera_ray(cam, settings.width, settings.height, x, y, jx, jy)
     return key, o, d
 
 
@@ -101,9 +105,10 @@ def accumulate(sums, x, y, c, a, n):
 
 
 @nb.njit(**UNCOUNTED_SERIAL_PARALLEL_JIT)
-def path_row(ks, cam, settings, y, s_begin, s_end, sums, stack, scratch):
-    """Add path-traced samples s_begin .. s_end - 1 of every pixel of row y to ``sums``; stack, scratch :
-    the row's traversal stack and material scratch (:func:`row_scratch`, made by the caller).
+def path_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch, table):
+    """Add path-traced samples s_begin .. s_end - 1 of every pixel of row y to ``sums``; stack, scratch,
+    table : the row's traversal stack, material scratch and sampler table (:func:`row_scratch`, made by
+    the caller); sampler : :class:`shadelab.trace.sampler.SamplerData`.
 
     Compiled without Numba's runtime (``shadelab.brdf.jit.UNCOUNTED_SERIAL_PARALLEL_JIT``): no array
     it passes to the integrator is reference-counted, which took 14 % of the time (Cornell box 1.79 s
@@ -117,8 +122,10 @@ def path_row(ks, cam, settings, y, s_begin, s_end, sums, stack, scratch):
     ``shadelab.brdf.jit.SERIAL_PARALLEL_JIT``.
     """
     for x in range(settings.width):
+        if table.shape[0] > 0:
+            pixel_table(table, settings.seed, y * settings.width + x)
         for s in range(s_begin, s_end):
-            key, o, d = camera_sample(cam, settings, x, y, s)
+            key, o, d = camera_sample(cam, settings, sampler, table, x, y, s)
             c, a, n = path_radiance(
                 ks, stack, scratch, key, o, d, settings.max_depth, settings.rr_depth, settings.strategy
             )
@@ -126,11 +133,13 @@ def path_row(ks, cam, settings, y, s_begin, s_end, sums, stack, scratch):
 
 
 @nb.njit(**UNCOUNTED_SERIAL_PARALLEL_JIT)
-def whitted_row(ks, cam, settings, y, s_begin, s_end, sums, stack, scratch):
+def whitted_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch, table):
     """:func:`path_row` for the Whitted integrator."""
     for x in range(settings.width):
+        if table.shape[0] > 0:
+            pixel_table(table, settings.seed, y * settings.width + x)
         for s in range(s_begin, s_end):
-            key, o, d = camera_sample(cam, settings, x, y, s)
+            key, o, d = camera_sample(cam, settings, sampler, table, x, y, s)
             c, a, n = whitted_radiance(ks, stack, scratch, key, o, d, settings.max_depth)
             accumulate(sums, x, y, c, a, n)
 
@@ -146,32 +155,37 @@ def row_step(height):
 
 
 @nb.njit(**PARALLEL_JIT)
-def path_pass(ks, cam, settings, s_begin, s_end, sums, done):
+def path_pass(ks, cam, settings, sampler, s_begin, s_end, sums, done):
     """Add path-traced samples s_begin .. s_end - 1 of every pixel to ``sums`` (:class:`Accumulators`),
-    rows spread over the threads (settings : :class:`PassSettings`); then set done[0] = s_end."""
+    rows spread over the threads (settings : :class:`PassSettings`, sampler : SamplerData); then set
+    done[0] = s_end."""
     step = row_step(settings.height)
     for k in nb.prange(settings.height):
-        stack, scratch = row_scratch(ks, settings)
-        path_row(ks, cam, settings, (k * step) % settings.height, s_begin, s_end, sums, stack, scratch)
+        stack, scratch, table = row_scratch(ks, settings, sampler)
+        y = (k * step) % settings.height
+        path_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch, table)
     done[0] = s_end
 
 
 @nb.njit(**PARALLEL_JIT)
-def whitted_pass(ks, cam, settings, s_begin, s_end, sums, done):
+def whitted_pass(ks, cam, settings, sampler, s_begin, s_end, sums, done):
     """:func:`path_pass` for the Whitted integrator."""
     step = row_step(settings.height)
     for k in nb.prange(settings.height):
-        stack, scratch = row_scratch(ks, settings)
-        whitted_row(ks, cam, settings, (k * step) % settings.height, s_begin, s_end, sums, stack, scratch)
+        stack, scratch, table = row_scratch(ks, settings, sampler)
+        y = (k * step) % settings.height
+        whitted_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch, table)
     done[0] = s_end
 
 
-def render_pass(ks, cam, settings: PassSettings, s_begin: int, s_end: int, sums: Accumulators, done) -> None:
+def render_pass(
+    ks, cam, settings: PassSettings, sampler, s_begin: int, s_end: int, sums: Accumulators, done
+) -> None:
     """One pass of the integrator ``settings.integrator`` names. Two compiled passes, not one that
     branches on the integrator, so that a render compiles only the integrator it uses (the first path
     render of the Cornell box on a fresh cache: 76 -> 43 s)."""
     kernel = whitted_pass if settings.integrator == WHITTED else path_pass
-    kernel(ks, cam, settings, s_begin, s_end, sums, done)
+    kernel(ks, cam, settings, sampler, s_begin, s_end, sums, done)
 
 
 def _progress_bar(enabled: bool, total: int):
@@ -199,6 +213,8 @@ def render_trace(
         )
     if strategy not in STRATEGIES:
         raise ShadelabError(f"strategy = {strategy!r}: expected one of {', '.join(STRATEGIES)}")
+    if settings.sampler not in SAMPLERS:
+        raise ShadelabError(f"[render] sampler = {settings.sampler!r}: expected one of {', '.join(SAMPLERS)}")
     if int(settings.spp) < 1:
         raise ShadelabError(f"[render] spp = {settings.spp!r}: expected an integer >= 1")
     width, height = (int(v) for v in scene.camera.resolution)
@@ -220,6 +236,7 @@ def render_trace(
         ts.bvh.stack_size,
     )
     spp = int(settings.spp)
+    sampler = make_sampler(settings.sampler, spp)
     shape = (height, width, 3)
     sums = Accumulators(np.zeros(shape), np.zeros(shape), np.zeros(shape), np.zeros(shape))
     done = np.zeros(1, np.int64)
@@ -233,7 +250,7 @@ def render_trace(
             s_begin = int(done[0])
             s_end = min(spp, s_begin + batch)
             with quiet_serial_parallel():
-                render_pass(ks, cam, pass_settings, s_begin, s_end, sums, done)
+                render_pass(ks, cam, pass_settings, sampler, s_begin, s_end, sums, done)
             if bar is not None:
                 bar.update((s_end - s_begin) * width * height)
             elapsed = time.perf_counter() - t0

@@ -1,0 +1,81 @@
+"""The stratified sampler: the (0, 2)-net property of every group, uniform single points (unbiased
+estimates), permutations that decorrelate the groups, and its effect on a render's noise."""
+
+import math
+
+import numpy as np
+import pytest
+
+from shadelab.trace.sampler import (
+    TABLE_ROWS,
+    group_samples,
+    make_sampler,
+    net_point,
+    net_points,
+)
+
+
+def test_net_points_match_the_generator_matrix_reference():
+    net = net_points(300)
+    reference = np.array([net_point(i) for i in range(300)], dtype=np.uint64)
+    np.testing.assert_array_equal(net, reference)
+    # the first points of van der Corput and of Sobol's second dimension
+    np.testing.assert_array_equal(net[:4] / 2**32, [[0, 0], [0.5, 0.5], [0.25, 0.75], [0.75, 0.25]])
+
+
+@pytest.mark.parametrize("m", [0, 1, 2, 4, 6, 8])
+def test_every_group_of_a_pixel_is_a_02_net(m):
+    n = 2**m
+    sampler = make_sampler("stratified", n)
+    for pixel in (0, 17, 4093):
+        for row in range(TABLE_ROWS):
+            pts = group_samples(sampler, 3, pixel, row)
+            assert pts.min() >= 0.0 and pts.max() < 1.0
+            for k in range(m + 1):  # boxes 2^-k wide and 2^-(m-k) high: one point in each
+                cell = np.floor(pts[:, 0] * 2**k).astype(int) * 2 ** (m - k) + np.floor(
+                    pts[:, 1] * 2 ** (m - k)
+                ).astype(int)
+                assert np.array_equal(np.sort(cell), np.arange(n)), (pixel, row, k)
+
+
+@pytest.mark.parametrize("count", [1, 3, 5, 100, 1000])
+def test_any_sample_count_takes_each_point_of_the_sequence_once(count):
+    sampler = make_sampler("stratified", count)
+    for row in (0, 2, 5):
+        pts = group_samples(sampler, 9, 123, row)
+        # undo the pixel's digital shift: the xor of two points' fixed-point values does not depend on it
+        fixed = np.round(pts * 2**32).astype(np.uint64)
+        net = net_points(count)
+        shift = fixed[:, 0][np.newaxis, :] ^ net[:, 0][:, np.newaxis]
+        # some single shift maps the net onto the samples, point for point
+        values, counts = np.unique(shift, return_counts=True)
+        assert counts.max() == count
+        assert np.array_equal(np.sort(fixed[:, 0] ^ values[counts.argmax()]), np.sort(net[:, 0]))
+
+
+def test_each_sample_is_uniform_over_the_pixels():
+    # sample index 0 of 4096 pixels: every single point is uniform on the square (unbiasedness)
+    sampler = make_sampler("stratified", 16)
+    first = np.array([group_samples(sampler, 1, p, 2)[0] for p in range(4096)])
+    counts = np.histogram2d(first[:, 0], first[:, 1], bins=8, range=[[0, 1], [0, 1]])[0]
+    expected = 4096 / 64
+    chi2 = float(((counts - expected) ** 2 / expected).sum())
+    assert chi2 < 63 + 5 * math.sqrt(2 * 63)  # 63 degrees of freedom, 5 sigma
+
+
+def test_groups_are_shuffled_independently():
+    # correlation of one group's x with another group's x over a pixel's 64 samples: about 1/sqrt(64) rms,
+    # as for independent numbers; without the per-group permutations it would be +-1
+    sampler = make_sampler("stratified", 64)
+    corr = []
+    for p in range(400):
+        a, b = group_samples(sampler, 2, p, 2), group_samples(sampler, 2, p, 3)
+        corr.append(np.corrcoef(a[:, 0], b[:, 0])[0, 1])
+    rms = math.sqrt(np.mean(np.square(corr)))
+    assert rms < 1.3 / math.sqrt(64)
+    assert abs(np.mean(corr)) < 3 * rms / math.sqrt(len(corr))
+
+
+def test_independent_sampler_has_no_net():
+    sampler = make_sampler("independent", 64)
+    assert sampler.net.shape == (0, 2) and sampler.count == 64
