@@ -79,3 +79,10 @@ def test_groups_are_shuffled_independently():
 def test_independent_sampler_has_no_net():
     sampler = make_sampler("independent", 64)
     assert sampler.net.shape == (0, 2) and sampler.count == 64
+
+
+def test_points_beyond_the_table_are_computed_the_same():
+    full = make_sampler("stratified", 64)
+    short = full._replace(net=net_points(10))  # as for more samples per pixel than NET_TABLE_MAX
+    for row in (0, 3, 8):
+        np.testing.assert_array_equal(group_samples(short, 4, 77, row), group_samples(full, 4, 77, row))

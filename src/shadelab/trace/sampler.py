@@ -41,6 +41,7 @@ DIMS_PER_VERTEX = 6  # emitter pick, point on the emitter (2), BRDF sample (2), 
 STRATIFIED_VERTICES = 2
 GROUPS_PER_VERTEX = 4
 TABLE_ROWS = 1 + GROUPS_PER_VERTEX * STRATIFIED_VERTICES  # the pixel jitter, then 4 groups per vertex
+NET_TABLE_MAX = 1 << 20  # points kept in the render's table (16 MiB); more samples per pixel compute theirs
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _PIXEL = np.uint64(0xD1B54A32D192ED03)
@@ -56,8 +57,9 @@ _INV_2_32 = 1.0 / 4294967296.0
 class SamplerData(NamedTuple):
     """What every sample of a render shares.
 
-    net : (count, 2) uint64, points 0 .. count - 1 of the (0, 2)-sequence as 32-bit fractions
-        (:func:`net_points`); (0, 2) for the independent sampler
+    net : (min(count, NET_TABLE_MAX), 2) uint64, the first points of the (0, 2)-sequence as 32-bit
+        fractions (:func:`net_points`; later ones are computed when drawn); (0, 2) for the independent
+        sampler
     count : samples per pixel; mask = 2^m - 1 with 2^m >= count; half = ceil(m / 2) (the permutation's
         shift)
     """
@@ -71,7 +73,10 @@ class SamplerData(NamedTuple):
 def make_sampler(name: str, count: int) -> SamplerData:
     """The :class:`SamplerData` of sampler ``name`` (one of SAMPLERS) for ``count`` samples per pixel."""
     bits = max(0, int(count - 1).bit_length())
-    net = net_points(count) if name == STRATIFIED else np.zeros((0, 2), np.uint64)
+    if name == STRATIFIED:
+        net = net_points(max(1, min(count, NET_TABLE_MAX)))
+    else:
+        net = np.zeros((0, 2), np.uint64)
     return SamplerData(net, int(count), (1 << bits) - 1, (bits + 1) // 2)
 
 
@@ -167,20 +172,25 @@ def shuffled_index(key, row):
 
 
 @nb.njit(**JIT, inline="always")
+def _point(key, i):
+    if i < key.net.shape[0]:
+        return key.net[i, 0], key.net[i, 1]
+    return net_point(i)
+
+
+@nb.njit(**JIT, inline="always")
 def stratified_2d(key, row):
     """The 2-d group of table row ``row`` for the sample of ``key``: two floats in [0, 1)."""
-    i = shuffled_index(key, row)
+    x, y = _point(key, shuffled_index(key, row))
     shift = key.table[row, 2]
-    return (
-        float(key.net[i, 0] ^ (shift & _M32)) * _INV_2_32,
-        float(key.net[i, 1] ^ (shift >> _S32)) * _INV_2_32,
-    )
+    return float(x ^ (shift & _M32)) * _INV_2_32, float(y ^ (shift >> _S32)) * _INV_2_32
 
 
 @nb.njit(**JIT, inline="always")
 def stratified_1d(key, row):
     """The 1-d group of table row ``row``: the first coordinate of :func:`stratified_2d`."""
-    return float(key.net[shuffled_index(key, row), 0] ^ (key.table[row, 2] & _M32)) * _INV_2_32
+    x, _ = _point(key, shuffled_index(key, row))
+    return float(x ^ (key.table[row, 2] & _M32)) * _INV_2_32
 
 
 @nb.njit(**JIT, inline="always")
