@@ -76,6 +76,14 @@ def test_groups_are_shuffled_independently():
     assert abs(np.mean(corr)) < 3 * rms / math.sqrt(len(corr))
 
 
+def test_the_sampler_names_agree_everywhere():
+    from shadelab import api
+    from shadelab.scene.loader import RENDER_CHOICES
+    from shadelab.trace import sampler
+
+    assert api.SAMPLERS == sampler.SAMPLERS == RENDER_CHOICES["sampler"]
+
+
 def test_independent_sampler_has_no_net():
     sampler = make_sampler("independent", 64)
     assert sampler.net.shape == (0, 2) and sampler.count == 64

@@ -31,7 +31,8 @@ class TraceResult:
 
     image : (H, W, 3) float32 linear radiance W/(sr m^2), the mean of ``spp`` samples per pixel
     spp : samples per pixel actually taken (fewer than requested after Ctrl-C)
-    variance : (H, W, 3) float32 variance of the pixel mean (sample variance / spp), or None (spp < 2)
+    variance : (H, W, 3) float32 variance of the pixel mean (sample variance / spp; with the stratified
+        sampler an upper bound of it), or None (spp < 2)
     albedo : (H, W, 3) float32 mean first-hit reflectance (brdf_ambient), or None
     normal : (H, W, 3) float32 mean first-hit world shading normal (not renormalised), or None
     interrupted : True when Ctrl-C stopped the render early
