@@ -8,7 +8,8 @@ Prints the render time after a first (compiling) run, samples per second, the RM
 high-sample reference image (cached under benchmarks/.cache/; rendered by Mitsuba's LLVM variant when
 available, else by shadelab) and time x MSE (the time to a given noise, up to a constant), for both
 of shadelab's samplers and for Mitsuba's independent (its default), ldsampler (the construction of
-shadelab's stratified sampler) and multijitter samplers; then the cost ratio of the box plus a
+shadelab's stratified sampler) and multijitter samplers; the fewest stratified samples per pixel that
+reach the noise of Mitsuba LLVM's independent render (equal-noise time); then the cost ratio of the box plus a
 1.3M-triangle icosphere (subdivisions 8) over the plain box, with Mitsuba's own ratio for the same
 icosphere in its box when it is installed.
 Mitsuba runs with a box pixel filter so that both estimate the same image.
@@ -223,20 +224,24 @@ def main(argv=None) -> int:
     reference, ref_path = reference_image(args, mi)
     print(f"reference: {ref_path.name}; time x MSE (1e-4 s): lower is better, equal noise in less time")
 
-    def row(name: str, image, t: float) -> None:
+    def row(name: str, image, t: float, spp: int = args.spp) -> float:
         e = rmse(image, reference)
         print(
-            f"{name:34s} {t:6.3f} s  {samples / t / 1e6:5.2f} Msamples/s  RMSE {e:.4f}  "
+            f"{name:34s} {t:6.3f} s  {samples * spp / args.spp / t / 1e6:5.2f} Msamples/s  RMSE {e:.4f}  "
             f"time x MSE {t * e * e * 1e4:.3f}  mean {image.mean():.4f} vs {reference.mean():.4f}"
         )
+        return e
 
     seconds = None  # the default sampler's time, the scale ratio's denominator with the preparation
+    target = None  # (name, RMSE, seconds) of the independent render the equal-noise search matches
     for sampler in ("stratified", "independent"):
         run = dataclasses.replace(scene, render=dataclasses.replace(scene.render, sampler=sampler))
         result, t = timed_render(run, args.repeats)
-        row(f"shadelab path, {sampler}", result.image, t)
+        e = row(f"shadelab path, {sampler}", result.image, t)
         if sampler == scene.render.sampler:
             seconds = t
+        if sampler == "independent":
+            target = ("shadelab independent", e, t)
 
     if mi is not None:
         runs = [("llvm_ad_rgb", s) for s in ("independent", "ldsampler", "multijitter")]
@@ -250,9 +255,27 @@ def main(argv=None) -> int:
             except Exception as e:  # noqa: BLE001 - Mitsuba's LLVM backend may be unavailable
                 print(f"mitsuba {variant}: failed ({str(e).splitlines()[0]})")
                 continue
-            row(f"mitsuba {variant}, {sampler}", image, t_mi)
+            e = row(f"mitsuba {variant}, {sampler}", image, t_mi)
+            if (variant, sampler) == ("llvm_ad_rgb", "independent"):
+                target = (f"mitsuba {variant} independent", e, t_mi)
     else:
         print("mitsuba: not installed (pip install mitsuba)")
+
+    # equal noise: the fewest stratified samples per pixel (of a few counts) whose RMSE is at most the
+    # independent render's at args.spp (Mitsuba LLVM's, the peer figure, when it ran)
+    name, goal, goal_seconds = target
+    for spp in (8, 12, 16, 20, 24, 32, 48, 64, 96, 128):
+        if spp > args.spp:
+            break
+        result, t = timed_render(cornell_scene(args.resolution, spp, args.max_depth), args.repeats)
+        e = row(f"shadelab stratified, {spp} spp", result.image, t, spp)
+        if e <= goal:
+            print(
+                f"equal noise: shadelab stratified at {spp} spp, {t:.3f} s, RMSE {e:.4f}, against "
+                f"{name} at {args.spp} spp, {goal_seconds:.3f} s, RMSE {goal:.4f}: "
+                f"{t / goal_seconds:.2f}x the time"
+            )
+            break
 
     if not args.no_scale:
         from shadelab.trace.bvh import build_bvh, bvh_stats
