@@ -72,7 +72,7 @@ def test_groups_are_shuffled_independently():
         a, b = group_samples(sampler, 2, p, 2), group_samples(sampler, 2, p, 3)
         corr.append(np.corrcoef(a[:, 0], b[:, 0])[0, 1])
     rms = math.sqrt(np.mean(np.square(corr)))
-    assert rms < 1.3 / math.sqrt(64)
+    assert rms < 1.1 / math.sqrt(63)  # 1/sqrt(n - 1) for two independent random permutations
     assert abs(np.mean(corr)) < 3 * rms / math.sqrt(len(corr))
 
 

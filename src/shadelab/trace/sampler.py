@@ -41,6 +41,7 @@ DIMS_PER_VERTEX = 6  # emitter pick, point on the emitter (2), BRDF sample (2), 
 STRATIFIED_VERTICES = 2
 GROUPS_PER_VERTEX = 4
 TABLE_ROWS = 1 + GROUPS_PER_VERTEX * STRATIFIED_VERTICES  # the pixel jitter, then 4 groups per vertex
+PERMUTATION_ROUNDS = 5
 NET_TABLE_MAX = 1 << 20  # points kept in the render's table (16 MiB); more samples per pixel compute theirs
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -148,13 +149,18 @@ def pixel_table(table, seed, pixel):
 
 @nb.njit(**JIT, inline="always")
 def permute_bits(x, k1, k2, mask, half):
-    """A bijection of the integers 0 .. mask (mask = 2^m - 1, half = ceil(m / 2)) keyed by k1, k2: three
-    rounds of xor, odd multiply and xor-shift, each invertible modulo 2^m."""
-    k3 = k1 ^ (k2 >> _S23)
-    for k in (k1, k2, k3):
+    """A bijection of the integers 0 .. mask (mask = 2^m - 1, half = ceil(m / 2)) keyed by k1, k2:
+    PERMUTATION_ROUNDS rounds of xor, odd multiply and xor-shift, each invertible modulo 2^m.
+
+    Their low bits are close to linear in the input's, so few rounds leave two groups' permutations
+    related: the correlation of two groups' coordinates over 64 samples was 1.62x (2 rounds), 1.15x (3)
+    and 1.02x (5) that of independent permutations (tests/test_sampler.py)."""
+    k = k1
+    for r in range(PERMUTATION_ROUNDS):
         x ^= k & mask
         x = (x * ((k >> _S32) | _ONE)) & mask
         x ^= x >> half
+        k = k2 if r == 0 else (k ^ (k2 >> _S23)) * _GOLDEN
     return x
 
 
