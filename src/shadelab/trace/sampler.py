@@ -16,8 +16,9 @@ first coordinate, one point per interval of length 1/N. Each group of each pixel
 
 Only the first STRATIFIED_VERTICES vertices are stratified; deeper ones take :func:`rng.uniform`, as
 ``sampler = "independent"`` does everywhere. On the Cornell box (256 x 256, 64 spp) the RMSE against
-an 8192-spp reference is 0.0101 with two stratified vertices and 0.0100 with all of them, against
-0.0240 independent (Mitsuba 3's ``ldsampler``, the same construction: 0.0101 - 0.0104).
+an 8192-spp reference is 0.0100 with two stratified vertices (0.0100 with all of them, in a first
+version with Owen scrambling), against 0.0240 independent (Mitsuba 3's ``ldsampler``, the same
+construction: 0.0101 - 0.0104).
 
 The points are a table made once per render (:func:`net_points`), the per-pixel hashes once per pixel
 and pass (:func:`pixel_table`): a sample costs a permutation, a load and an xor per group.
