@@ -3,15 +3,23 @@ estimates), permutations that decorrelate the groups, and its effect on a render
 
 import math
 
+import numba as nb
 import numpy as np
 import pytest
 
+from shadelab.trace.rng import pixel_key, uniform_table
 from shadelab.trace.sampler import (
+    DIMS_PER_VERTEX,
+    STRATIFIED_VERTICES,
     TABLE_ROWS,
     group_samples,
     make_sampler,
     net_point,
     net_points,
+    pixel_jitter,
+    pixel_table,
+    sample_key,
+    vertex_samples,
 )
 
 
@@ -84,9 +92,36 @@ def test_the_sampler_names_agree_everywhere():
     assert api.SAMPLERS == sampler.SAMPLERS == RENDER_CHOICES["sampler"]
 
 
-def test_independent_sampler_has_no_net():
-    sampler = make_sampler("independent", 64)
-    assert sampler.net.shape == (0, 2) and sampler.count == 64
+@nb.njit(cache=True)
+def _path_numbers(sampler, rows, seed, pixel, index, depth):
+    """The pixel jitter and the six numbers of vertex ``depth`` of one sample, as the tracer draws them."""
+    table = np.empty((rows, 3), np.uint64)
+    key_of_pixel = pixel_key(seed, pixel)
+    pixel_table(table, key_of_pixel)
+    key = sample_key(sampler, table, key_of_pixel, index)
+    return pixel_jitter(key), vertex_samples(key, depth)
+
+
+def test_unstratified_numbers_are_the_independent_dimensions():
+    # the independent sampler, and the stratified one past its vertices, draw uniform(path_key, dimension)
+    # with dimensions 0-1 the jitter and 2 + 6 depth + 0..5 a vertex's: the images of earlier versions
+    independent = make_sampler("independent", 64)
+    assert independent.net.shape == (0, 2) and independent.count == 64
+    expected = uniform_table(5, 321, 40, 2 + DIMS_PER_VERTEX * (STRATIFIED_VERTICES + 1))
+    for index in (0, 17, 39):
+        for depth in (0, 1, STRATIFIED_VERTICES):
+            jitter, vertex = _path_numbers(independent, 0, 5, 321, index, depth)
+            base = 2 + DIMS_PER_VERTEX * depth
+            assert jitter == tuple(expected[index, :2])
+            assert vertex == tuple(expected[index, base : base + DIMS_PER_VERTEX])
+    stratified = make_sampler("stratified", 40)
+    jitter, vertex = _path_numbers(stratified, TABLE_ROWS, 5, 321, 17, STRATIFIED_VERTICES)
+    base = 2 + DIMS_PER_VERTEX * STRATIFIED_VERTICES
+    assert vertex == tuple(expected[17, base : base + DIMS_PER_VERTEX])
+    assert jitter != tuple(expected[17, :2])
+    # and the stratified vertices are the table's groups
+    _, first = _path_numbers(stratified, TABLE_ROWS, 5, 321, 17, 0)
+    assert first[1:3] == tuple(group_samples(stratified, 5, 321, 2)[17])
 
 
 def test_points_beyond_the_table_are_computed_the_same():

@@ -7,12 +7,13 @@ import dataclasses
 import numpy as np
 
 from .errors import ShadelabError
+from .scene.loader import RENDER_CHOICES
 from .scene.types import Camera, RenderSettings, Scene
 
 _RENDER_KEYS = {f.name for f in dataclasses.fields(RenderSettings)}
 _CAMERA_KEYS = {f.name for f in dataclasses.fields(Camera)}
 INTEGRATORS = ("raster", "whitted", "path")
-SAMPLERS = ("stratified", "independent")  # shadelab.trace.sampler.SAMPLERS, without importing the tracer
+SAMPLERS = RENDER_CHOICES["sampler"]  # shadelab.trace.sampler.SAMPLERS, without importing the tracer
 
 
 def with_overrides(scene: Scene, **overrides) -> Scene:

@@ -21,6 +21,7 @@ from ..errors import ShadelabError
 from ..scene.types import Scene
 from .integrators import PATH, STRATEGIES, WHITTED, path_radiance, whitted_radiance
 from .prepare import TraceScene, prepare_scene
+from .rng import pixel_key
 from .sampler import SAMPLERS, TABLE_ROWS, make_sampler, pixel_jitter, pixel_table, sample_key
 from .surface import camera_ray, camera_record
 
@@ -83,10 +84,10 @@ def row_scratch(ks, settings, sampler):
 
 
 @nb.njit(**JIT, inline="always")
-def camera_sample(cam, settings, sampler, table, x, y, s):
+def camera_sample(cam, settings, sampler, table, pixel, x, y, s):
     """The sample key (:class:`shadelab.trace.sampler.SampleKey`) and the jittered camera ray (origin,
-    direction) of sample s of pixel (x, y); table : the pixel's sampler table."""
-    key = sample_key(sampler, table, settings.seed, y * settings.width + x, s)
+    direction) of sample s of pixel (x, y); table, pixel : the pixel's sampler table and key."""
+    key = sample_key(sampler, table, pixel, s)
     jx, jy = pixel_jitter(key)
     o, d = camera_ray(cam, settings.width, settings.height, x, y, jx, jy)
     return key, o, d
@@ -123,10 +124,10 @@ def path_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch
     ``shadelab.brdf.jit.SERIAL_PARALLEL_JIT``.
     """
     for x in range(settings.width):
-        if table.shape[0] > 0:
-            pixel_table(table, settings.seed, y * settings.width + x)
+        pixel = pixel_key(settings.seed, y * settings.width + x)
+        pixel_table(table, pixel)
         for s in range(s_begin, s_end):
-            key, o, d = camera_sample(cam, settings, sampler, table, x, y, s)
+            key, o, d = camera_sample(cam, settings, sampler, table, pixel, x, y, s)
             c, a, n = path_radiance(
                 ks, stack, scratch, key, o, d, settings.max_depth, settings.rr_depth, settings.strategy
             )
@@ -137,10 +138,10 @@ def path_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch
 def whitted_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch, table):
     """:func:`path_row` for the Whitted integrator."""
     for x in range(settings.width):
-        if table.shape[0] > 0:
-            pixel_table(table, settings.seed, y * settings.width + x)
+        pixel = pixel_key(settings.seed, y * settings.width + x)
+        pixel_table(table, pixel)
         for s in range(s_begin, s_end):
-            key, o, d = camera_sample(cam, settings, sampler, table, x, y, s)
+            key, o, d = camera_sample(cam, settings, sampler, table, pixel, x, y, s)
             c, a, n = whitted_radiance(ks, stack, scratch, key, o, d, settings.max_depth)
             accumulate(sums, x, y, c, a, n)
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..brdf.jit import JIT
 
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+GOLDEN = np.uint64(0x9E3779B97F4A7C15)  # 2^64 / golden ratio, odd
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 _S30 = np.uint64(30)
@@ -32,18 +32,34 @@ def mix64(z):
 
 
 @nb.njit(**JIT, inline="always")
+def pixel_key(seed, pixel):
+    """uint64 key of one pixel: hash of (seed, pixel index y * W + x)."""
+    h = mix64(np.uint64(seed) * GOLDEN + np.uint64(0x632BE59BD9B4E019))
+    return mix64(h ^ (np.uint64(pixel) * GOLDEN))
+
+
+@nb.njit(**JIT, inline="always")
+def sample_path_key(pixel, sample):
+    """uint64 key of camera path ``sample`` of the pixel with key ``pixel`` (:func:`pixel_key`)."""
+    return mix64(pixel ^ (np.uint64(sample) * _M2))
+
+
+@nb.njit(**JIT, inline="always")
 def path_key(seed, pixel, sample):
     """uint64 key of one camera path: hash of (seed, pixel index y * W + x, sample index)."""
-    h = mix64(np.uint64(seed) * _GOLDEN + np.uint64(0x632BE59BD9B4E019))
-    h = mix64(h ^ (np.uint64(pixel) * _GOLDEN))
-    return mix64(h ^ (np.uint64(sample) * _M2))
+    return sample_path_key(pixel_key(seed, pixel), sample)
+
+
+@nb.njit(**JIT, inline="always")
+def hash_dim(key, dim):
+    """uint64 hash of dimension ``dim`` (>= 0) of ``key``: what :func:`uniform` turns into a float."""
+    return mix64(key + (np.uint64(dim) + np.uint64(1)) * GOLDEN)
 
 
 @nb.njit(**JIT, inline="always")
 def uniform(key, dim):
     """Uniform float64 in [0, 1) for dimension ``dim`` (>= 0) of the path with ``key``."""
-    z = mix64(key + (np.uint64(dim) + np.uint64(1)) * _GOLDEN)
-    return float(z >> _S11) * _INV_2_53
+    return float(hash_dim(key, dim) >> _S11) * _INV_2_53
 
 
 @nb.njit(cache=True)

@@ -32,7 +32,7 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import JIT
-from .rng import mix64, path_key, uniform
+from .rng import GOLDEN, hash_dim, mix64, pixel_key, sample_path_key, uniform
 
 INDEPENDENT = "independent"
 STRATIFIED = "stratified"
@@ -45,9 +45,6 @@ TABLE_ROWS = 1 + GROUPS_PER_VERTEX * STRATIFIED_VERTICES  # the pixel jitter, th
 PERMUTATION_ROUNDS = 5
 NET_TABLE_MAX = 1 << 20  # points kept in the render's table (16 MiB); more samples per pixel compute theirs
 
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-_PIXEL = np.uint64(0xD1B54A32D192ED03)
-_GROUP = np.uint64(0xBF58476D1CE4E5B9)
 _ONE = np.uint64(1)
 _S23 = np.uint64(23)
 _S32 = np.uint64(32)
@@ -136,12 +133,12 @@ def net_point(i):
 
 
 @nb.njit(**JIT)
-def pixel_table(table, seed, pixel):
-    """Fill ``table`` (TABLE_ROWS, 3) uint64 with the hashes of pixel ``pixel`` (y W + x): per group two
-    permutation keys and the digital shift (x in the low 32 bits, y in the high ones)."""
-    p = mix64(mix64(np.uint64(seed) * _GOLDEN + _PIXEL) ^ (np.uint64(pixel) * _GOLDEN))
+def pixel_table(table, pixel):
+    """Fill ``table`` (TABLE_ROWS, 3) uint64 with the hashes of the pixel whose key is ``pixel``
+    (:func:`rng.pixel_key`): per group two permutation keys and the digital shift (x in the low 32
+    bits, y in the high ones)."""
     for k in range(table.shape[0]):
-        h = mix64(p + (np.uint64(k) + _ONE) * _GROUP)
+        h = hash_dim(pixel, k)
         g = mix64(h)
         table[k, 0] = h
         table[k, 1] = g
@@ -161,7 +158,7 @@ def permute_bits(x, k1, k2, mask, half):
         x ^= k & mask
         x = (x * ((k >> _S32) | _ONE)) & mask
         x ^= x >> half
-        k = k2 if r == 0 else (k ^ (k2 >> _S23)) * _GOLDEN
+        k = k2 if r == 0 else (k ^ (k2 >> _S23)) * GOLDEN
     return x
 
 
@@ -201,12 +198,11 @@ def stratified_1d(key, row):
 
 
 @nb.njit(**JIT, inline="always")
-def sample_key(sampler, table, seed, pixel, index):
-    """The :class:`SampleKey` of sample ``index`` of ``pixel`` (y W + x); sampler : :class:`SamplerData`;
-    table : the pixel's :func:`pixel_table` (filled by the caller)."""
-    return SampleKey(
-        sampler.net, table, index, sampler.count, sampler.mask, sampler.half, path_key(seed, pixel, index)
-    )
+def sample_key(sampler, table, pixel, index):
+    """The :class:`SampleKey` of sample ``index`` of the pixel whose key is ``pixel`` (:func:`rng.pixel_key`);
+    sampler : :class:`SamplerData`; table : the pixel's :func:`pixel_table` (filled by the caller)."""
+    path = sample_path_key(pixel, index)
+    return SampleKey(sampler.net, table, index, sampler.count, sampler.mask, sampler.half, path)
 
 
 @nb.njit(**JIT, inline="always")
@@ -246,9 +242,10 @@ def group_samples(sampler, seed, pixel, row):
     pick, 1: point on the emitter, 2: BRDF sample, 3: Russian roulette)) for every sample of ``pixel``
     (for tests and plots; the 1-d groups are the first column)."""
     table = np.empty((TABLE_ROWS, 3), np.uint64)
-    pixel_table(table, seed, pixel)
+    key_of_pixel = pixel_key(seed, pixel)
+    pixel_table(table, key_of_pixel)
     out = np.empty((sampler.count, 2))
     for s in range(sampler.count):
-        key = sample_key(sampler, table, seed, pixel, s)
+        key = sample_key(sampler, table, key_of_pixel, s)
         out[s, 0], out[s, 1] = stratified_2d(key, row)
     return out
