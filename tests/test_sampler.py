@@ -10,6 +10,9 @@ import pytest
 from shadelab.trace.rng import pixel_key, uniform_table
 from shadelab.trace.sampler import (
     DIMS_PER_VERTEX,
+    GROUP_LANES,
+    GROUPS,
+    INDEX_ROW,
     STRATIFIED_VERTICES,
     TABLE_ROWS,
     group_samples,
@@ -19,6 +22,8 @@ from shadelab.trace.sampler import (
     pixel_jitter,
     pixel_table,
     sample_key,
+    shuffle_indices,
+    shuffled_index,
     vertex_samples,
 )
 
@@ -36,21 +41,21 @@ def test_every_group_of_a_pixel_is_a_02_net(m):
     n = 2**m
     sampler = make_sampler("stratified", n)
     for pixel in (0, 17, 4093):
-        for row in range(TABLE_ROWS):
-            pts = group_samples(sampler, 3, pixel, row)
+        for group in range(GROUPS):
+            pts = group_samples(sampler, 3, pixel, group)
             assert pts.min() >= 0.0 and pts.max() < 1.0
             for k in range(m + 1):  # boxes 2^-k wide and 2^-(m-k) high: one point in each
                 cell = np.floor(pts[:, 0] * 2**k).astype(int) * 2 ** (m - k) + np.floor(
                     pts[:, 1] * 2 ** (m - k)
                 ).astype(int)
-                assert np.array_equal(np.sort(cell), np.arange(n)), (pixel, row, k)
+                assert np.array_equal(np.sort(cell), np.arange(n)), (pixel, group, k)
 
 
 @pytest.mark.parametrize("count", [1, 3, 5, 100, 1000])
 def test_any_sample_count_takes_each_point_of_the_sequence_once(count):
     sampler = make_sampler("stratified", count)
-    for row in (0, 2, 5):
-        pts = group_samples(sampler, 9, 123, row)
+    for group in (0, 2, 5):
+        pts = group_samples(sampler, 9, 123, group)
         # undo the pixel's digital shift: the xor of two points' fixed-point values does not depend on it
         fixed = np.round(pts * 2**32).astype(np.uint64)
         net = net_points(count)
@@ -95,7 +100,7 @@ def test_the_sampler_names_agree_everywhere():
 @nb.njit(cache=True)
 def _path_numbers(sampler, rows, seed, pixel, index, depth):
     """The pixel jitter and the six numbers of vertex ``depth`` of one sample, as the tracer draws them."""
-    table = np.empty((rows, 3), np.uint64)
+    table = np.empty((rows, GROUP_LANES), np.uint32)
     key_of_pixel = pixel_key(seed, pixel)
     pixel_table(table, key_of_pixel)
     key = sample_key(sampler, table, key_of_pixel, index)
@@ -127,5 +132,37 @@ def test_unstratified_numbers_are_the_independent_dimensions():
 def test_points_beyond_the_table_are_computed_the_same():
     full = make_sampler("stratified", 64)
     short = full._replace(net=net_points(10))  # as for more samples per pixel than NET_TABLE_MAX
-    for row in (0, 3, 8):
-        np.testing.assert_array_equal(group_samples(short, 4, 77, row), group_samples(full, 4, 77, row))
+    for group in (0, 3, 8):
+        np.testing.assert_array_equal(group_samples(short, 4, 77, group), group_samples(full, 4, 77, group))
+
+
+@nb.njit(cache=True)
+def _vector_and_scalar_indices(sampler, seed, pixel):
+    """(count, GROUPS) uint64 twice: every sample's permuted index per group from the vector sequence
+    (shuffle_indices) and from the scalar reference (shuffled_index)."""
+    table = np.empty((TABLE_ROWS, GROUP_LANES), np.uint32)
+    pixel_table(table, pixel_key(seed, pixel))
+    vector = np.empty((sampler.count, GROUPS), np.uint64)
+    scalar = np.empty((sampler.count, GROUPS), np.uint64)
+    for s in range(sampler.count):
+        shuffle_indices(sampler, table, s)
+        for g in range(GROUPS):
+            vector[s, g] = table[INDEX_ROW, g]
+            scalar[s, g] = shuffled_index(sampler, table, s, g)
+    return vector, scalar
+
+
+@pytest.mark.parametrize("count", [1, 2, 7, 64, 100, 4096, 5000])
+def test_vector_permutation_matches_the_scalar_reference(count):
+    # counts that are not powers of two are walked again on the scalar path; both give permutations
+    sampler = make_sampler("stratified", count)
+    for pixel in (0, 99):
+        vector, scalar = _vector_and_scalar_indices(sampler, 8, pixel)
+        np.testing.assert_array_equal(vector, scalar)
+        assert all(np.array_equal(np.sort(vector[:, g]), np.arange(count)) for g in range(GROUPS))
+
+
+def test_more_samples_per_pixel_than_the_permutation_takes_are_refused():
+    with pytest.raises(ValueError, match="samples per pixel: expected 1 to 4294967296, got 4294967297"):
+        make_sampler("stratified", 2**32 + 1)
+    assert make_sampler("independent", 2**32).mask == 2**32 - 1

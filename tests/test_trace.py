@@ -142,6 +142,16 @@ def test_bad_sampler_is_a_shadelab_error():
         render_trace(dataclasses.replace(scene, render=dataclasses.replace(scene.render, sampler="sobol")))
 
 
+def test_sample_counts_the_sampler_cannot_index_are_refused():
+    scene = cornell(spp=1)
+    for spp in (0, 2**32 + 1):
+        bad = dataclasses.replace(scene, render=dataclasses.replace(scene.render, spp=spp))
+        with pytest.raises(
+            ShadelabError, match=rf"\[render\] spp = {spp}: expected an integer from 1 to 4294967296"
+        ):
+            render_trace(bad)
+
+
 def block_z_scores(result, ref, blocks):
     """z-scores (blocks, blocks, 3) of block means of ``result`` against the reference image."""
     h = result.image.shape[0] // blocks

@@ -22,7 +22,16 @@ from ..scene.types import Scene
 from .integrators import PATH, STRATEGIES, WHITTED, path_radiance, whitted_radiance
 from .prepare import TraceScene, prepare_scene
 from .rng import pixel_key
-from .sampler import SAMPLERS, TABLE_ROWS, make_sampler, pixel_jitter, pixel_table, sample_key
+from .sampler import (
+    GROUP_LANES,
+    MAX_SPP,
+    SAMPLERS,
+    TABLE_ROWS,
+    make_sampler,
+    pixel_jitter,
+    pixel_table,
+    sample_key,
+)
 from .surface import camera_ray, camera_record
 
 
@@ -80,7 +89,7 @@ def row_scratch(ks, settings, sampler):
     scratch = np.empty((ks.records.shape[0] + 1, RECORD_SIZE))
     scratch[:-1] = ks.records
     rows = TABLE_ROWS if sampler.net.shape[0] > 0 else 0
-    return np.empty(settings.stack_size), scratch, np.empty((rows, 3), np.uint64)
+    return np.empty(settings.stack_size), scratch, np.empty((rows, GROUP_LANES), np.uint32)
 
 
 @nb.njit(**JIT, inline="always")
@@ -217,8 +226,8 @@ def render_trace(
         raise ShadelabError(f"strategy = {strategy!r}: expected one of {', '.join(STRATEGIES)}")
     if settings.sampler not in SAMPLERS:
         raise ShadelabError(f"[render] sampler = {settings.sampler!r}: expected one of {', '.join(SAMPLERS)}")
-    if int(settings.spp) < 1:
-        raise ShadelabError(f"[render] spp = {settings.spp!r}: expected an integer >= 1")
+    if not 1 <= int(settings.spp) <= MAX_SPP:
+        raise ShadelabError(f"[render] spp = {settings.spp!r}: expected an integer from 1 to {MAX_SPP}")
     width, height = (int(v) for v in scene.camera.resolution)
     if width < 1 or height < 1:
         raise ShadelabError(f"[camera] resolution = {scene.camera.resolution!r}: expected two integers >= 1")

@@ -20,8 +20,12 @@ an 8192-spp reference is 0.0100 with two stratified vertices (0.0100 with all of
 version with Owen scrambling), against 0.0240 independent (Mitsuba 3's ``ldsampler``, the same
 construction: 0.0101 - 0.0104).
 
-The points are a table made once per render (:func:`net_points`), the per-pixel hashes once per pixel
-and pass (:func:`pixel_table`): a sample costs a permutation, a load and an xor per group.
+The points are a table made once per render (:func:`net_points`), the per-pixel hashes and the keys of
+every round of the permutations once per pixel and pass (:func:`pixel_table`). A sample permutes its
+index for all groups at once, in 8-lane vectors of uint32 (:func:`shuffle_indices`), then takes a load
+and an xor per group. On the Cornell box the stratified render took 1.30 - 1.36 s when each group was
+permuted on its own, with scalar 64-bit keys derived per sample, against 1.19 - 1.22 s independent;
+now it takes 1.25 s against 1.20 s.
 """
 
 from __future__ import annotations
@@ -30,6 +34,9 @@ from typing import NamedTuple
 
 import numba as nb
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
 
 from ..brdf.jit import JIT
 from .rng import GOLDEN, hash_dim, mix64, pixel_key, sample_path_key, uniform
@@ -39,10 +46,20 @@ STRATIFIED = "stratified"
 SAMPLERS = (STRATIFIED, INDEPENDENT)
 
 DIMS_PER_VERTEX = 6  # emitter pick, point on the emitter (2), BRDF sample (2), Russian roulette
-STRATIFIED_VERTICES = 2
+STRATIFIED_VERTICES = 2  # sample_key draws their numbers (two _stratified_vertex calls)
+FIRST_DIMS = 2 + DIMS_PER_VERTEX * STRATIFIED_VERTICES
 GROUPS_PER_VERTEX = 4
-TABLE_ROWS = 1 + GROUPS_PER_VERTEX * STRATIFIED_VERTICES  # the pixel jitter, then 4 groups per vertex
+GROUPS = 1 + GROUPS_PER_VERTEX * STRATIFIED_VERTICES  # the pixel jitter, then 4 groups per vertex
+VECTOR_LANES = 8  # uint32 lanes of the permutation's vectors (256-bit; see _permute_all_groups)
+GROUP_LANES = VECTOR_LANES * -(-GROUPS // VECTOR_LANES)  # the table's columns: the groups, padded
 PERMUTATION_ROUNDS = 5
+XOR_ROW = 0  # table rows: the xor keys of the rounds, their odd multipliers, the digital shift (x, y),
+MULTIPLIER_ROW = XOR_ROW + PERMUTATION_ROUNDS  # and the current sample's permuted index per group
+SHIFT_X_ROW = MULTIPLIER_ROW + PERMUTATION_ROUNDS
+SHIFT_Y_ROW = SHIFT_X_ROW + 1
+INDEX_ROW = SHIFT_Y_ROW + 1
+TABLE_ROWS = INDEX_ROW + 1
+MAX_SPP = 1 << 32  # samples per pixel: the permutations work on 32-bit indices
 NET_TABLE_MAX = 1 << 20  # points kept in the render's table (16 MiB); more samples per pixel compute theirs
 
 _ONE = np.uint64(1)
@@ -71,7 +88,9 @@ class SamplerData(NamedTuple):
 
 def make_sampler(name: str, count: int) -> SamplerData:
     """The :class:`SamplerData` of sampler ``name`` (one of SAMPLERS) for ``count`` samples per pixel."""
-    bits = max(0, int(count - 1).bit_length())
+    if not 1 <= count <= MAX_SPP:
+        raise ValueError(f"samples per pixel: expected 1 to {MAX_SPP}, got {count}")
+    bits = int(count - 1).bit_length()
     if name == STRATIFIED:
         net = net_points(max(1, min(count, NET_TABLE_MAX)))
     else:
@@ -80,19 +99,14 @@ def make_sampler(name: str, count: int) -> SamplerData:
 
 
 class SampleKey(NamedTuple):
-    """What the random numbers of one camera sample depend on.
+    """The random numbers of one camera sample.
 
-    net, count, mask, half : the render's :class:`SamplerData`; table : (TABLE_ROWS, 3) uint64, the pixel's
-    hashes (:func:`pixel_table`), (0, 3) for the independent sampler; index : the sample's index in its
-    pixel; path : the sample's key for :func:`rng.uniform` (the dimensions that are not stratified).
+    first : FIRST_DIMS float64 in [0, 1), the pixel jitter (2) and the six numbers of each of the first
+        STRATIFIED_VERTICES vertices, drawn when the sample starts; path : the sample's key for
+        :func:`rng.uniform` (the deeper vertices).
     """
 
-    net: np.ndarray
-    table: np.ndarray
-    index: int
-    count: int
-    mask: int
-    half: int
+    first: tuple
     path: np.uint64
 
 
@@ -134,83 +148,187 @@ def net_point(i):
 
 @nb.njit(**JIT)
 def pixel_table(table, pixel):
-    """Fill ``table`` (TABLE_ROWS, 3) uint64 with the hashes of the pixel whose key is ``pixel``
-    (:func:`rng.pixel_key`): per group two permutation keys and the digital shift (x in the low 32
-    bits, y in the high ones)."""
-    for k in range(table.shape[0]):
-        h = hash_dim(pixel, k)
+    """Fill ``table`` (TABLE_ROWS, GROUP_LANES) uint32 with the hashes of the pixel whose key is
+    ``pixel`` (:func:`rng.pixel_key`), one column per group: the keys of the permutation's rounds
+    (rows XOR_ROW and MULTIPLIER_ROW on) and the digital shift (SHIFT_X_ROW, SHIFT_Y_ROW). The keys
+    depend on the pixel alone, so a sample's permutations are a xor, a multiply and a xor-shift per
+    round, for all groups at once (:func:`shuffle_indices`). Nothing for a table of no rows (the
+    independent sampler's)."""
+    if table.shape[0] == 0:
+        return
+    for group in range(GROUPS):  # the padding columns are permuted, never read
+        h = hash_dim(pixel, group)
         g = mix64(h)
-        table[k, 0] = h
-        table[k, 1] = g
-        table[k, 2] = mix64(g)
+        k = h
+        for r in range(PERMUTATION_ROUNDS):
+            table[XOR_ROW + r, group] = k & _M32
+            table[MULTIPLIER_ROW + r, group] = (k >> _S32) | _ONE
+            k = g if r == 0 else (k ^ (g >> _S23)) * GOLDEN
+        shift = mix64(g)
+        table[SHIFT_X_ROW, group] = shift & _M32
+        table[SHIFT_Y_ROW, group] = shift >> _S32
 
 
 @nb.njit(**JIT, inline="always")
-def permute_bits(x, k1, k2, mask, half):
-    """A bijection of the integers 0 .. mask (mask = 2^m - 1, half = ceil(m / 2)) keyed by k1, k2:
-    PERMUTATION_ROUNDS rounds of xor, odd multiply and xor-shift, each invertible modulo 2^m.
+def permute_bits(x, table, group, mask, half):
+    """A bijection of the integers 0 .. mask (mask = 2^m - 1 < 2^32, half = ceil(m / 2)) keyed by the
+    round keys of group ``group`` in ``table`` (:func:`pixel_table`): PERMUTATION_ROUNDS rounds of xor,
+    odd multiply and xor-shift, each invertible modulo 2^m. The scalar reference of
+    :func:`shuffle_indices`.
 
     Their low bits are close to linear in the input's, so few rounds leave two groups' permutations
     related: the correlation of two groups' coordinates over 64 samples was 1.62x (2 rounds), 1.15x (3)
     and 1.02x (5) that of independent permutations (tests/test_sampler.py)."""
-    k = k1
     for r in range(PERMUTATION_ROUNDS):
-        x ^= k & mask
-        x = (x * ((k >> _S32) | _ONE)) & mask
+        x = ((x ^ table[XOR_ROW + r, group]) * table[MULTIPLIER_ROW + r, group]) & mask
         x ^= x >> half
-        k = k2 if r == 0 else (k ^ (k2 >> _S23)) * GOLDEN
     return x
 
 
 @nb.njit(**JIT, inline="always")
-def shuffled_index(key, row):
-    """The sample index of ``key`` permuted with the keys of table row ``row``: a permutation of
-    0 .. count - 1 (:func:`permute_bits` of 0 .. mask, applied again until it lands below count)."""
-    k1, k2 = key.table[row, 0], key.table[row, 1]
-    mask, half = np.uint64(key.mask), np.uint64(key.half)
-    i = np.uint64(key.index)
+def shuffled_index(sampler, table, index, group):
+    """Sample ``index``'s place in group ``group``'s permutation of 0 .. count - 1: :func:`permute_bits`
+    of 0 .. mask, applied again until it lands below count. The scalar reference of
+    :func:`shuffle_indices`."""
+    mask, half = np.uint64(sampler.mask), np.uint64(sampler.half)
+    i = np.uint64(index)
     while True:
-        i = permute_bits(i, k1, k2, mask, half)
-        if i < np.uint64(key.count):
+        i = permute_bits(i, table, group, mask, half)
+        if i < np.uint64(sampler.count):
             return i
 
 
+@intrinsic
+def _permute_all_groups(typingctx, table, index, mask, half):
+    """:func:`permute_bits` of ``index`` for the GROUP_LANES columns of ``table`` at once, written to
+    row INDEX_ROW: a sequence of <VECTOR_LANES x i32> instructions per VECTOR_LANES columns (the low
+    32 bits of each product are all the 64-bit reference keeps, since mask < 2^32).
+
+    LLVM does not vectorise the same loop written in Python (it cannot tell the rows read from the
+    row written). With 512-bit vectors (one <16 x i32> sequence) the Cornell box took 1.43 - 1.54 s
+    against 1.25 s with two 256-bit ones, though it has half the instructions: 512-bit integer
+    multiplies most likely lower the core's clock for the rest of the render."""
+
+    def codegen(context, builder, sig, args):
+        ary = context.make_array(sig.args[0])(context, builder, args[0])
+        i32 = ir.IntType(32)
+        lanes = ir.VectorType(i32, VECTOR_LANES)
+        intp = context.get_value_type(types.intp)
+
+        def row(k, first):
+            slot = ir.Constant(intp, k * GROUP_LANES + first)
+            return builder.bitcast(builder.gep(ary.data, [slot]), lanes.as_pointer())
+
+        def splat(value, ty):
+            scalar = builder.trunc(context.cast(builder, value, ty, types.uint64), i32)
+            one = builder.insert_element(ir.Constant(lanes, ir.Undefined), scalar, ir.Constant(i32, 0))
+            return builder.shuffle_vector(
+                one, one, ir.Constant(ir.VectorType(i32, VECTOR_LANES), [0] * VECTOR_LANES)
+            )
+
+        start = splat(args[1], sig.args[1])
+        m = splat(args[2], sig.args[2])
+        h = splat(args[3], sig.args[3])
+        for first in range(0, GROUP_LANES, VECTOR_LANES):
+            x = start
+            for r in range(PERMUTATION_ROUNDS):
+                keyed = builder.xor(x, builder.load(row(XOR_ROW + r, first), align=4))
+                x = builder.and_(builder.mul(keyed, builder.load(row(MULTIPLIER_ROW + r, first), align=4)), m)
+                x = builder.xor(x, builder.lshr(x, h))
+            builder.store(x, row(INDEX_ROW, first), align=4)
+        return context.get_dummy_value()
+
+    if not (isinstance(table, types.Array) and table.dtype == types.uint32 and table.layout == "C"):
+        raise TypeError("_permute_all_groups needs a C-contiguous uint32 sampler table")
+    return types.none(table, index, mask, half), codegen
+
+
 @nb.njit(**JIT, inline="always")
-def _point(key, i):
-    if i < key.net.shape[0]:
-        return key.net[i, 0], key.net[i, 1]
+def shuffle_indices(sampler, table, index):
+    """Write sample ``index``'s place in every group's permutation of 0 .. count - 1 to ``table`` row
+    INDEX_ROW (:func:`shuffled_index` of each group): :func:`permute_bits` of 0 .. mask for all groups
+    at once, applied again to a group whose index lands at or above count (never when count is a power
+    of two)."""
+    mask, half = np.uint64(sampler.mask), np.uint64(sampler.half)
+    _permute_all_groups(table, index, mask, half)
+    count = np.uint64(sampler.count)
+    for group in range(GROUPS):
+        i = np.uint64(table[INDEX_ROW, group])
+        if i >= count:
+            while i >= count:
+                i = permute_bits(i, table, group, mask, half)
+            table[INDEX_ROW, group] = i
+
+
+@nb.njit(**JIT, inline="always")
+def _point(net, i):
+    if i < net.shape[0]:
+        return net[i, 0], net[i, 1]
     return net_point(i)
 
 
 @nb.njit(**JIT, inline="always")
-def stratified_2d(key, row):
-    """The 2-d group of table row ``row`` for the sample of ``key``: two floats in [0, 1)."""
-    x, y = _point(key, shuffled_index(key, row))
-    shift = key.table[row, 2]
-    return float(x ^ (shift & _M32)) * _INV_2_32, float(y ^ (shift >> _S32)) * _INV_2_32
+def stratified_2d(sampler, table, group):
+    """Group ``group``'s two floats in [0, 1) for the sample whose indices :func:`shuffle_indices` wrote
+    to ``table``."""
+    x, y = _point(sampler.net, np.uint64(table[INDEX_ROW, group]))
+    return float(x ^ table[SHIFT_X_ROW, group]) * _INV_2_32, float(y ^ table[SHIFT_Y_ROW, group]) * _INV_2_32
 
 
 @nb.njit(**JIT, inline="always")
-def stratified_1d(key, row):
-    """The 1-d group of table row ``row``: the first coordinate of :func:`stratified_2d`."""
-    x, _ = _point(key, shuffled_index(key, row))
-    return float(x ^ (key.table[row, 2] & _M32)) * _INV_2_32
+def stratified_1d(sampler, table, group):
+    """Group ``group``'s first coordinate (see :func:`stratified_2d`)."""
+    x, _ = _point(sampler.net, np.uint64(table[INDEX_ROW, group]))
+    return float(x ^ table[SHIFT_X_ROW, group]) * _INV_2_32
+
+
+@nb.njit(**JIT, inline="always")
+def _uniform_vertex(path, depth):
+    base = 2 + DIMS_PER_VERTEX * depth
+    return (
+        uniform(path, base),
+        uniform(path, base + 1),
+        uniform(path, base + 2),
+        uniform(path, base + 3),
+        uniform(path, base + 4),
+        uniform(path, base + 5),
+    )
+
+
+@nb.njit(**JIT, inline="always")
+def _stratified_vertex(sampler, table, depth):
+    group = 1 + GROUPS_PER_VERTEX * depth
+    pick = stratified_1d(sampler, table, group)
+    light_u, light_v = stratified_2d(sampler, table, group + 1)
+    brdf_u, brdf_v = stratified_2d(sampler, table, group + 2)
+    return pick, light_u, light_v, brdf_u, brdf_v, stratified_1d(sampler, table, group + 3)
 
 
 @nb.njit(**JIT, inline="always")
 def sample_key(sampler, table, pixel, index):
     """The :class:`SampleKey` of sample ``index`` of the pixel whose key is ``pixel`` (:func:`rng.pixel_key`);
-    sampler : :class:`SamplerData`; table : the pixel's :func:`pixel_table` (filled by the caller)."""
+    sampler : :class:`SamplerData`; table : the pixel's :func:`pixel_table` (filled by the caller; it
+    also receives the sample's permuted indices).
+
+    The numbers of all stratified vertices are drawn here, before the camera ray is traced, since
+    they do not depend on the path: one vector sequence permutes the sample index for every group."""
     path = sample_path_key(pixel, index)
-    return SampleKey(sampler.net, table, index, sampler.count, sampler.mask, sampler.half, path)
+    if table.shape[0] == 0:
+        first = (uniform(path, 0), uniform(path, 1)) + _uniform_vertex(path, 0) + _uniform_vertex(path, 1)
+    else:
+        shuffle_indices(sampler, table, index)
+        first = (
+            stratified_2d(sampler, table, 0)
+            + _stratified_vertex(sampler, table, 0)
+            + _stratified_vertex(sampler, table, 1)
+        )
+    return SampleKey(first, path)
 
 
 @nb.njit(**JIT, inline="always")
 def pixel_jitter(key):
     """The sample's position inside its pixel, (jx, jy) in [0, 1)^2."""
-    if key.table.shape[0] == 0:
-        return uniform(key.path, 0), uniform(key.path, 1)
-    return stratified_2d(key, 0)
+    return key.first[0], key.first[1]
 
 
 @nb.njit(**JIT, inline="always")
@@ -218,34 +336,23 @@ def vertex_samples(key, depth):
     """The six numbers of path vertex ``depth`` (0: the camera ray's hit), each in [0, 1): emitter pick,
     point on the emitter (2), BRDF sample (2), Russian roulette. Unstratified, they are dimensions
     2 + 6 depth + (0 .. 5) of :func:`rng.uniform`."""
-    if depth >= STRATIFIED_VERTICES or key.table.shape[0] == 0:
-        k = key.path
-        base = 2 + DIMS_PER_VERTEX * depth
-        return (
-            uniform(k, base),
-            uniform(k, base + 1),
-            uniform(k, base + 2),
-            uniform(k, base + 3),
-            uniform(k, base + 4),
-            uniform(k, base + 5),
-        )
-    row = 1 + GROUPS_PER_VERTEX * depth
-    pick = stratified_1d(key, row)
-    light_u, light_v = stratified_2d(key, row + 1)
-    brdf_u, brdf_v = stratified_2d(key, row + 2)
-    return pick, light_u, light_v, brdf_u, brdf_v, stratified_1d(key, row + 3)
+    if depth >= STRATIFIED_VERTICES:
+        return _uniform_vertex(key.path, depth)
+    f = key.first
+    base = 2 + DIMS_PER_VERTEX * depth
+    return f[base], f[base + 1], f[base + 2], f[base + 3], f[base + 4], f[base + 5]
 
 
 @nb.njit(cache=True)
-def group_samples(sampler, seed, pixel, row):
-    """(count, 2) float64: the 2-d group of table row ``row`` (0: the pixel jitter, 1 + 4 depth + (0: emitter
-    pick, 1: point on the emitter, 2: BRDF sample, 3: Russian roulette)) for every sample of ``pixel``
-    (for tests and plots; the 1-d groups are the first column)."""
-    table = np.empty((TABLE_ROWS, 3), np.uint64)
+def group_samples(sampler, seed, pixel, group):
+    """(count, 2) float64: 2-d group ``group`` (0: the pixel jitter, 1 + 4 depth + (0: emitter pick, 1:
+    point on the emitter, 2: BRDF sample, 3: Russian roulette)) for every sample of ``pixel`` (for tests
+    and plots; the 1-d groups are the first column)."""
+    table = np.empty((TABLE_ROWS, GROUP_LANES), np.uint32)
     key_of_pixel = pixel_key(seed, pixel)
     pixel_table(table, key_of_pixel)
     out = np.empty((sampler.count, 2))
     for s in range(sampler.count):
-        key = sample_key(sampler, table, key_of_pixel, s)
-        out[s, 0], out[s, 1] = stratified_2d(key, row)
+        shuffle_indices(sampler, table, s)
+        out[s, 0], out[s, 1] = stratified_2d(sampler, table, group)
     return out
