@@ -242,8 +242,10 @@ def area_light_sample(ks, stack, rec, p, ng, frame, wo_local, u):
     fr = brdf_eval(rec, ks.blob, wi_local, wo_local)
     if fr[0] == 0.0 and fr[1] == 0.0 and fr[2] == 0.0:
         return (0.0, 0.0, 0.0), pdf_light, 0.0
-    o = offset_origin(p, ng, wi)
-    qo = offset_origin(q, nl, (-wi[0], -wi[1], -wi[2]))
+    # the shadow ray from the unnormalised d (the offsets need only its side): it need not wait for
+    # the square root and division that give wi
+    o = offset_origin(p, ng, (dx, dy, dz))
+    qo = offset_origin(q, nl, (-dx, -dy, -dz))
     seg = (qo[0] - o[0], qo[1] - o[1], qo[2] - o[2])
     if not unoccluded(ks, stack, o, seg, 1.0):
         return (0.0, 0.0, 0.0), pdf_light, 0.0
