@@ -251,6 +251,8 @@ def shuffle_indices(sampler, table, index):
     of two)."""
     mask, half = np.uint64(sampler.mask), np.uint64(sampler.half)
     _permute_all_groups(table, index, mask, half)
+    if sampler.count == sampler.mask + 1:
+        return
     count = np.uint64(sampler.count)
     for group in range(GROUPS):
         i = np.uint64(table[INDEX_ROW, group])
