@@ -199,6 +199,15 @@ def render_pass(
     kernel(ks, cam, settings, sampler, s_begin, s_end, sums, done)
 
 
+def _written_zeros(shape: tuple[int, ...]) -> np.ndarray:
+    """A float64 array of zeros whose memory is already written. ``np.zeros`` leaves the pages to be
+    mapped at their first write; when that write came from the first pass's threads, the 256 x 256
+    Cornell box's first pass took 33 ms longer (four 1.5 MB sums; the Python fill takes 3.6 ms)."""
+    out = np.empty(shape)
+    out.fill(0.0)
+    return out
+
+
 def _progress_bar(enabled: bool, total: int):
     if not enabled:
         return None
@@ -249,7 +258,7 @@ def render_trace(
     spp = int(settings.spp)
     sampler = make_sampler(settings.sampler, spp)
     shape = (height, width, 3)
-    sums = Accumulators(np.zeros(shape), np.zeros(shape), np.zeros(shape), np.zeros(shape))
+    sums = Accumulators(*(_written_zeros(shape) for _ in Accumulators._fields))
     done = np.zeros(1, np.int64)
     bar = _progress_bar(progress, spp * width * height)
     interrupted = False
