@@ -205,7 +205,7 @@ def _permute_all_groups(typingctx, table, index, mask, half):
     32 bits of each product are all the 64-bit reference keeps, since mask < 2^32).
 
     LLVM does not vectorise the same loop written in Python (it cannot tell the rows read from the
-    row written). With 512-bit vectors (one <16 x i32> sequence) the Cornell box took 1.43 - 1.54 s
+    row written). With 512-bit vectors (one <16 x i32> sequence) the Cornell box took 1.37 - 1.54 s
     against 1.25 s with two 256-bit ones, though it has half the instructions: 512-bit integer
     multiplies most likely lower the core's clock for the rest of the render."""
 
