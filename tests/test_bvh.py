@@ -79,12 +79,11 @@ def test_bvh_closest_hits_agree_with_embree_on_the_bunny(bunny):
     t_e, f_e, _, _ = embree_intersect(positions, faces, o, d)
     assert 0.3 < (f_e >= 0).mean() < 0.95
     # Embree is single precision: rays grazing an edge may pick a neighbour; the distance agrees.
-    # A face and its duplicates (the same three vertices: 31 in the coarse bunny) are the same hit.
+    # A face and its duplicates (the same three vertices: 31 in the coarse bunny) are the same hit;
+    # a miss (-1) maps to the appended -1.
     _, same_vertices = np.unique(np.sort(faces, axis=1), axis=0, return_inverse=True)
-    same = np.where(f >= 0, same_vertices[np.maximum(f, 0)], -1) == np.where(
-        f_e >= 0, same_vertices[np.maximum(f_e, 0)], -1
-    )
-    assert same.mean() > 0.998
+    same_vertices = np.append(same_vertices, -1)
+    assert (same_vertices[f] == same_vertices[f_e]).mean() > 0.998
     both = (f >= 0) & (f_e >= 0)
     assert ((f >= 0) != (f_e >= 0)).mean() < 1e-3
     np.testing.assert_allclose(t[both], t_e[both], rtol=1e-4, atol=1e-6)

@@ -203,9 +203,7 @@ def _written_zeros(shape: tuple[int, ...]) -> np.ndarray:
     """A float64 array of zeros whose memory is already written. ``np.zeros`` leaves the pages to be
     mapped at their first write; when that write came from the first pass's threads, the 256 x 256
     Cornell box's first pass took 33 ms longer (four 1.5 MB sums; the Python fill takes 3.6 ms)."""
-    out = np.empty(shape)
-    out.fill(0.0)
-    return out
+    return np.full(shape, 0.0)
 
 
 def _progress_bar(enabled: bool, total: int):

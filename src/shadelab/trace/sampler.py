@@ -41,6 +41,7 @@ from numba.extending import intrinsic
 
 from ..brdf.jit import JIT
 from .rng import GOLDEN, hash_dim, mix64, pixel_key, sample_path_key, uniform
+from .simd import splat
 
 INDEPENDENT = "independent"
 STRATIFIED = "stratified"
@@ -219,16 +220,12 @@ def _permute_all_groups(typingctx, table, index, mask, half):
             slot = ir.Constant(intp, k * GROUP_LANES + first)
             return builder.bitcast(builder.gep(ary.data, [slot]), lanes.as_pointer())
 
-        def splat(value, ty):
-            scalar = builder.trunc(context.cast(builder, value, ty, types.uint64), i32)
-            one = builder.insert_element(ir.Constant(lanes, ir.Undefined), scalar, ir.Constant(i32, 0))
-            return builder.shuffle_vector(
-                one, one, ir.Constant(ir.VectorType(i32, VECTOR_LANES), [0] * VECTOR_LANES)
+        def lanes_of(k):
+            return splat(
+                builder, builder.trunc(context.cast(builder, args[k], sig.args[k], types.uint64), i32), lanes
             )
 
-        start = splat(args[1], sig.args[1])
-        m = splat(args[2], sig.args[2])
-        h = splat(args[3], sig.args[3])
+        start, m, h = lanes_of(1), lanes_of(2), lanes_of(3)
         for first in range(0, GROUP_LANES, VECTOR_LANES):
             x = start
             for r in range(PERMUTATION_ROUNDS):
@@ -256,10 +253,9 @@ def shuffle_indices(sampler, table, index):
     count = np.uint64(sampler.count)
     for group in range(GROUPS):
         i = np.uint64(table[INDEX_ROW, group])
-        if i >= count:
-            while i >= count:
-                i = permute_bits(i, table, group, mask, half)
-            table[INDEX_ROW, group] = i
+        while i >= count:
+            i = permute_bits(i, table, group, mask, half)
+        table[INDEX_ROW, group] = i
 
 
 @nb.njit(**JIT, inline="always")

@@ -31,11 +31,11 @@ MATH_FLAGS = tuple(sorted(FASTMATH))  # the kernels' fast-math flags, on the ins
 F64XN = ir.VectorType(ir.DoubleType(), LANES)
 
 
-def _splat(builder, x):
-    """The float64 x in all LANES lanes of a vector."""
+def splat(builder, x, vector=F64XN):
+    """The scalar x in every lane of a vector of type ``vector`` (default: LANES float64)."""
     i32 = ir.IntType(32)
-    one = builder.insert_element(ir.Constant(F64XN, ir.Undefined), x, ir.Constant(i32, 0))
-    return builder.shuffle_vector(one, one, ir.Constant(ir.VectorType(i32, LANES), [0] * LANES))
+    one = builder.insert_element(ir.Constant(vector, ir.Undefined), x, ir.Constant(i32, 0))
+    return builder.shuffle_vector(one, one, ir.Constant(ir.VectorType(i32, vector.count), [0] * vector.count))
 
 
 @intrinsic
@@ -73,13 +73,13 @@ def box_entries(typingctx, nodes, nx, ny, nz, fx, fy, fz, oix, oiy, oiz, ix, iy,
             ptr = builder.bitcast(builder.gep(ary.data, [slot]), f32xn_ptr)
             planes = builder.fpext(builder.load(ptr, align=4), F64XN)
             return builder.call(
-                fma, [planes, _splat(builder, inv[axis]), _splat(builder, builder.fneg(oi[axis]))]
+                fma, [planes, splat(builder, inv[axis]), splat(builder, builder.fneg(oi[axis]))]
             )
 
         near = [plane_distances(slots[a], a) for a in range(3)]
         far = [plane_distances(slots[3 + a], a) for a in range(3)]
         t_near = vmax([vmax(near[:2]), vmax([near[2], ir.Constant(F64XN, [0.0] * LANES)])])
-        t_far = vmin([vmin(far[:2]), vmin([far[2], _splat(builder, t_max)])])
+        t_far = vmin([vmin(far[:2]), vmin([far[2], splat(builder, t_max)])])
         entry = builder.select(
             builder.fcmp_ordered("<=", t_near, t_far), t_near, ir.Constant(F64XN, [float("inf")] * LANES)
         )
@@ -122,8 +122,8 @@ def _triangle_lanes(context, builder, sig, args):
         return builder.fcmp_ordered(op, a, b, flags=MATH_FLAGS)
 
     v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z, nx, ny, nz = (load(k) for k in range(TRIANGLE_COMPONENTS))
-    ox, oy, oz = (_splat(builder, x) for x in o)
-    dx, dy, dz = (_splat(builder, x) for x in d)
+    ox, oy, oz = (splat(builder, x) for x in o)
+    dx, dy, dz = (splat(builder, x) for x in d)
     zero = ir.Constant(F64XN, [0.0] * LANES)
     cx, cy, cz = sub(v0x, ox), sub(v0y, oy), sub(v0z, oz)
     rx = sub(mul(dy, cz), mul(dz, cy))
@@ -141,7 +141,7 @@ def _triangle_lanes(context, builder, sig, args):
     inside = builder.and_(inside, less("<=", add(u, v), det))
     inside = builder.and_(inside, less(">", det, zero))
     inside = builder.and_(inside, less(">", t, zero))
-    inside = builder.and_(inside, less("<", t, mul(_splat(builder, t_max), det)))
+    inside = builder.and_(inside, less("<", t, mul(splat(builder, t_max), det)))
     return inside, t, u, v, det
 
 
@@ -186,7 +186,7 @@ def nearest_triangle_hit(typingctx, groups, base, ox, oy, oz, dx, dy, dz, t_max)
                 other = builder.shuffle_vector(nearest, nearest, ir.Constant(ir.VectorType(i32, LANES), mask))
                 nearest = builder.select(builder.fcmp_ordered("<", other, nearest), other, nearest)
             best = builder.extract_element(nearest, ir.Constant(i32, 0))
-            equal = builder.fcmp_ordered("==", hit_t, _splat(builder, best))
+            equal = builder.fcmp_ordered("==", hit_t, splat(builder, best))
             first = builder.zext(builder.bitcast(equal, ir.IntType(LANES)), i32)
             cttz = cgutils.get_or_insert_function(
                 builder.module, ir.FunctionType(i32, [i32, ir.IntType(1)]), "llvm.cttz.i32"
