@@ -168,3 +168,23 @@ def test_render_aux_writes_the_auxiliary_buffers(tmp_path):
     covered = face_id >= 0
     # the unit sphere seen from 4 m: depths between 3 and 4 where covered, 0 (was inf) elsewhere
     assert np.all((depth[covered] > 2.9) & (depth[covered] < 4.0)) and np.all(depth[~covered] == 0)
+
+
+def test_traced_render_writes_variance_albedo_and_normal_only_with_aux(tmp_path):
+    """--aux with the path tracer: the variance, albedo and normal layers, read back; none without it."""
+    import OpenEXR
+
+    from shadelab.cli import main
+
+    scene = Path(__file__).parent.parent / "examples" / "scenes" / "cornell-box" / "scene.toml"
+    size = ["--width", "16", "--height", "16", "--spp", "4", "--integrator", "path"]
+    assert main(["render", str(scene), "-o", str(tmp_path / "plain.png"), *size]) == 0
+    assert not (tmp_path / "plain.aux.exr").exists()
+    assert main(["render", str(scene), "-o", str(tmp_path / "box.png"), *size, "--aux"]) == 0
+    with OpenEXR.File(str(tmp_path / "box.aux.exr")) as f:
+        channels = f.channels()
+        variance = np.asarray(channels["variance"].pixels)
+        albedo = np.asarray(channels["albedo"].pixels)
+    assert variance.shape == albedo.shape == (16, 16, 3)
+    assert variance.min() >= 0.0 and variance.max() > 0.0
+    assert 0.0 < albedo.min() and albedo.max() < 1.0

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from shadelab.api import with_overrides
+from shadelab.api import render_outputs, with_overrides
 from shadelab.brdf import from_spec
 from shadelab.errors import ShadelabError
 from shadelab.scene import load_scene
@@ -62,7 +62,7 @@ def cornell(resolution=32, spp=16, **render_kw):
 @pytest.mark.parametrize("max_depth", [1, 2, 3, 6, -1])
 def test_emitting_furnace_converges_to_geometric_series(max_depth):
     rho, le = 0.5, 1.0
-    result = render_trace(inside_sphere(rho, le, max_depth, spp=16))
+    result = render_trace(inside_sphere(rho, le, max_depth, spp=16), aux=True)
     if max_depth > 0:
         expected = le * (1 - rho**max_depth) / (1 - rho)
     else:
@@ -77,7 +77,7 @@ def test_emitting_furnace_converges_to_geometric_series(max_depth):
 def test_point_light_at_the_centre_of_a_sphere_gives_radiance_one():
     # E = I / r^2 = pi on the wall, L = rho / pi (E + pi L) => L = rho / (1 - rho) = 1 for rho = 1/2
     light = Light("point", np.full(3, math.pi), position=np.zeros(3))
-    result = render_trace(inside_sphere(0.5, 0.0, -1, spp=32, lights=[light], subdivisions=4))
+    result = render_trace(inside_sphere(0.5, 0.0, -1, spp=32, lights=[light], subdivisions=4), aux=True)
     sigma = standard_error_of_mean(result)
     assert abs(result.image.mean() - 1.0) < 5 * sigma + 0.01  # 0.01: the polygonal sphere is not round
 
@@ -92,7 +92,7 @@ def test_back_faces_are_black_unless_two_sided():
     two_sided = dataclasses.replace(
         outward, materials=(dataclasses.replace(scene.materials[0], two_sided=True),)
     )
-    result = render_trace(two_sided)
+    result = render_trace(two_sided, aux=True)
     assert abs(result.image.mean() - 1.75) < 5 * standard_error_of_mean(result)
 
 
@@ -110,7 +110,7 @@ def test_cornell_box_is_unbiased_and_noise_falls_as_one_over_sqrt_spp(cornell_re
     transport = ref.max(axis=-1) < 1.0
     rmse = {}
     for spp in (4, 64):  # independent samples: the Monte Carlo rate (stratified ones converge faster)
-        result = render_trace(cornell(spp=spp, seed=11, sampler="independent"))
+        result = render_trace(cornell(spp=spp, seed=11, sampler="independent"), aux=True)
         sigma = standard_error_of_mean(result)
         assert abs(result.image.mean() - ref.mean()) < 5 * sigma
         rmse[spp] = float(np.sqrt(np.mean(((result.image - ref) ** 2)[transport])))
@@ -124,7 +124,7 @@ def test_stratified_sampler_is_unbiased_and_less_noisy_than_independent(cornell_
     transport = ref.max(axis=-1) < 1.0
     rmse = {}
     for sampler in ("independent", "stratified"):
-        result = render_trace(cornell(spp=64, seed=11, sampler=sampler))
+        result = render_trace(cornell(spp=64, seed=11, sampler=sampler), aux=True)
         # the per-pixel sample variance overstates a stratified mean's error: a conservative bound
         assert abs(result.image.mean() - ref.mean()) < 5 * standard_error_of_mean(result)
         assert np.abs(block_z_scores(result, ref, 2)).max() < 5
@@ -165,7 +165,7 @@ def block_z_scores(result, ref, blocks):
 @pytest.mark.parametrize("strategy", ["light", "brdf", "mis"])
 def test_light_brdf_and_mis_sampling_converge_to_the_same_image(strategy, cornell_reference):
     ref = cornell_reference.astype(np.float64)
-    result = render_trace(cornell(spp=128, seed=5), strategy=strategy)
+    result = render_trace(cornell(spp=128, seed=5), strategy=strategy, aux=True)
     assert abs(result.image.mean() - ref.mean()) < 5 * standard_error_of_mean(result)
     assert np.abs(block_z_scores(result, ref, 2)).max() < 5  # image quadrants
     if strategy != "brdf":
@@ -177,7 +177,7 @@ def test_mis_is_as_good_as_the_better_strategy():
     # on diffuse walls light sampling is nearly optimal and MIS must not lose to it; BRDF sampling
     # alone rarely finds the small light
     noise = {
-        s: float(render_trace(cornell(spp=8, seed=2), strategy=s).variance.mean())
+        s: float(render_trace(cornell(spp=8, seed=2), strategy=s, aux=True).variance.mean())
         for s in ("light", "brdf", "mis")
     }
     assert noise["mis"] < 1.05 * noise["light"]
@@ -189,15 +189,31 @@ def test_same_seed_gives_identical_bits_with_one_and_two_threads():
     before = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
-        one = render_trace(scene)
+        one = render_trace(scene, aux=True)
         numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
-        two = render_trace(scene)
+        two = render_trace(scene, aux=True)
     finally:
         numba.set_num_threads(before)
     np.testing.assert_array_equal(one.image, two.image)
     np.testing.assert_array_equal(one.variance, two.variance)
     other_seed = render_trace(dataclasses.replace(scene, render=dataclasses.replace(scene.render, seed=8)))
     assert not np.array_equal(one.image, other_seed.image)
+
+
+def test_auxiliary_buffers_only_on_request_and_the_image_is_the_same_either_way():
+    scene = cornell(resolution=16, spp=4, seed=3)
+    plain = render_trace(scene)
+    assert plain.variance is None and plain.albedo is None and plain.normal is None
+    full = render_trace(scene, aux=True)
+    np.testing.assert_array_equal(plain.image, full.image)
+    assert full.variance.shape == full.albedo.shape == full.normal.shape == (16, 16, 3)
+    # every pixel sees a diffuse wall, box or the light: albedos are reflectances; a pixel inside one
+    # face has its unit normal, one across an edge the mean of two or more (shorter)
+    assert 0.0 < full.albedo.min() and full.albedo.max() < 1.0
+    length = np.linalg.norm(full.normal, axis=-1)
+    assert length.max() < 1.0 + 1e-6 and np.mean(np.abs(length - 1.0) < 1e-6) > 0.4
+    assert render_outputs(scene, aux=True).albedo is not None
+    assert render_outputs(scene).albedo is None
 
 
 def test_keyboard_interrupt_returns_the_samples_so_far(monkeypatch):
@@ -340,7 +356,7 @@ def test_white_rough_conductor_furnace_loses_no_energy_with_multiscatter(multisc
     scene = inside_sphere(0.5, le, depth, spp=16)
     brdf = from_spec({**WHITE_GGX, "multiscatter": multiscatter})
     scene = dataclasses.replace(scene, materials=(dataclasses.replace(scene.materials[0], brdf=brdf),))
-    result = render_trace(scene)
+    result = render_trace(scene, aux=True)
     sigma = standard_error_of_mean(result)
     if multiscatter:
         assert abs(result.image.mean() - depth * le) < 5 * sigma + 0.01 * depth * le
@@ -351,7 +367,7 @@ def test_white_rough_conductor_furnace_loses_no_energy_with_multiscatter(multisc
 def test_cornell_box_matches_mitsuba():
     # Mitsuba 3.9 (llvm_ad_rgb, path, max_depth 8, box filter, 8192 spp) rendered mi.cornell_box() at 32 x 32
     mitsuba = np.load(HERE / "data" / "trace" / "cornell-32x32-mitsuba-8192spp.npy").astype(np.float64)
-    result = render_trace(cornell(spp=128, seed=21))
+    result = render_trace(cornell(spp=128, seed=21), aux=True)
     assert (
         abs(result.image.mean() - mitsuba.mean()) < 5 * standard_error_of_mean(result) + 1e-3 * mitsuba.mean()
     )

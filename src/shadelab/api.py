@@ -57,8 +57,9 @@ def with_overrides(scene: Scene, **overrides) -> Scene:
     return dataclasses.replace(scene, render=settings, camera=camera, materials=materials)
 
 
-def render_outputs(scene: Scene, progress: bool = False, **overrides):
-    """Render and return the integrator's full result object (image plus auxiliary buffers)."""
+def render_outputs(scene: Scene, progress: bool = False, aux: bool = False, **overrides):
+    """Render and return the integrator's full result object: the image, and its auxiliary buffers
+    (the rasterizer's always; the tracers' variance, albedo and normal when ``aux``)."""
     scene = with_overrides(scene, **overrides)
     if scene.render.integrator == "raster":
         from .raster import render_raster
@@ -66,7 +67,7 @@ def render_outputs(scene: Scene, progress: bool = False, **overrides):
         return render_raster(scene, progress=progress)
     from .trace import render_trace
 
-    return render_trace(scene, progress=progress)
+    return render_trace(scene, progress=progress, aux=aux)
 
 
 def render(scene: Scene, **overrides) -> np.ndarray:

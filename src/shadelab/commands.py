@@ -156,7 +156,7 @@ def run_render(args) -> int:
         flush=True,
     )
     start = time.perf_counter()
-    result = render_outputs(scene, progress=True, **overrides)
+    result = render_outputs(scene, progress=True, aux=bool(args.aux), **overrides)
     seconds = time.perf_counter() - start
     save_image(args.output, result.image, tonemap=settings.tonemap)
     if getattr(result, "interrupted", False):

@@ -1,11 +1,11 @@
 """The two integrators as njit functions of one camera path: Whitted ray tracing and path tracing.
 
 Both return the radiance (W/(sr m^2), linear RGB) carried back along one camera ray, plus the
-first-hit albedo and shading normal (auxiliary buffers for denoisers). Random numbers come from
-:mod:`shadelab.trace.sampler` (``key``, a SampleKey): the camera jitters the pixel with two, then each
-path vertex ``depth`` takes six from :func:`~shadelab.trace.sampler.vertex_samples` (emitter pick,
-point on the emitter, BRDF sample, Russian roulette), stratified over the pixel's samples at the
-first vertices.
+first-hit albedo and shading normal (auxiliary buffers for denoisers; zeros unless ``aux``). Random
+numbers come from :mod:`shadelab.trace.sampler` (``key``, a SampleKey): the camera jitters the pixel
+with two, then each path vertex ``depth`` takes six from
+:func:`~shadelab.trace.sampler.vertex_samples` (emitter pick, point on the emitter, BRDF sample,
+Russian roulette), stratified over the pixel's samples at the first vertices.
 
 Depth is counted as Mitsuba counts it: ``max_depth`` = 1 shows only emitters seen directly,
 2 adds direct light, and so on; ``max_depth <= 0`` means no limit (Russian roulette ends paths).
@@ -80,10 +80,11 @@ def next_segment(ks, rec, p, ng, frame, wo_local, u1, u2):
 
 
 @nb.njit(**JIT, inline="always")
-def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
+def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy, aux):
     """Unidirectional path tracing with next-event estimation and MIS (see module docstring).
 
-    Returns (L rgb, albedo rgb, normal xyz) for the camera ray o + t d (d unit, world space).
+    Returns (L rgb, albedo rgb, normal xyz) for the camera ray o + t d (d unit, world space); albedo
+    and normal are zeros unless ``aux`` (the albedo's brdf_ambient costs a few percent of a render).
     """
     lr, lg, lb = 0.0, 0.0, 0.0
     tr, tg, tb = 1.0, 1.0, 1.0
@@ -107,7 +108,7 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
         frame = shading_frame(ns)
         tf, bf, nf = frame
         wo_local = to_local(tf, bf, nf, wo)
-        if depth == 0:
+        if depth == 0 and aux:
             nrm = ns
             if reflects:
                 al = brdf_ambient(rec, ks.blob, abs(wo_local[2]))
@@ -167,10 +168,11 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy):
 
 
 @nb.njit(**JIT, inline="always")
-def whitted_radiance(ks, stack, scratch, key, o, d, max_depth):
+def whitted_radiance(ks, stack, scratch, key, o, d, max_depth, aux):
     """Whitted ray tracing: follow delta bounces (mirror, glass: one Fresnel-weighted branch per
     sample), and at the first non-delta surface add its direct light from point, spot and directional
-    lights and one emitter sample (shadow rays), plus ka La. Returns (L, albedo, normal)."""
+    lights and one emitter sample (shadow rays), plus ka La. Returns (L, albedo, normal); albedo and
+    normal are zeros unless ``aux``."""
     lr, lg, lb = 0.0, 0.0, 0.0
     tr, tg, tb = 1.0, 1.0, 1.0
     al = (0.0, 0.0, 0.0)
@@ -189,7 +191,7 @@ def whitted_radiance(ks, stack, scratch, key, o, d, max_depth):
         frame = shading_frame(ns)
         tf, bf, nf = frame
         wo_local = to_local(tf, bf, nf, wo)
-        if depth == 0:
+        if depth == 0 and aux:
             nrm = ns
             if reflects:
                 al = brdf_ambient(rec, ks.blob, abs(wo_local[2]))

@@ -42,9 +42,10 @@ class TraceResult:
     image : (H, W, 3) float32 linear radiance W/(sr m^2), the mean of ``spp`` samples per pixel
     spp : samples per pixel actually taken (fewer than requested after Ctrl-C)
     variance : (H, W, 3) float32 variance of the pixel mean (sample variance / spp; with the stratified
-        sampler an upper bound of it), or None (spp < 2)
-    albedo : (H, W, 3) float32 mean first-hit reflectance (brdf_ambient), or None
-    normal : (H, W, 3) float32 mean first-hit world shading normal (not renormalised), or None
+        sampler an upper bound of it), or None (not requested, or spp < 2)
+    albedo : (H, W, 3) float32 mean first-hit reflectance (brdf_ambient), or None (not requested)
+    normal : (H, W, 3) float32 mean first-hit world shading normal (not renormalised), or None (not
+        requested)
     interrupted : True when Ctrl-C stopped the render early
     seconds : wall-clock time of the passes (compilation included on a first run)
     """
@@ -60,7 +61,8 @@ class TraceResult:
 
 class PassSettings(NamedTuple):
     """What every pass of a render shares: image size (pixels), integrator (WHITTED or PATH), max_depth,
-    rr_depth, strategy (see STRATEGIES), seed (48 bits) and the traversal stack's size."""
+    rr_depth, strategy (see STRATEGIES), seed (48 bits), the traversal stack's size and whether the
+    auxiliary sums (squared radiance, albedo, normal) are kept."""
 
     width: int
     height: int
@@ -70,11 +72,13 @@ class PassSettings(NamedTuple):
     strategy: int
     seed: int
     stack_size: int
+    aux: bool
 
 
 class Accumulators(NamedTuple):
     """Per-pixel sums over the samples so far, each (H, W, 3) float64: radiance, its square, first-hit
-    albedo and first-hit shading normal."""
+    albedo and first-hit shading normal; the last three (0, 0, 3) when the render keeps no auxiliary
+    sums."""
 
     radiance: np.ndarray
     radiance2: np.ndarray
@@ -103,16 +107,18 @@ def camera_sample(cam, settings, sampler, table, pixel, x, y, s):
 
 
 @nb.njit(**JIT, inline="always")
-def accumulate(sums, x, y, c, a, n):
-    """Add one sample's radiance c, albedo a and normal n to pixel (x, y) of ``sums``."""
+def accumulate(sums, x, y, c, a, n, aux):
+    """Add one sample's radiance c to pixel (x, y) of ``sums``, and when ``aux`` its square, albedo a
+    and normal n."""
     for j in range(3):
         v = c[j]
         if not (v >= 0.0 and v < 1e30):  # NaN / inf / negative samples are dropped
             v = 0.0
         sums.radiance[y, x, j] += v
-        sums.radiance2[y, x, j] += v * v
-        sums.albedo[y, x, j] += a[j]
-        sums.normal[y, x, j] += n[j]
+        if aux:
+            sums.radiance2[y, x, j] += v * v
+            sums.albedo[y, x, j] += a[j]
+            sums.normal[y, x, j] += n[j]
 
 
 @nb.njit(**UNCOUNTED_SERIAL_PARALLEL_JIT)
@@ -138,9 +144,18 @@ def path_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch
         for s in range(s_begin, s_end):
             key, o, d = camera_sample(cam, settings, sampler, table, pixel, x, y, s)
             c, a, n = path_radiance(
-                ks, stack, scratch, key, o, d, settings.max_depth, settings.rr_depth, settings.strategy
+                ks,
+                stack,
+                scratch,
+                key,
+                o,
+                d,
+                settings.max_depth,
+                settings.rr_depth,
+                settings.strategy,
+                settings.aux,
             )
-            accumulate(sums, x, y, c, a, n)
+            accumulate(sums, x, y, c, a, n, settings.aux)
 
 
 @nb.njit(**UNCOUNTED_SERIAL_PARALLEL_JIT)
@@ -151,8 +166,8 @@ def whitted_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scra
         pixel_table(table, pixel)
         for s in range(s_begin, s_end):
             key, o, d = camera_sample(cam, settings, sampler, table, pixel, x, y, s)
-            c, a, n = whitted_radiance(ks, stack, scratch, key, o, d, settings.max_depth)
-            accumulate(sums, x, y, c, a, n)
+            c, a, n = whitted_radiance(ks, stack, scratch, key, o, d, settings.max_depth, settings.aux)
+            accumulate(sums, x, y, c, a, n, settings.aux)
 
 
 @nb.njit(**JIT, inline="always")
@@ -215,9 +230,17 @@ def _progress_bar(enabled: bool, total: int):
 
 
 def render_trace(
-    scene: Scene, progress: bool = False, strategy: str = "mis", prepared: TraceScene | None = None
+    scene: Scene,
+    progress: bool = False,
+    strategy: str = "mis",
+    prepared: TraceScene | None = None,
+    aux: bool = False,
 ) -> TraceResult:
     """Render ``scene`` with its ``[render]`` integrator ("whitted" or "path").
+
+    aux : also return the per-pixel variance and the first-hit albedo and normal (TraceResult's
+        ``variance``, ``albedo``, ``normal``; None otherwise). Keeping them costs 2 - 3 % of a
+        render (the albedo's BRDF evaluation and three more sums per sample).
 
     strategy : "mis" (default), "light" or "brdf": how the path tracer reaches area emitters (an
         internal switch for testing that all three converge to the same image).
@@ -252,11 +275,13 @@ def render_trace(
         STRATEGIES[strategy],
         int(settings.seed) & 0xFFFFFFFFFFFF,
         ts.bvh.stack_size,
+        bool(aux),
     )
     spp = int(settings.spp)
     sampler = make_sampler(settings.sampler, spp)
     shape = (height, width, 3)
-    sums = Accumulators(*(_written_zeros(shape) for _ in Accumulators._fields))
+    aux_shape = shape if aux else (0, 0, 3)
+    sums = Accumulators(_written_zeros(shape), *(_written_zeros(aux_shape) for _ in Accumulators._fields[1:]))
     done = np.zeros(1, np.int64)
     bar = _progress_bar(progress, spp * width * height)
     interrupted = False
@@ -286,15 +311,15 @@ def render_trace(
         return TraceResult(zeros, 0, None, None, None, interrupted, time.perf_counter() - started)
     mean = sums.radiance / n
     variance = None
-    if n >= 2:
+    if aux and n >= 2:
         spread = np.maximum(sums.radiance2 / n - mean * mean, 0.0)
         variance = (spread * (n / (n - 1)) / n).astype(np.float32)
     return TraceResult(
         image=mean.astype(np.float32),
         spp=n,
         variance=variance,
-        albedo=(sums.albedo / n).astype(np.float32),
-        normal=(sums.normal / n).astype(np.float32),
+        albedo=(sums.albedo / n).astype(np.float32) if aux else None,
+        normal=(sums.normal / n).astype(np.float32) if aux else None,
         interrupted=interrupted,
         seconds=time.perf_counter() - started,
     )
