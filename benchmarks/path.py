@@ -3,6 +3,7 @@
     python benchmarks/path.py                 # 256 x 256, 64 spp, max_depth 8
     python benchmarks/path.py --ref-spp 4096  # spp of the cached high-sample reference (first run)
     python benchmarks/path.py --make-test-reference   # writes tests/data/trace/cornell-32x32-8192spp.npy
+    python benchmarks/path.py --depths        # only the time per max_depth 1, 2, 3, 4, 5, 8, both renderers
 
 Prints the render time after a first (compiling) run, samples per second, the RMSE against a
 high-sample reference image (cached under benchmarks/.cache/; rendered by Mitsuba's LLVM variant when
@@ -196,6 +197,53 @@ def make_test_reference() -> None:
     print(f"wrote {target} ({seconds:.1f} s)")
 
 
+def depth_breakdown(mi, args, depths=(1, 2, 3, 4, 5, 8), rounds: int = 6) -> None:
+    """Where the time goes along a path: the render time at several max_depth (independent samplers,
+    shadelab and Mitsuba LLVM alternating, minima of ``rounds``) and what each depth adds. max_depth 1 is
+    the camera rays and the emitters they see; each further depth adds a light sample, a BRDF sample
+    and the next segment's closest hit, for the paths still alive."""
+    from shadelab.trace.prepare import prepare_scene
+
+    ours, theirs = {}, {}
+    for depth in depths:
+        scene = cornell_scene(args.resolution, args.spp, depth)
+        scene = dataclasses.replace(scene, render=dataclasses.replace(scene.render, sampler="independent"))
+        ours[depth] = (scene, prepare_scene(scene))
+        if mi is not None:
+            mi.set_variant("llvm_ad_rgb")
+            theirs[depth] = mi.load_dict(mitsuba_cornell(mi, args.resolution, args.spp, depth))
+            np.array(mi.render(theirs[depth], spp=args.spp))
+    best = {}
+    for r in range(rounds):
+        for depth in depths:
+            scene, prepared = ours[depth]
+            t = timed_render(scene, 1, prepared=prepared)[1]
+            best[("shadelab", depth)] = min(best.get(("shadelab", depth), np.inf), t)
+            if depth in theirs:
+                t0 = time.perf_counter()
+                np.array(mi.render(theirs[depth], spp=args.spp, seed=r))
+                t = time.perf_counter() - t0
+                best[("mitsuba", depth)] = min(best.get(("mitsuba", depth), np.inf), t)
+    print(
+        f"time by max_depth ({args.resolution}x{args.resolution}, {args.spp} spp, independent samplers, "
+        f"minima of {rounds} alternating rounds; in brackets what the depth adds):"
+    )
+    previous = {}
+    for depth in depths:
+        cells = []
+        for who in ("shadelab", "mitsuba"):
+            if (who, depth) not in best:
+                continue
+            t = best[(who, depth)]
+            added = f" ({t - previous[who]:+.3f})" if who in previous else ""
+            cells.append(f"{who} {t:.3f} s{added}")
+            previous[who] = t
+        ratio = ""
+        if ("mitsuba", depth) in best:
+            ratio = f"  ratio {best[('shadelab', depth)] / best[('mitsuba', depth)]:.2f}"
+        print(f"  max_depth {depth}: " + ",  ".join(cells) + ratio)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--resolution", type=int, default=256)
@@ -206,9 +254,14 @@ def main(argv=None) -> int:
     parser.add_argument("--no-mitsuba", action="store_true")
     parser.add_argument("--no-scale", action="store_true", help="skip the 1.3M-triangle icosphere")
     parser.add_argument("--make-test-reference", action="store_true")
+    parser.add_argument("--depths", action="store_true", help="only the time by max_depth, both renderers")
     args = parser.parse_args(argv)
     if args.make_test_reference:
         make_test_reference()
+        return 0
+    if args.depths:
+        timed_render(cornell_scene(8, 1, args.max_depth))
+        depth_breakdown(None if args.no_mitsuba else mitsuba_module(), args)
         return 0
 
     import numba
