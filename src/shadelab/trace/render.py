@@ -238,13 +238,12 @@ def render_trace(
 ) -> TraceResult:
     """Render ``scene`` with its ``[render]`` integrator ("whitted" or "path").
 
-    aux : also return the per-pixel variance and the first-hit albedo and normal (TraceResult's
-        ``variance``, ``albedo``, ``normal``; None otherwise). Keeping them costs 2 - 3 % of a
-        render (the albedo's BRDF evaluation and three more sums per sample).
-
     strategy : "mis" (default), "light" or "brdf": how the path tracer reaches area emitters (an
         internal switch for testing that all three converge to the same image).
     prepared : ``prepare_scene(scene)`` when the caller already has it (skips the BVH build).
+    aux : also return the per-pixel variance and the first-hit albedo and normal (TraceResult's
+        ``variance``, ``albedo``, ``normal``; None otherwise). Keeping them costs about 1.5 % of the
+        Cornell box render (the albedo's BRDF evaluation and three more sums per sample).
     Returns a :class:`TraceResult`; on Ctrl-C, the image of the samples finished so far.
     """
     settings = scene.render
