@@ -205,6 +205,9 @@ def depth_breakdown(mi, args, depths=(1, 2, 3, 4, 5, 8), rounds: int = 6) -> Non
     from shadelab.trace.prepare import prepare_scene
 
     ours, theirs = {}, {}
+    if mi is not None and "llvm_ad_rgb" not in mi.variants():
+        print("mitsuba: no llvm_ad_rgb variant; shadelab alone")
+        mi = None
     for depth in depths:
         scene = cornell_scene(args.resolution, args.spp, depth)
         scene = dataclasses.replace(scene, render=dataclasses.replace(scene.render, sampler="independent"))
