@@ -234,6 +234,17 @@ def test_keyboard_interrupt_returns_the_samples_so_far(monkeypatch):
     assert result.image.shape == (8, 8, 3) and result.image.mean() > 0
 
 
+def test_pass_sizes_fill_half_a_second_and_leave_no_small_last_pass():
+    from shadelab.trace.render import MAX_PASS_SPP, next_pass_size
+
+    assert next_pass_size(1, 0.02, 63) == 25  # 0.5 s at 20 ms per sample
+    assert next_pass_size(25, 0.5, 36) == 36  # 25 more would leave 11 < 25 / 2: take all
+    assert next_pass_size(25, 0.5, 38) == 25  # leaves 13 for a last pass
+    assert next_pass_size(1, 1e-9, 10_000) == MAX_PASS_SPP
+    assert next_pass_size(1, 5.0, 100) == 1  # slow scenes: one sample per pass
+    assert next_pass_size(4, 0.1, 3) == 3  # never past the end
+
+
 def plane(name, corners, material):
     """A quad from 4 corners (counter-clockwise seen from the front) with flat normals."""
     p = np.asarray(corners, float)

@@ -221,6 +221,25 @@ def _written_zeros(shape: tuple[int, ...]) -> np.ndarray:
     return np.full(shape, 0.0)
 
 
+PASS_SECONDS = 0.5  # the progress bar's and Ctrl-C's granularity
+MAX_PASS_SPP = 64
+
+
+def next_pass_size(samples: int, seconds: float, remaining: int) -> int:
+    """Samples per pixel of the next pass (the pass sizes do not change the image): about PASS_SECONDS
+    at the speed of the last pass (``samples`` per pixel in ``seconds``), at most MAX_PASS_SPP, and all
+    ``remaining`` ones when a last pass would get less than half as many.
+
+    Each pass derives every pixel's sampler table anew and waits for its slowest thread, so fewer
+    passes are faster: the Cornell box at 64 spp took 1.156 s in seven passes that doubled from one
+    sample (1, 2, ..., 32, 1), 1.119 s in one pass (minima of six; stratified sampler). The first pass
+    is one sample; the next ones follow from its speed (1, 26, 37 for that render)."""
+    size = int(min(max(1.0, samples * PASS_SECONDS / max(seconds, 1e-6)), MAX_PASS_SPP))
+    if remaining - size < size // 2:
+        size = remaining
+    return max(1, min(size, remaining))
+
+
 def _progress_bar(enabled: bool, total: int):
     if not enabled:
         return None
@@ -295,9 +314,7 @@ def render_trace(
                 render_pass(ks, cam, pass_settings, sampler, s_begin, s_end, sums, done)
             if bar is not None:
                 bar.update((s_end - s_begin) * width * height)
-            elapsed = time.perf_counter() - t0
-            # aim for passes of about half a second (the pass size does not change the image)
-            batch = int(min(max(1, batch * 0.5 / max(elapsed, 1e-3)), max(1, 2 * batch), 64))
+            batch = next_pass_size(s_end - s_begin, time.perf_counter() - t0, spp - s_end)
     except KeyboardInterrupt:
         interrupted = True
     finally:
