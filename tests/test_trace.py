@@ -245,6 +245,34 @@ def test_pass_sizes_fill_half_a_second_and_leave_no_small_last_pass():
     assert next_pass_size(4, 0.1, 3) == 3  # never past the end
 
 
+def test_threads_take_every_row_once_from_the_shared_counter():
+    from shadelab.brdf.jit import PARALLEL_JIT
+    from shadelab.trace.rows import fetch_add, take_row
+
+    @numba.njit(**{**PARALLEL_JIT, "cache": False})
+    def take_all(threads, count, counters):
+        seen = np.zeros(count, np.int64)
+        for _ in numba.prange(threads):
+            k = take_row(counters, 1, count)
+            while k >= 0:
+                seen[k] += 1
+                k = take_row(counters, 1, count)
+        return seen
+
+    for threads in (1, 2, 4):
+        counters = np.array([7, 0, 9], np.int64)
+        np.testing.assert_array_equal(take_all(threads, 1000, counters), np.ones(1000, np.int64))
+        # every thread's last call also counts: 1000 rows taken, then one refusal per thread
+        assert counters.tolist() == [7, 1000 + threads, 9]
+
+    @numba.njit(cache=False)
+    def add_twice(counters):
+        return fetch_add(counters, 0, 5), fetch_add(counters, 0, -2)
+
+    counters = np.array([10], np.int64)
+    assert add_twice(counters) == (10, 15) and counters[0] == 13
+
+
 def plane(name, corners, material):
     """A quad from 4 corners (counter-clockwise seen from the front) with flat normals."""
     p = np.asarray(corners, float)

@@ -2,8 +2,9 @@
 
 Each pass traces samples ``s_begin .. s_end - 1`` of every pixel and adds them, in sample order,
 into float64 accumulators, so the image depends only on the seed (not on the thread count or the
-pass sizes). Rows are spread over threads with ``prange``. Ctrl-C between passes (a compiled pass
-cannot be interrupted) ends the render with the samples finished so far.
+pass sizes). Each thread takes the next row from a shared counter (:mod:`shadelab.trace.rows`).
+Ctrl-C between passes (a compiled pass cannot be interrupted) ends the render with the samples
+finished so far.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from ..scene.types import Scene
 from .integrators import PATH, STRATEGIES, WHITTED, path_radiance, whitted_radiance
 from .prepare import TraceScene, prepare_scene
 from .rng import pixel_key
+from .rows import take_row
 from .sampler import (
     GROUP_LANES,
     MAX_SPP,
@@ -61,8 +63,9 @@ class TraceResult:
 
 class PassSettings(NamedTuple):
     """What every pass of a render shares: image size (pixels), integrator (WHITTED or PATH), max_depth,
-    rr_depth, strategy (see STRATEGIES), seed (48 bits), the traversal stack's size and whether the
-    auxiliary sums (squared radiance, albedo, normal) are kept."""
+    rr_depth, strategy (see STRATEGIES), seed (48 bits), the traversal stack's size, whether the
+    auxiliary sums (squared radiance, albedo, normal) are kept, and the number of threads that take
+    rows (Numba's thread count; it never changes the image)."""
 
     width: int
     height: int
@@ -73,6 +76,7 @@ class PassSettings(NamedTuple):
     seed: int
     stack_size: int
     aux: bool
+    threads: int
 
 
 class Accumulators(NamedTuple):
@@ -172,8 +176,8 @@ def whitted_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scra
 
 @nb.njit(**JIT, inline="always")
 def row_step(height):
-    """A prime that does not divide the height, hence coprime to it: iteration k of a pass renders row
-    (k step) % height, every row once, interleaved so that both halves of the image share the threads."""
+    """A prime that does not divide the height, hence coprime to it: the k-th row a pass hands out is
+    row (k step) % height, every row once, in an order that mixes the image's cheap and dear parts."""
     for candidate in (97, 89, 83, 79, 73, 71, 67, 61, 59, 53):
         if height % candidate != 0:
             return candidate
@@ -184,12 +188,17 @@ def row_step(height):
 def path_pass(ks, cam, settings, sampler, s_begin, s_end, sums, done):
     """Add path-traced samples s_begin .. s_end - 1 of every pixel to ``sums`` (:class:`Accumulators`),
     rows spread over the threads (settings : :class:`PassSettings`, sampler : SamplerData); then set
-    done[0] = s_end."""
+    done[0] = s_end. done : int64 (2,); done[1] is the pass's row counter (:mod:`shadelab.trace.rows`:
+    each thread takes the next row until none is left)."""
     step = row_step(settings.height)
-    for k in nb.prange(settings.height):
+    done[1] = 0
+    for _ in nb.prange(settings.threads):
         stack, scratch, table = row_scratch(ks, settings, sampler)
-        y = (k * step) % settings.height
-        path_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch, table)
+        k = take_row(done, 1, settings.height)
+        while k >= 0:
+            y = (k * step) % settings.height
+            path_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch, table)
+            k = take_row(done, 1, settings.height)
     done[0] = s_end
 
 
@@ -197,10 +206,14 @@ def path_pass(ks, cam, settings, sampler, s_begin, s_end, sums, done):
 def whitted_pass(ks, cam, settings, sampler, s_begin, s_end, sums, done):
     """:func:`path_pass` for the Whitted integrator."""
     step = row_step(settings.height)
-    for k in nb.prange(settings.height):
+    done[1] = 0
+    for _ in nb.prange(settings.threads):
         stack, scratch, table = row_scratch(ks, settings, sampler)
-        y = (k * step) % settings.height
-        whitted_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch, table)
+        k = take_row(done, 1, settings.height)
+        while k >= 0:
+            y = (k * step) % settings.height
+            whitted_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch, table)
+            k = take_row(done, 1, settings.height)
     done[0] = s_end
 
 
@@ -294,16 +307,16 @@ def render_trace(
         int(settings.seed) & 0xFFFFFFFFFFFF,
         ts.bvh.stack_size,
         bool(aux),
+        nb.get_num_threads(),
     )
     spp = int(settings.spp)
     sampler = make_sampler(settings.sampler, spp)
     shape = (height, width, 3)
     aux_shape = shape if aux else (0, 0, 3)
     sums = Accumulators(_written_zeros(shape), *(_written_zeros(aux_shape) for _ in Accumulators._fields[1:]))
-    done = np.zeros(1, np.int64)
+    done = np.zeros(2, np.int64)  # samples finished, and the pass's row counter
     bar = _progress_bar(progress, spp * width * height)
     interrupted = False
-    previous_chunk = nb.set_parallel_chunksize(2)  # rows a few at a time: balances busy cores
     try:
         batch = 1
         while done[0] < spp:
@@ -318,7 +331,6 @@ def render_trace(
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        nb.set_parallel_chunksize(previous_chunk)
         if bar is not None:
             bar.close()
     n = int(done[0])
