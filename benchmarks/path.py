@@ -208,12 +208,13 @@ def depth_breakdown(mi, args, depths=(1, 2, 3, 4, 5, 8), rounds: int = 6) -> Non
     if mi is not None and "llvm_ad_rgb" not in mi.variants():
         print("mitsuba: no llvm_ad_rgb variant; shadelab alone")
         mi = None
+    if mi is not None:
+        mi.set_variant("llvm_ad_rgb")
     for depth in depths:
         scene = cornell_scene(args.resolution, args.spp, depth)
         scene = dataclasses.replace(scene, render=dataclasses.replace(scene.render, sampler="independent"))
         ours[depth] = (scene, prepare_scene(scene))
         if mi is not None:
-            mi.set_variant("llvm_ad_rgb")
             theirs[depth] = mi.load_dict(mitsuba_cornell(mi, args.resolution, args.spp, depth))
             np.array(mi.render(theirs[depth], spp=args.spp))
     best = {}

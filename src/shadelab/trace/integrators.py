@@ -84,7 +84,7 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy, 
     """Unidirectional path tracing with next-event estimation and MIS (see module docstring).
 
     Returns (L rgb, albedo rgb, normal xyz) for the camera ray o + t d (d unit, world space); albedo
-    and normal are zeros unless ``aux`` (the albedo's brdf_ambient costs a few percent of a render).
+    and normal are zeros unless ``aux`` (the albedo's brdf_ambient costs about 1 % of a render).
     """
     lr, lg, lb = 0.0, 0.0, 0.0
     tr, tg, tb = 1.0, 1.0, 1.0

@@ -194,11 +194,12 @@ def path_pass(ks, cam, settings, sampler, s_begin, s_end, sums, done):
     done[1] = 0
     for _ in nb.prange(settings.threads):
         stack, scratch, table = row_scratch(ks, settings, sampler)
-        k = take_row(done, 1, settings.height)
-        while k >= 0:
+        while True:
+            k = take_row(done, 1, settings.height)
+            if k < 0:
+                break
             y = (k * step) % settings.height
             path_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch, table)
-            k = take_row(done, 1, settings.height)
     done[0] = s_end
 
 
@@ -209,11 +210,12 @@ def whitted_pass(ks, cam, settings, sampler, s_begin, s_end, sums, done):
     done[1] = 0
     for _ in nb.prange(settings.threads):
         stack, scratch, table = row_scratch(ks, settings, sampler)
-        k = take_row(done, 1, settings.height)
-        while k >= 0:
+        while True:
+            k = take_row(done, 1, settings.height)
+            if k < 0:
+                break
             y = (k * step) % settings.height
             whitted_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch, table)
-            k = take_row(done, 1, settings.height)
     done[0] = s_end
 
 
@@ -244,9 +246,10 @@ def next_pass_size(samples: int, seconds: float, remaining: int) -> int:
     ``remaining`` ones when a last pass would get less than half as many.
 
     Each pass derives every pixel's sampler table anew and waits for its slowest thread, so fewer
-    passes are faster: the Cornell box at 64 spp took 1.156 s in seven passes that doubled from one
-    sample (1, 2, ..., 32, 1), 1.119 s in one pass (minima of six; stratified sampler). The first pass
-    is one sample; the next ones follow from its speed (1, 26, 37 for that render)."""
+    passes are faster: the passes of the Cornell box at 64 spp took 1.146 s when they doubled from
+    one sample (1, 2, ..., 32, 1), 1.129 s as 1, 26, 37 and 1.121 s as one pass (minima of eight;
+    stratified sampler). The first pass is one sample; the next ones follow from its speed (that
+    render now runs 1, 24, 39 or 1, 23, 27, 13)."""
     size = int(min(max(1.0, samples * PASS_SECONDS / max(seconds, 1e-6)), MAX_PASS_SPP))
     if remaining - size < size // 2:
         size = remaining
