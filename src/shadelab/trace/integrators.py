@@ -80,11 +80,12 @@ def next_segment(ks, rec, p, ng, frame, wo_local, u1, u2):
 
 
 @nb.njit(**JIT, inline="always")
-def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy, aux):
+def path_radiance(ks, stack, scratch, key, o, d, hit, max_depth, rr_depth, strategy, aux):
     """Unidirectional path tracing with next-event estimation and MIS (see module docstring).
 
-    Returns (L rgb, albedo rgb, normal xyz) for the camera ray o + t d (d unit, world space); albedo
-    and normal are zeros unless ``aux`` (the albedo's brdf_ambient costs about 1 % of a render).
+    Returns (L rgb, albedo rgb, normal xyz) for the camera ray o + t d (d unit, world space), whose
+    nearest hit (lane, t, u, v) the caller traced (``hit``, see :func:`shadelab.trace.frustum.camera_hit`);
+    albedo and normal are zeros unless ``aux`` (the albedo's brdf_ambient costs about 1 % of a render).
     """
     lr, lg, lb = 0.0, 0.0, 0.0
     tr, tg, tb = 1.0, 1.0, 1.0
@@ -96,8 +97,8 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy, 
     prev_delta = True
     delta_chain = True
     depth = 0
+    lane, t, u, v = hit
     while True:
-        lane, t, u, v = trace_closest(ks, stack, o, d)
         if lane < 0:
             env = ks.background if delta_chain else ks.ambient
             lr += tr * env[0]
@@ -164,15 +165,16 @@ def path_radiance(ks, stack, scratch, key, o, d, max_depth, rr_depth, strategy, 
             tr /= q
             tg /= q
             tb /= q
+        lane, t, u, v = trace_closest(ks, stack, o, d)
     return (lr, lg, lb), al, nrm
 
 
 @nb.njit(**JIT, inline="always")
-def whitted_radiance(ks, stack, scratch, key, o, d, max_depth, aux):
+def whitted_radiance(ks, stack, scratch, key, o, d, hit, max_depth, aux):
     """Whitted ray tracing: follow delta bounces (mirror, glass: one Fresnel-weighted branch per
     sample), and at the first non-delta surface add its direct light from point, spot and directional
-    lights and one emitter sample (shadow rays), plus ka La. Returns (L, albedo, normal); albedo and
-    normal are zeros unless ``aux``."""
+    lights and one emitter sample (shadow rays), plus ka La. ``hit`` : the camera ray's nearest hit,
+    as in :func:`path_radiance`. Returns (L, albedo, normal); albedo and normal are zeros unless ``aux``."""
     lr, lg, lb = 0.0, 0.0, 0.0
     tr, tg, tb = 1.0, 1.0, 1.0
     al = (0.0, 0.0, 0.0)
@@ -180,8 +182,8 @@ def whitted_radiance(ks, stack, scratch, key, o, d, max_depth, aux):
     depth_limit = max_depth if max_depth > 0 else MAX_BOUNCES
     has_emitters = ks.emit_faces.shape[0] > 0
     depth = 0
+    lane, t, u, v = hit
     while True:
-        lane, t, u, v = trace_closest(ks, stack, o, d)
         if lane < 0:
             lr += tr * ks.background[0]
             lg += tg * ks.background[1]
@@ -227,4 +229,5 @@ def whitted_radiance(ks, stack, scratch, key, o, d, max_depth, aux):
         if tr == 0.0 and tg == 0.0 and tb == 0.0:
             break
         depth += 1
+        lane, t, u, v = trace_closest(ks, stack, o, d)
     return (lr, lg, lb), al, nrm

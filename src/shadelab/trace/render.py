@@ -20,6 +20,7 @@ from ..brdf.jit import JIT, PARALLEL_JIT, UNCOUNTED_SERIAL_PARALLEL_JIT, quiet_s
 from ..brdf.record import RECORD_SIZE
 from ..errors import ShadelabError
 from ..scene.types import Scene
+from .frustum import MIN_SAMPLES, camera_hit, candidate_table, no_candidates
 from .integrators import PATH, STRATEGIES, WHITTED, path_radiance, whitted_radiance
 from .prepare import TraceScene, prepare_scene
 from .rng import pixel_key
@@ -126,10 +127,12 @@ def accumulate(sums, x, y, c, a, n, aux):
 
 
 @nb.njit(**UNCOUNTED_SERIAL_PARALLEL_JIT)
-def path_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch, table):
+def path_row(ks, cam, settings, sampler, cands, y, s_begin, s_end, sums, stack, scratch, table):
     """Add path-traced samples s_begin .. s_end - 1 of every pixel of row y to ``sums``; stack, scratch,
     table : the row's traversal stack, material scratch and sampler table (:func:`row_scratch`, made by
-    the caller); sampler : :class:`shadelab.trace.sampler.SamplerData`.
+    the caller); sampler : :class:`shadelab.trace.sampler.SamplerData`; cands : the render's candidate
+    table (:func:`shadelab.trace.frustum.candidate_table`, or ``no_candidates()``), where a pixel's camera
+    rays find their hits when it has few triangles in its frustum.
 
     Compiled without Numba's runtime (``shadelab.brdf.jit.UNCOUNTED_SERIAL_PARALLEL_JIT``): no array
     it passes to the integrator is reference-counted, which took 14 % of the time (Cornell box 1.79 s
@@ -147,6 +150,7 @@ def path_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch
         pixel_table(table, pixel)
         for s in range(s_begin, s_end):
             key, o, d = camera_sample(cam, settings, sampler, table, pixel, x, y, s)
+            hit = camera_hit(ks, stack, cands, x, y, o, d)
             c, a, n = path_radiance(
                 ks,
                 stack,
@@ -154,6 +158,7 @@ def path_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch
                 key,
                 o,
                 d,
+                hit,
                 settings.max_depth,
                 settings.rr_depth,
                 settings.strategy,
@@ -163,14 +168,15 @@ def path_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch
 
 
 @nb.njit(**UNCOUNTED_SERIAL_PARALLEL_JIT)
-def whitted_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch, table):
+def whitted_row(ks, cam, settings, sampler, cands, y, s_begin, s_end, sums, stack, scratch, table):
     """:func:`path_row` for the Whitted integrator."""
     for x in range(settings.width):
         pixel = pixel_key(settings.seed, y * settings.width + x)
         pixel_table(table, pixel)
         for s in range(s_begin, s_end):
             key, o, d = camera_sample(cam, settings, sampler, table, pixel, x, y, s)
-            c, a, n = whitted_radiance(ks, stack, scratch, key, o, d, settings.max_depth, settings.aux)
+            hit = camera_hit(ks, stack, cands, x, y, o, d)
+            c, a, n = whitted_radiance(ks, stack, scratch, key, o, d, hit, settings.max_depth, settings.aux)
             accumulate(sums, x, y, c, a, n, settings.aux)
 
 
@@ -185,7 +191,7 @@ def row_step(height):
 
 
 @nb.njit(**PARALLEL_JIT)
-def path_pass(ks, cam, settings, sampler, s_begin, s_end, sums, done):
+def path_pass(ks, cam, settings, sampler, cands, s_begin, s_end, sums, done):
     """Add path-traced samples s_begin .. s_end - 1 of every pixel to ``sums`` (:class:`Accumulators`),
     rows spread over the threads (settings : :class:`PassSettings`, sampler : SamplerData); then set
     done[0] = s_end. done : int64 (2,); done[1] is the pass's row counter (:mod:`shadelab.trace.rows`:
@@ -199,12 +205,12 @@ def path_pass(ks, cam, settings, sampler, s_begin, s_end, sums, done):
             if k < 0:
                 break
             y = (k * step) % settings.height
-            path_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch, table)
+            path_row(ks, cam, settings, sampler, cands, y, s_begin, s_end, sums, stack, scratch, table)
     done[0] = s_end
 
 
 @nb.njit(**PARALLEL_JIT)
-def whitted_pass(ks, cam, settings, sampler, s_begin, s_end, sums, done):
+def whitted_pass(ks, cam, settings, sampler, cands, s_begin, s_end, sums, done):
     """:func:`path_pass` for the Whitted integrator."""
     step = row_step(settings.height)
     done[1] = 0
@@ -215,18 +221,18 @@ def whitted_pass(ks, cam, settings, sampler, s_begin, s_end, sums, done):
             if k < 0:
                 break
             y = (k * step) % settings.height
-            whitted_row(ks, cam, settings, sampler, y, s_begin, s_end, sums, stack, scratch, table)
+            whitted_row(ks, cam, settings, sampler, cands, y, s_begin, s_end, sums, stack, scratch, table)
     done[0] = s_end
 
 
 def render_pass(
-    ks, cam, settings: PassSettings, sampler, s_begin: int, s_end: int, sums: Accumulators, done
+    ks, cam, settings: PassSettings, sampler, cands, s_begin: int, s_end: int, sums: Accumulators, done
 ) -> None:
     """One pass of the integrator ``settings.integrator`` names. Two compiled passes, not one that
     branches on the integrator, so that a render compiles only the integrator it uses (the first path
     render of the Cornell box on a fresh cache: 76 -> 43 s)."""
     kernel = whitted_pass if settings.integrator == WHITTED else path_pass
-    kernel(ks, cam, settings, sampler, s_begin, s_end, sums, done)
+    kernel(ks, cam, settings, sampler, cands, s_begin, s_end, sums, done)
 
 
 def _written_zeros(shape: tuple[int, ...]) -> np.ndarray:
@@ -314,6 +320,10 @@ def render_trace(
     )
     spp = int(settings.spp)
     sampler = make_sampler(settings.sampler, spp)
+    if spp >= MIN_SAMPLES:
+        cands = candidate_table(ks, cam, width, height, ts.bvh.stack_size)
+    else:
+        cands = no_candidates()
     shape = (height, width, 3)
     aux_shape = shape if aux else (0, 0, 3)
     sums = Accumulators(_written_zeros(shape), *(_written_zeros(aux_shape) for _ in Accumulators._fields[1:]))
@@ -327,7 +337,7 @@ def render_trace(
             s_begin = int(done[0])
             s_end = min(spp, s_begin + batch)
             with quiet_serial_parallel():
-                render_pass(ks, cam, pass_settings, sampler, s_begin, s_end, sums, done)
+                render_pass(ks, cam, pass_settings, sampler, cands, s_begin, s_end, sums, done)
             if bar is not None:
                 bar.update((s_end - s_begin) * width * height)
             batch = next_pass_size(s_end - s_begin, time.perf_counter() - t0, spp - s_end)
