@@ -4,6 +4,7 @@
     python benchmarks/path.py --ref-spp 4096  # spp of the cached high-sample reference (first run)
     python benchmarks/path.py --make-test-reference   # writes tests/data/trace/cornell-32x32-8192spp.npy
     python benchmarks/path.py --depths        # only the time per max_depth 1, 2, 3, 4, 5, 8, both renderers
+    python benchmarks/path.py --rounds 8      # only the samplers of both renderers, 8 alternating rounds
 
 Prints the render time after a first (compiling) run, samples per second, the RMSE against a
 high-sample reference image (cached under benchmarks/.cache/; rendered by Mitsuba's LLVM variant when
@@ -248,6 +249,53 @@ def depth_breakdown(mi, args, depths=(1, 2, 3, 4, 5, 8), rounds: int = 6) -> Non
         print(f"  max_depth {depth}: " + ",  ".join(cells) + ratio)
 
 
+def alternating_rounds(mi, args, rounds: int) -> None:
+    """Both renderers in alternating rounds in one process, seeds 1 .. rounds: shadelab's two samplers
+    and Mitsuba LLVM's independent, ldsampler and multijitter samplers, each once per round, so that a
+    slow phase of the machine lands on all of them. Prints medians and minima of the times and the
+    RMSE (mean +- sd over the seeds) against the reference."""
+    from shadelab.trace import render_trace
+    from shadelab.trace.prepare import prepare_scene
+
+    reference, ref_path = reference_image(args, mi)
+    runs = {}
+    for sampler in ("stratified", "independent"):
+        scene = cornell_scene(args.resolution, args.spp, args.max_depth)
+        scene = dataclasses.replace(scene, render=dataclasses.replace(scene.render, sampler=sampler))
+        runs[f"shadelab, {sampler}"] = ("shadelab", scene)
+    if mi is not None and "llvm_ad_rgb" in mi.variants():
+        mi.set_variant("llvm_ad_rgb")
+        for sampler in ("independent", "ldsampler", "multijitter"):
+            loaded = mi.load_dict(mitsuba_cornell(mi, args.resolution, args.spp, args.max_depth, sampler))
+            np.array(mi.render(loaded, spp=args.spp))  # compiles the kernels
+            runs[f"mitsuba llvm, {sampler}"] = ("mitsuba", loaded)
+    else:
+        print("mitsuba: no llvm_ad_rgb variant; shadelab alone")
+    timed_render(cornell_scene(8, 1, args.max_depth))
+    times = {name: [] for name in runs}
+    errors = {name: [] for name in runs}
+    names = list(runs)
+    for r in range(rounds):
+        for name in names if r % 2 == 0 else names[::-1]:
+            who, scene = runs[name]
+            t0 = time.perf_counter()
+            if who == "shadelab":
+                seeded = dataclasses.replace(scene, render=dataclasses.replace(scene.render, seed=r + 1))
+                image = render_trace(seeded, prepared=prepare_scene(seeded)).image
+            else:
+                image = np.array(mi.render(scene, spp=args.spp, seed=r + 1))[..., :3]
+            times[name].append(time.perf_counter() - t0)
+            errors[name].append(rmse(image, reference))
+    print(
+        f"{rounds} alternating rounds, seeds 1 - {rounds}, {args.resolution}x{args.resolution}, "
+        f"{args.spp} spp, max_depth {args.max_depth}; reference {ref_path.name}; "
+        "time: median (min); RMSE: mean +- sd"
+    )
+    for name in names:
+        t, e = np.array(times[name]), np.array(errors[name])
+        print(f"  {name:28s} {np.median(t):6.3f} s ({t.min():.3f})  RMSE {e.mean():.5f} +- {e.std():.5f}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--resolution", type=int, default=256)
@@ -259,9 +307,15 @@ def main(argv=None) -> int:
     parser.add_argument("--no-scale", action="store_true", help="skip the 1.3M-triangle icosphere")
     parser.add_argument("--make-test-reference", action="store_true")
     parser.add_argument("--depths", action="store_true", help="only the time by max_depth, both renderers")
+    parser.add_argument(
+        "--rounds", type=int, default=0, help="only the samplers of both renderers, in alternating rounds"
+    )
     args = parser.parse_args(argv)
     if args.make_test_reference:
         make_test_reference()
+        return 0
+    if args.rounds > 0:
+        alternating_rounds(None if args.no_mitsuba else mitsuba_module(), args, args.rounds)
         return 0
     if args.depths:
         timed_render(cornell_scene(8, 1, args.max_depth))

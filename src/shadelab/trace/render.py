@@ -3,8 +3,10 @@
 Each pass traces samples ``s_begin .. s_end - 1`` of every pixel and adds them, in sample order,
 into float64 accumulators, so the image depends only on the seed (not on the thread count or the
 pass sizes). Each thread takes the next row from a shared counter (:mod:`shadelab.trace.rows`).
-Ctrl-C between passes (a compiled pass cannot be interrupted) ends the render with the samples
-finished so far.
+Before the first pass a render of at least MIN_SAMPLES samples per pixel finds the triangle groups
+in each pixel's frustum (:mod:`shadelab.trace.frustum`), where the camera rays of most pixels then
+find their first hit without a BVH traversal. Ctrl-C between passes (a compiled pass cannot be
+interrupted) ends the render with the samples finished so far.
 """
 
 from __future__ import annotations
@@ -193,9 +195,10 @@ def row_step(height):
 @nb.njit(**PARALLEL_JIT)
 def path_pass(ks, cam, settings, sampler, cands, s_begin, s_end, sums, done):
     """Add path-traced samples s_begin .. s_end - 1 of every pixel to ``sums`` (:class:`Accumulators`),
-    rows spread over the threads (settings : :class:`PassSettings`, sampler : SamplerData); then set
-    done[0] = s_end. done : int64 (2,); done[1] is the pass's row counter (:mod:`shadelab.trace.rows`:
-    each thread takes the next row until none is left)."""
+    rows spread over the threads (settings : :class:`PassSettings`, sampler : SamplerData, cands :
+    the candidate table, see :func:`path_row`); then set done[0] = s_end. done : int64 (2,); done[1]
+    is the pass's row counter (:mod:`shadelab.trace.rows`: each thread takes the next row until none
+    is left)."""
     step = row_step(settings.height)
     done[1] = 0
     for _ in nb.prange(settings.threads):
