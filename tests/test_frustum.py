@@ -115,6 +115,26 @@ def test_camera_rays_get_the_bvh_hit_among_random_triangles(projection):
     assert (counts == 0).any() and (counts >= 1).any() and (counts == -1).any() and used > 0
 
 
+def test_camera_rays_get_the_bvh_hit_on_the_coarse_bunny():
+    import trimesh
+
+    mesh = trimesh.load(HERE / "data" / "meshes" / "bun_zipper_res4.ply", process=False)
+    positions, faces = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
+    centre = positions.mean(axis=0)
+    radius = np.abs(positions - centre).max()
+    normals = np.tile([0.0, 0.0, 1.0], (len(positions), 1))
+    bunny = Mesh("bunny", positions, normals, faces, np.zeros(len(faces), np.int32))
+    camera = Camera(
+        centre + np.array([0.05, 0.05, 3.0 * radius]), centre, np.array([0.0, 1.0, 0.0]), resolution=(48, 48)
+    )
+    material = Material("grey", from_spec({"brdf": "lambert", "albedo": 0.5}))
+    scene = Scene(camera, (material,), (bunny,), render=RenderSettings(integrator="path"))
+    table, differ, ties, used = check_scene(scene, np.random.default_rng(3))
+    # shared edges everywhere; a pixel on the silhouette or the thin ears has few groups
+    assert differ == 0 and ties <= 2 and used > 0
+    assert (table[:, :, 0] >= 1).sum() > 100 and (table[:, :, 0] == -1).any()
+
+
 def test_a_pixel_frustum_holds_its_own_rays_and_not_its_neighbours():
     scene = with_overrides(load_scene(str(CORNELL)), resolution=(32, 32))
     cam = camera_record(scene.camera)
