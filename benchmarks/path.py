@@ -105,6 +105,16 @@ def mitsuba_module():
     return mi
 
 
+def mitsuba_llvm(mi):
+    """``mi`` with its llvm_ad_rgb variant set, or None (no Mitsuba, or no LLVM variant: then it says so)."""
+    if mi is not None and "llvm_ad_rgb" not in mi.variants():
+        print("mitsuba: no llvm_ad_rgb variant; shadelab alone")
+        mi = None
+    if mi is not None:
+        mi.set_variant("llvm_ad_rgb")
+    return mi
+
+
 def mitsuba_cornell(mi, resolution: int, spp: int, max_depth: int, sampler: str = "independent") -> dict:
     """Mitsuba's own Cornell box as a scene dict, set up like ours (box pixel filter) for the current
     variant; sampler : Mitsuba's sampler plugin ("independent" is its default, "ldsampler" the
@@ -206,11 +216,7 @@ def depth_breakdown(mi, args, depths=(1, 2, 3, 4, 5, 8), rounds: int = 6) -> Non
     from shadelab.trace.prepare import prepare_scene
 
     ours, theirs = {}, {}
-    if mi is not None and "llvm_ad_rgb" not in mi.variants():
-        print("mitsuba: no llvm_ad_rgb variant; shadelab alone")
-        mi = None
-    if mi is not None:
-        mi.set_variant("llvm_ad_rgb")
+    mi = mitsuba_llvm(mi)
     for depth in depths:
         scene = cornell_scene(args.resolution, args.spp, depth)
         scene = dataclasses.replace(scene, render=dataclasses.replace(scene.render, sampler="independent"))
@@ -263,14 +269,11 @@ def alternating_rounds(mi, args, rounds: int) -> None:
         scene = cornell_scene(args.resolution, args.spp, args.max_depth)
         scene = dataclasses.replace(scene, render=dataclasses.replace(scene.render, sampler=sampler))
         runs[f"shadelab, {sampler}"] = ("shadelab", scene)
-    if mi is not None and "llvm_ad_rgb" in mi.variants():
-        mi.set_variant("llvm_ad_rgb")
-        for sampler in ("independent", "ldsampler", "multijitter"):
-            loaded = mi.load_dict(mitsuba_cornell(mi, args.resolution, args.spp, args.max_depth, sampler))
-            np.array(mi.render(loaded, spp=args.spp))  # compiles the kernels
-            runs[f"mitsuba llvm, {sampler}"] = ("mitsuba", loaded)
-    else:
-        print("mitsuba: no llvm_ad_rgb variant; shadelab alone")
+    mi = mitsuba_llvm(mi)
+    for sampler in ("independent", "ldsampler", "multijitter") if mi is not None else ():
+        loaded = mi.load_dict(mitsuba_cornell(mi, args.resolution, args.spp, args.max_depth, sampler))
+        np.array(mi.render(loaded, spp=args.spp))  # compiles the kernels
+        runs[f"mitsuba llvm, {sampler}"] = ("mitsuba", loaded)
     timed_render(cornell_scene(8, 1, args.max_depth))
     times = {name: [] for name in runs}
     errors = {name: [] for name in runs}

@@ -24,9 +24,9 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import JIT, PARALLEL_JIT
-from .bvh import BIG, COUNT, GROUP_SLOTS, HI, LO, REF, WIDTH, closest_hit
+from .bvh import BIG, COUNT, GROUP_SLOTS, HI, LO, REF, WIDTH
 from .simd import LANES, nearest_triangle_hit
-from .surface import CAM_ORTHO, camera_ray
+from .surface import CAM_ORTHO, camera_ray, trace_closest
 
 CANDIDATE_GROUPS = 3  # a pixel with more triangle groups in its frustum is traced through the BVH
 TABLE_SLOTS = 1 + CANDIDATE_GROUPS  # per pixel: the number of groups (-1: too many), then the groups
@@ -129,8 +129,7 @@ def frustum_groups(ks, stack, planes, out):
     wholly outside the frustum ``planes`` (see :func:`pixel_frustum`), and to out[0] their number, or
     -1 when there are more than CANDIDATE_GROUPS (then out[1:] is unspecified).
 
-    out : (TABLE_SLOTS,) int32; stack : (S,) float64 scratch of at least BVH.stack_size entries.
-    Returns out[0]."""
+    out : (TABLE_SLOTS,) int32; stack : (S,) float64 scratch of at least BVH.stack_size entries."""
     nodes, links = ks.bvh_nodes, ks.bvh_links
     n = 0
     sp = 0
@@ -158,7 +157,7 @@ def frustum_groups(ks, stack, planes, out):
                     continue
                 if n == CANDIDATE_GROUPS:
                     out[0] = -1
-                    return -1
+                    return
                 n += 1
                 out[n] = g
         if sp == 0:
@@ -166,7 +165,6 @@ def frustum_groups(ks, stack, planes, out):
         sp -= 1
         row = int(stack[sp])
     out[0] = n
-    return n
 
 
 @nb.njit(**PARALLEL_JIT)
@@ -192,7 +190,7 @@ def no_candidates() -> np.ndarray:
 def camera_hit(ks, stack, table, x, y, o, d):
     """(lane, t, u, v) of the nearest hit of camera ray o + t d of pixel (x, y) (lane -1 on a miss; see
     :func:`shadelab.trace.bvh.closest_hit`): from the pixel's groups in ``table``
-    (:func:`candidate_table`) when it has them there, else through the BVH."""
+    (:func:`candidate_table`) when it has them there, else through the BVH (:func:`trace_closest`)."""
     groups = ks.tri_groups
     if table.shape[0] > 0 and table[y, x, 0] >= 0:
         best_t, best_lane, best_u, best_v = BIG, -1, 0.0, 0.0
@@ -204,4 +202,4 @@ def camera_hit(ks, stack, table, x, y, o, d):
             if t < best_t:
                 best_t, best_lane, best_u, best_v = t, g * LANES + j, u, v
         return best_lane, best_t, best_u, best_v
-    return closest_hit(ks.bvh_nodes, ks.bvh_links, groups, stack, o[0], o[1], o[2], d[0], d[1], d[2], BIG)
+    return trace_closest(ks, stack, o, d)
