@@ -306,6 +306,34 @@ def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
     return BVH(bounds, first, count, order.astype(np.int32), int(depth), nodes, links, groups, lane_slot)
 
 
+@nb.njit(cache=True)
+def subset_bounds(first, count, slot_lo, slot_hi, slot_in):
+    """The binary tree's boxes around only the triangles whose leaf-order slots have slot_in set
+    ((N, 6), inverted (+inf, -inf) for a node with none), and each node's number of them (N,).
+    first, count : the tree's node arrays; slot_lo, slot_hi : (F, 3) the triangles' boxes in leaf
+    order. Children are numbered after their parents, so one backward sweep suffices."""
+    n = count.shape[0]
+    out = np.empty((n, 6))
+    out[:, :3] = np.inf
+    out[:, 3:] = -np.inf
+    inside = np.zeros(n, np.int64)
+    for i in range(n - 1, -1, -1):
+        if count[i] > 0:
+            for s in range(first[i], first[i] + count[i]):
+                if slot_in[s]:
+                    inside[i] += 1
+                    for a in range(3):
+                        out[i, a] = min(out[i, a], slot_lo[s, a])
+                        out[i, 3 + a] = max(out[i, 3 + a], slot_hi[s, a])
+        else:
+            for c in range(first[i], first[i] + 2):
+                inside[i] += inside[c]
+                for a in range(3):
+                    out[i, a] = min(out[i, a], out[c, a])
+                    out[i, 3 + a] = max(out[i, 3 + a], out[c, 3 + a])
+    return out, inside
+
+
 def _aligned_empty(shape: tuple[int, ...], dtype) -> np.ndarray:
     """An uninitialised C-contiguous array whose data starts on a 64-byte (cache line) boundary."""
     dtype = np.dtype(dtype)
@@ -407,6 +435,17 @@ def _collapse(bounds, first, count):
     return child[:n_rows].copy(), child_row[:n_rows].copy()
 
 
+def row_children(bounds: np.ndarray, first: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of the traversal layout of a built tree (the root's first): child (R, WIDTH) the binary
+    node in each slot (-1: empty) and child_row (R, WIDTH) the row of each interior child (-1 for
+    leaves and empty slots); see :func:`_collapse`."""
+    if count[0] > 0:  # the root is a leaf: one row with the leaf in slot 0
+        child = np.full((1, WIDTH), -1, np.int64)
+        child[0, 0] = 0
+        return child, np.full((1, WIDTH), -1, np.int64)
+    return _collapse(bounds, first.astype(np.int64), count.astype(np.int64))
+
+
 def pack_nodes(bounds: np.ndarray, first: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The traversal layout of a built tree: rows of WIDTH children, ROW_SLOTS four-byte slots each.
 
@@ -421,12 +460,14 @@ def pack_nodes(bounds: np.ndarray, first: np.ndarray, count: np.ndarray) -> tupl
     that no ray enters. Returns (nodes (M, ROW_SLOTS) float32, links (M, ROW_SLOTS) int32), two views of one
     64-byte-aligned buffer.
     """
-    if count[0] > 0:  # the root is a leaf: one row with the leaf in slot 0
-        child = np.full((1, WIDTH), -1, np.int64)
-        child[0, 0] = 0
-        child_row = np.full((1, WIDTH), -1, np.int64)
-    else:
-        child, child_row = _collapse(bounds, first.astype(np.int64), count.astype(np.int64))
+    child, child_row = row_children(bounds, first, count)
+    return pack_rows(child, child_row, bounds, first, -(-count // LANES))
+
+
+def pack_rows(child, child_row, bounds, first, leaf_groups) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`pack_nodes` for the rows ``child``, ``child_row`` of :func:`row_children`, with the boxes
+    ``bounds`` (N, 6) and each leaf's number of groups ``leaf_groups`` (N,) (0 for interior nodes);
+    the rows of one tree can so be packed with the boxes and groups of a subset of its triangles."""
     m = child.shape[0]
     nodes = _aligned_empty((m, ROW_SLOTS), np.float32)
     links = nodes.view(np.int32)
@@ -438,9 +479,9 @@ def pack_nodes(bounds: np.ndarray, first: np.ndarray, count: np.ndarray) -> tupl
         for a in range(3):
             nodes[:, LO + WIDTH * a + c] = np.where(present, boxes[node, a], np.inf)
             nodes[:, HI + WIDTH * a + c] = np.where(present, boxes[node, 3 + a], -np.inf)
-        leaf = present & (count[node] > 0)
+        leaf = present & (child_row[:, c] < 0)
         links[:, REF + c] = np.where(leaf, -first[node].astype(np.int64) - 1, child_row[:, c])
-        links[:, COUNT + c] = np.where(leaf, -(-count[node] // LANES), 0)
+        links[:, COUNT + c] = np.where(leaf, leaf_groups[node], 0)
     return nodes, links
 
 
@@ -708,10 +749,17 @@ def _any_child(links, groups, stack, row, c, entry, ox, oy, oz, dx, dy, dz, t_ma
 @nb.njit(**JIT, inline="always")
 def any_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
     """True when anything blocks the ray o + t d for 0 < t < t_max (a shadow query)."""
+    return any_hit_from(nodes, links, groups, 0, stack, ox, oy, oz, dx, dy, dz, t_max)
+
+
+@nb.njit(**JIT, inline="always")
+def any_hit_from(nodes, links, groups, root, stack, ox, oy, oz, dx, dy, dz, t_max):
+    """:func:`any_hit` from traversal row ``root`` (the root of a tree whose rows follow another's in
+    the same arrays: :func:`shadelab.trace.occluders.shadow_rows`)."""
     i = (safe_inverse(dx), safe_inverse(dy), safe_inverse(dz))
     oi = (ox * i[0], oy * i[1], oz * i[2])
     near = near_planes(i[0], i[1], i[2])
-    row = 0
+    row = root
     sp = 0
     while True:
         entries = row_entries(nodes, row, near, oi, i, t_max)

@@ -1,7 +1,8 @@
 """From a :class:`~shadelab.scene.types.Scene` to the flat arrays the trace kernels read.
 
 The meshes are merged into one triangle list by :func:`shadelab.scene.geometry.merge_meshes`, a BVH
-is built over it, and the emissive triangles become a discrete
+is built over it (with the rows for light samples' shadow rays, :mod:`shadelab.trace.occluders`),
+and the emissive triangles become a discrete
 distribution for light sampling: triangle k is picked with probability proportional to
 area_k x luminance(Le_k), and a point uniformly on it, so the area density of a light sample on
 face f is ``face_light_pdf[f] = luminance(Le_f) / sum_k area_k luminance(Le_k)``.
@@ -18,6 +19,7 @@ from ..scene.geometry import merge_meshes
 from ..scene.lights import ambient_radiance, pack_lights
 from ..scene.types import Scene
 from .bvh import BVH, build_bvh
+from .occluders import emitter_occluders, shadow_rows
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 / sRGB primaries
 
@@ -41,6 +43,9 @@ class KernelScene(NamedTuple):
     lights : (L, LIGHT_RECORD_SIZE) float64 point / spot / directional lights
     ambient : (3,) ambient surround radiance La; background : (3,) radiance of escaping camera rays
     bvh_nodes, bvh_links, tri_groups : the BVH's traversal arrays (see :class:`~.bvh.BVH`)
+    shadow_nodes, shadow_links, shadow_groups, shadow_root : the tree that light samples' shadow rays
+        traverse from row shadow_root: one over only the triangles that can block them
+        (:func:`~.occluders.shadow_rows`); the BVH's own arrays (and root 0) when all can
     tri_face : (G LANES,) int32 the face of each triangle lane of tri_groups (-1 for padding)
     """
 
@@ -67,6 +72,10 @@ class KernelScene(NamedTuple):
     bvh_links: np.ndarray
     tri_groups: np.ndarray
     tri_face: np.ndarray
+    shadow_nodes: np.ndarray
+    shadow_links: np.ndarray
+    shadow_groups: np.ndarray
+    shadow_root: int
 
 
 @dataclass(frozen=True)
@@ -121,7 +130,10 @@ def prepare_scene(scene: Scene) -> TraceScene:
         emit_cdf = np.zeros(0)
         face_light_pdf = np.zeros(len(faces))
 
+    emitters_one_sided = not np.any(g.two_sided[face_material[emit_faces]])
+    occluders = emitter_occluders(positions, faces, g.face_normals, emit_faces, emitters_one_sided)
     bvh = build_bvh(positions, faces)
+    shadow = shadow_rows(bvh, positions, faces, occluders)
     # faces renumbered in the BVH's leaf order and vertices in their order of first use, so that what a
     # hit reads (its face, corners, normals) lies near what its neighbours in the tree read
     order = bvh.tri_face.astype(np.int64)
@@ -154,9 +166,13 @@ def prepare_scene(scene: Scene) -> TraceScene:
         lights=c(pack_lights(scene.lights), f64),
         ambient=c(ambient_radiance(scene.lights), f64),
         background=np.broadcast_to(np.asarray(scene.background, dtype=f64), 3).copy(),
-        bvh_nodes=bvh.nodes,
-        bvh_links=bvh.links,
+        bvh_nodes=shadow.nodes,
+        bvh_links=shadow.links,
         tri_groups=bvh.groups,
         tri_face=bvh.lane_slot,  # faces are numbered in leaf order: a lane's face is its leaf slot
+        shadow_nodes=shadow.shadow_nodes,
+        shadow_links=shadow.shadow_links,
+        shadow_groups=shadow.shadow_groups,
+        shadow_root=shadow.shadow_root,
     )
     return TraceScene(kernel, bvh)

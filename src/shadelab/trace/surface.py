@@ -21,9 +21,14 @@ from ..brdf.frame import normalize, orthonormal_basis, to_local
 from ..brdf.jit import JIT
 from ..brdf.kernels import brdf_eval, brdf_pdf
 from ..scene.lights import light_incidence
-from .bvh import BIG, any_hit, closest_hit
+from .bvh import BIG, any_hit, any_hit_from, closest_hit
 
 OFFSET_EPS = 1e-7
+# light samples seen at a smaller cosine from the emitter are dropped (their share of the light is as
+# small): a point in the emitter's own plane has a cosine of rounding noise, and the shadow ray's
+# offsets, whose side that noise picks, could put its ends on both sides of the plane
+# (:mod:`shadelab.trace.occluders` leaves out what lies behind an emitter)
+GRAZING_COS = 1e-9
 
 # camera record layout (see camera_record)
 CAM_POSITION = 0
@@ -98,6 +103,15 @@ def unoccluded(ks, stack, o, d, t_max):
     """True when nothing lies on o + t d for 0 < t < t_max."""
     nodes, links, groups = ks.bvh_nodes, ks.bvh_links, ks.tri_groups
     return not any_hit(nodes, links, groups, stack, o[0], o[1], o[2], d[0], d[1], d[2], t_max)
+
+
+@nb.njit(**JIT, inline="always")
+def unoccluded_to_emitter(ks, stack, o, d, t_max):
+    """:func:`unoccluded` for the shadow ray of a light sample on an emissive triangle, both ends
+    offset off their surfaces: it tests only the triangles that can block such a ray
+    (:mod:`shadelab.trace.occluders`)."""
+    nodes, links, groups, root = ks.shadow_nodes, ks.shadow_links, ks.shadow_groups, ks.shadow_root
+    return not any_hit_from(nodes, links, groups, root, stack, o[0], o[1], o[2], d[0], d[1], d[2], t_max)
 
 
 @nb.njit(**JIT, inline="always")
@@ -235,7 +249,7 @@ def area_light_sample(ks, stack, rec, p, ng, frame, wo_local, u):
     cos_l = -(nl[0] * wi[0] + nl[1] * wi[1] + nl[2] * wi[2])
     if ks.two_sided[m]:
         cos_l = abs(cos_l)
-    if cos_l <= 0.0:
+    if cos_l <= GRAZING_COS:
         return (0.0, 0.0, 0.0), 0.0, 0.0
     pdf_light = ks.face_light_pdf[f] * d2 / cos_l
     wi_local = to_local(t, b, ns, wi)
@@ -247,7 +261,7 @@ def area_light_sample(ks, stack, rec, p, ng, frame, wo_local, u):
     o = offset_origin(p, ng, (dx, dy, dz))
     qo = offset_origin(q, nl, (-dx, -dy, -dz))
     seg = (qo[0] - o[0], qo[1] - o[1], qo[2] - o[2])
-    if not unoccluded(ks, stack, o, seg, 1.0):
+    if not unoccluded_to_emitter(ks, stack, o, seg, 1.0):
         return (0.0, 0.0, 0.0), pdf_light, 0.0
     pdf_brdf = brdf_pdf(rec, ks.blob, wo_local, wi_local)
     s = abs(wi_local[2]) / pdf_light

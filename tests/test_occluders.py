@@ -1,0 +1,215 @@
+"""Light samples' shadow rays test only the triangles that can block them: same answers, same image."""
+
+import dataclasses
+from pathlib import Path
+
+import numba as nb
+import numpy as np
+import pytest
+
+from shadelab.api import with_overrides
+from shadelab.brdf import from_spec
+from shadelab.scene import load_scene
+from shadelab.scene.geometry import merge_meshes
+from shadelab.scene.types import Camera, Light, Material, Mesh, RenderSettings, Scene
+from shadelab.trace import occluders as occluders_module
+from shadelab.trace import prepare as prepare_module
+from shadelab.trace import render_trace
+from shadelab.trace.bvh import any_hit, any_hit_from
+from shadelab.trace.occluders import emitter_occluders
+from shadelab.trace.prepare import prepare_scene
+from shadelab.trace.surface import GRAZING_COS, offset_origin
+
+HERE = Path(__file__).resolve().parent
+CORNELL = HERE / "data" / "trace" / "cornell-box" / "scene.toml"
+
+
+def cornell_mask():
+    scene = load_scene(str(CORNELL))
+    g = merge_meshes(scene)
+    emit = g.emissive_faces
+    mask = emitter_occluders(g.positions, g.faces, g.face_normals, emit, True)
+    names = np.array([scene.meshes[i].name for i in g.face_mesh])
+    return mask, names, g, emit
+
+
+def test_the_cornell_box_walls_and_light_cannot_block_a_light_sample():
+    mask, names, g, _ = cornell_mask()
+    assert mask.sum() == 24 and len(mask) == 36
+    left_out = sorted(set(names[~mask]))
+    # four walls on the hull, the ceiling behind the light, the light in its own plane; the floor stays,
+    # since the large box reaches 1 cm below it (vertices at y = -1.01)
+    assert all(any(w in n for n in left_out) for w in ("back", "ceiling", "red", "green", "light"))
+    assert mask[np.char.find(names, "floor") >= 0].all()
+    bottom = (np.char.find(names, "large") >= 0) & (g.face_normals[:, 1] < -0.99)
+    assert bottom.any() and not mask[bottom].any()  # the large box's base is the hull's bottom
+    sides = (np.char.find(names, "box") >= 0) & ~bottom
+    assert mask[sides].all()
+
+
+def test_two_sided_emitters_keep_what_lies_behind_them():
+    _, _, g, emit = cornell_mask()
+    one = emitter_occluders(g.positions, g.faces, g.face_normals, emit, True)
+    two = emitter_occluders(g.positions, g.faces, g.face_normals, emit, False)
+    # light seen from both sides: its own triangles could lie between its back and a point above it,
+    # and so could the ceiling; the hull's faces still cannot
+    assert two.sum() == one.sum() + 2  # the light's two triangles; the ceiling is on the hull anyway
+
+
+def test_a_flat_scene_has_no_hull_and_nothing_in_front_of_its_emitter():
+    positions = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0, 0], [2, 1, 0]])
+    faces = np.array([[0, 1, 2], [0, 2, 3], [1, 4, 5]])
+    normals = np.tile([0.0, 0.0, 1.0], (3, 1))
+    # Qhull cannot build a hull of a flat scene: the hull rule leaves nothing out
+    assert emitter_occluders(positions, faces, normals, np.array([2]), False).all()
+    # a one-sided emitter in the scene's own plane lights nothing (cos_l = 0 everywhere): nothing to test
+    assert not emitter_occluders(positions, faces, normals, np.array([2]), True).any()
+
+
+@nb.njit(cache=False)
+def shadow_answers(ks, stack, p, q, n_p, n_q):
+    """any_hit through the whole BVH and through the shadow tree for segments p[i] -> q[i], both ends
+    offset off their surfaces (normals n_p, n_q) as area_light_sample does."""
+    full = np.empty(p.shape[0], np.bool_)
+    pruned = np.empty(p.shape[0], np.bool_)
+    for i in range(p.shape[0]):
+        a = (p[i, 0], p[i, 1], p[i, 2])
+        b = (q[i, 0], q[i, 1], q[i, 2])
+        d = (b[0] - a[0], b[1] - a[1], b[2] - a[2])
+        o = offset_origin(a, (n_p[i, 0], n_p[i, 1], n_p[i, 2]), d)
+        e = offset_origin(b, (n_q[i, 0], n_q[i, 1], n_q[i, 2]), (-d[0], -d[1], -d[2]))
+        s = (e[0] - o[0], e[1] - o[1], e[2] - o[2])
+        full[i] = any_hit(
+            ks.bvh_nodes, ks.bvh_links, ks.tri_groups, stack, o[0], o[1], o[2], s[0], s[1], s[2], 1.0
+        )
+        pruned[i] = any_hit_from(
+            ks.shadow_nodes, ks.shadow_links, ks.shadow_groups, ks.shadow_root, stack,
+            o[0], o[1], o[2], s[0], s[1], s[2], 1.0,
+        )  # fmt: skip
+    return full, pruned
+
+
+def random_light_samples(ks, rng, n):
+    """n surface points (uniform over faces, then barycentrics) joined to points on the emitters that
+    face them, as next-event estimation draws them."""
+    faces, positions = ks.faces, ks.positions
+
+    def points(f):
+        r1, r2 = rng.random(len(f)), rng.random(len(f))
+        s = np.sqrt(r1)
+        b = np.stack([1 - s, r2 * s, s * (1 - r2)], axis=1)
+        return np.einsum("fk,fkj->fj", b, positions[faces[f]])
+
+    f_p = rng.integers(0, len(faces), n)
+    f_q = ks.emit_faces[rng.integers(0, len(ks.emit_faces), n)]
+    p, q = points(f_p), points(f_q)
+    n_p, n_q = ks.face_normals[f_p], ks.face_normals[f_q]
+    d = p - q
+    cos_l = np.einsum("ij,ij->i", n_q, d) / np.linalg.norm(d, axis=1)
+    front = cos_l > GRAZING_COS  # the samples area_light_sample keeps
+    return p[front], q[front], n_p[front], n_q[front]
+
+
+@pytest.mark.parametrize("own_tree_max", [occluders_module.OWN_TREE_MAX, 0])
+def test_shadow_rays_get_the_same_answer_on_the_cornell_box(monkeypatch, own_tree_max):
+    monkeypatch.setattr(occluders_module, "OWN_TREE_MAX", own_tree_max)
+    ts = prepare_scene(load_scene(str(CORNELL)))
+    ks = ts.kernel
+    kind = "own tree" if own_tree_max else "pruned rows"
+    assert (ks.shadow_nodes is ks.bvh_nodes) == (kind == "pruned rows")
+    if kind == "pruned rows":  # the BVH's own rows first, untouched, then the copies
+        m = len(ts.bvh.nodes)
+        np.testing.assert_array_equal(ks.bvh_nodes[:m], ts.bvh.nodes)
+        assert ks.shadow_root >= m
+    p, q, n_p, n_q = random_light_samples(ks, np.random.default_rng(4), 20000)
+    full, pruned = shadow_answers(ks, np.empty(ts.bvh.stack_size), p, q, n_p, n_q)
+    assert 0.05 < full.mean() < 0.6  # the boxes cast shadows
+    np.testing.assert_array_equal(full, pruned)
+
+
+def closed_room_with_clutter(rng, n_clutter=300):
+    """A closed cube room (12 inward-facing triangles), a one-sided ceiling light and random small
+    triangles inside, more than OWN_TREE_MAX of them when asked."""
+    corners = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)])
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    # each wall its own four corners, wound to face inward, with its own flat normal
+    positions = np.concatenate([corners[list(q)] for q in quads])
+    faces = np.array(
+        [[4 * k, 4 * k + 2, 4 * k + 1] for k in range(6)] + [[4 * k, 4 * k + 3, 4 * k + 2] for k in range(6)]
+    )
+    e1, e2 = (
+        positions[faces[:6, 1]] - positions[faces[:6, 0]],
+        positions[faces[:6, 2]] - positions[faces[:6, 0]],
+    )
+    wall_normals = np.cross(e1, e2) / np.linalg.norm(np.cross(e1, e2), axis=1, keepdims=True)
+    room = Mesh("room", positions, np.repeat(wall_normals, 4, axis=0), faces, np.zeros(len(faces), np.int32))
+    light_p = np.array([[-0.3, 0.95, -0.3], [0.3, 0.95, -0.3], [0.3, 0.95, 0.3], [-0.3, 0.95, 0.3]])
+    light = Mesh(
+        "light",
+        light_p,
+        np.tile([0.0, -1.0, 0.0], (4, 1)),
+        np.array([[0, 1, 2], [0, 2, 3]]),
+        np.ones(2, np.int32),
+    )
+    centres = rng.uniform(-0.8, 0.8, (n_clutter, 3))
+    centres[: n_clutter // 10, 1] = 0.97  # some above the light's plane, behind it
+    size = 0.08 * min(1.0, np.sqrt(300 / n_clutter))
+    tri = np.clip(
+        centres[:, None, :] + rng.normal(scale=size, size=(n_clutter, 3, 3)), -0.95, [0.95, 0.99, 0.95]
+    )
+    tri = tri.reshape(-1, 3)
+    clutter = Mesh(
+        "clutter", tri, np.tile([0.0, 1.0, 0.0], (len(tri), 1)), np.arange(len(tri)).reshape(-1, 3),
+        np.zeros(n_clutter, np.int32),
+    )  # fmt: skip
+    materials = (
+        Material("white", from_spec({"brdf": "lambert", "albedo": 0.7})),
+        Material("light", from_spec({"brdf": "lambert", "albedo": 0.0}), emission=np.full(3, 5.0)),
+    )
+    camera = Camera(np.array([0.0, 0.0, 0.9]), np.zeros(3), np.array([0.0, 1.0, 0.0]), resolution=(16, 16))
+    return Scene(camera, materials, (room, light, clutter), render=RenderSettings(integrator="path", spp=4))
+
+
+@pytest.mark.parametrize("n_clutter", [300, occluders_module.OWN_TREE_MAX + 500])
+def test_shadow_rays_get_the_same_answer_in_a_cluttered_room(n_clutter):
+    rng = np.random.default_rng(11)
+    ts = prepare_scene(closed_room_with_clutter(rng, n_clutter))
+    ks = ts.kernel
+    assert (ks.shadow_nodes is ks.bvh_nodes) == (n_clutter > occluders_module.OWN_TREE_MAX)
+    p, q, n_p, n_q = random_light_samples(ks, rng, 20000)
+    full, pruned = shadow_answers(ks, np.empty(ts.bvh.stack_size), p, q, n_p, n_q)
+    assert 0.05 < full.mean() < 0.95
+    np.testing.assert_array_equal(full, pruned)
+
+
+def test_a_directional_light_outside_a_closed_room_stays_blocked():
+    scene = closed_room_with_clutter(np.random.default_rng(2), 20)
+    scene = dataclasses.replace(scene, render=dataclasses.replace(scene.render, integrator="whitted", seed=5))
+    sun = Light(
+        "directional",
+        np.full(3, 50.0),
+        direction=np.array([0.3, -1.0, 0.2]) / np.linalg.norm([0.3, -1.0, 0.2]),
+    )
+    lit = render_trace(dataclasses.replace(scene, lights=(sun,))).image
+    unlit = render_trace(scene).image
+    assert unlit.mean() > 0.0
+    g = merge_meshes(scene)
+    mask = emitter_occluders(g.positions, g.faces, g.face_normals, g.emissive_faces, True)
+    assert not mask[g.face_mesh == 0].any()  # the walls are left out of light samples' shadow rays
+    corners_y = g.positions[g.faces[g.face_mesh == 2]][:, :, 1]
+    np.testing.assert_array_equal(
+        mask[g.face_mesh == 2], corners_y.min(axis=1) < 0.95
+    )  # above the light: out
+    np.testing.assert_array_equal(lit, unlit)  # the hull's walls left out of light samples only
+
+
+@pytest.mark.parametrize("integrator", ["path", "whitted"])
+def test_the_image_is_the_same_with_every_triangle_tested(monkeypatch, integrator):
+    scene = with_overrides(load_scene(str(CORNELL)), resolution=(24, 24), spp=8, seed=4)
+    scene = dataclasses.replace(scene, render=dataclasses.replace(scene.render, integrator=integrator))
+    pruned = render_trace(scene).image
+    monkeypatch.setattr(
+        prepare_module, "emitter_occluders", lambda positions, faces, *rest: np.ones(len(faces), bool)
+    )
+    every = render_trace(scene).image
+    np.testing.assert_array_equal(pruned, every)
