@@ -69,8 +69,8 @@ def check_scene(scene, rng):
     ts = prepare_scene(scene)
     cam = camera_record(scene.camera)
     width, height = scene.camera.resolution
-    table = candidate_table(ts.kernel, cam, width, height, ts.bvh.stack_size)
-    stack = np.empty(ts.bvh.stack_size)
+    table = candidate_table(ts.kernel, cam, width, height, ts.stack_size)
+    stack = np.empty(ts.stack_size)
     differ, ties, used = compare_with_the_bvh(ts.kernel, cam, table, width, height, jitters(rng), stack)
     return table, differ, ties, used
 

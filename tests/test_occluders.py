@@ -122,7 +122,7 @@ def test_shadow_rays_get_the_same_answer_on_the_cornell_box(monkeypatch, own_tre
         np.testing.assert_array_equal(ks.bvh_nodes[:m], ts.bvh.nodes)
         assert ks.shadow_root >= m
     p, q, n_p, n_q = random_light_samples(ks, np.random.default_rng(4), 20000)
-    full, pruned = shadow_answers(ks, np.empty(ts.bvh.stack_size), p, q, n_p, n_q)
+    full, pruned = shadow_answers(ks, np.empty(ts.stack_size), p, q, n_p, n_q)
     assert 0.05 < full.mean() < 0.6  # the boxes cast shadows
     np.testing.assert_array_equal(full, pruned)
 
@@ -177,7 +177,7 @@ def test_shadow_rays_get_the_same_answer_in_a_cluttered_room(n_clutter):
     ks = ts.kernel
     assert (ks.shadow_nodes is ks.bvh_nodes) == (n_clutter > occluders_module.OWN_TREE_MAX)
     p, q, n_p, n_q = random_light_samples(ks, rng, 20000)
-    full, pruned = shadow_answers(ks, np.empty(ts.bvh.stack_size), p, q, n_p, n_q)
+    full, pruned = shadow_answers(ks, np.empty(ts.stack_size), p, q, n_p, n_q)
     assert 0.05 < full.mean() < 0.95
     np.testing.assert_array_equal(full, pruned)
 

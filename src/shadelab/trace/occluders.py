@@ -145,8 +145,9 @@ def behind_emitters(positions, faces, face_normals, emit_faces, eps) -> np.ndarr
 class ShadowRows(NamedTuple):
     """The traversal arrays a render reads: nodes, links (M' rows, the BVH's M rows first, so
     closest-hit traversal from row 0 sees the BVH alone) and the tree that light samples' shadow rays
-    traverse (shadow_nodes, shadow_links, shadow_groups from row shadow_root). kind : "all" (every
-    triangle can block: the BVH itself), "own tree" or "pruned rows" (see :func:`shadow_rows`)."""
+    traverse (shadow_nodes, shadow_links, shadow_groups from row shadow_root), with the stack entries
+    its traversal needs (stack_size, see BVH.stack_size). kind : "all" (every triangle can block: the
+    BVH itself), "own tree" or "pruned rows" (see :func:`shadow_rows`)."""
 
     nodes: np.ndarray
     links: np.ndarray
@@ -154,6 +155,7 @@ class ShadowRows(NamedTuple):
     shadow_links: np.ndarray
     shadow_groups: np.ndarray
     shadow_root: int
+    stack_size: int
     kind: str
 
 
@@ -174,10 +176,12 @@ def shadow_rows(bvh: BVH, positions: np.ndarray, faces: np.ndarray, occluders: n
     """
     occluders = np.asarray(occluders, dtype=bool)
     if occluders.all():
-        return ShadowRows(bvh.nodes, bvh.links, bvh.nodes, bvh.links, bvh.groups, 0, "all")
+        return ShadowRows(bvh.nodes, bvh.links, bvh.nodes, bvh.links, bvh.groups, 0, bvh.stack_size, "all")
     if occluders.sum() <= OWN_TREE_MAX:
         own = build_bvh(positions, faces[occluders])
-        return ShadowRows(bvh.nodes, bvh.links, own.nodes, own.links, own.groups, 0, "own tree")
+        return ShadowRows(
+            bvh.nodes, bvh.links, own.nodes, own.links, own.groups, 0, own.stack_size, "own tree"
+        )
     corners = positions[faces[bvh.tri_face]]  # (F, 3, 3) in leaf order
     pad = 1e-9 * (1.0 + np.abs(bvh.node_bounds).max(axis=1, keepdims=True))
     bounds, inside = subset_bounds(
@@ -202,7 +206,8 @@ def shadow_rows(bvh: BVH, positions: np.ndarray, faces: np.ndarray, occluders: n
     combined = np.concatenate([bvh.nodes, extra_nodes])
     nodes = _aligned_copy(combined)
     links = nodes.view(np.int32)
-    return ShadowRows(nodes, links, nodes, links, bvh.groups, m + int(copy_of[0]), "pruned rows")
+    root = m + int(copy_of[0])
+    return ShadowRows(nodes, links, nodes, links, bvh.groups, root, bvh.stack_size, "pruned rows")
 
 
 @nb.njit(**JIT)

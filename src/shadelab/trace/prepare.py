@@ -80,11 +80,13 @@ class KernelScene(NamedTuple):
 
 @dataclass(frozen=True)
 class TraceScene:
-    """A prepared scene: the kernels' arrays and the BVH they hold the traversal arrays of (kept for its
-    stack size and statistics)."""
+    """A prepared scene: the kernels' arrays, the BVH they hold the traversal arrays of (kept for its
+    statistics) and the entries a traversal stack needs for both trees (:attr:`BVH.stack_size`; the
+    shadow rays' tree may be one of its own)."""
 
     kernel: KernelScene
     bvh: BVH
+    stack_size: int
 
 
 FLAT_TOLERANCE = 1e-9
@@ -175,4 +177,4 @@ def prepare_scene(scene: Scene) -> TraceScene:
         shadow_groups=shadow.shadow_groups,
         shadow_root=shadow.shadow_root,
     )
-    return TraceScene(kernel, bvh)
+    return TraceScene(kernel, bvh, max(bvh.stack_size, shadow.stack_size))

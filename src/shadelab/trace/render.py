@@ -317,14 +317,14 @@ def render_trace(
         int(settings.rr_depth),
         STRATEGIES[strategy],
         int(settings.seed) & 0xFFFFFFFFFFFF,
-        ts.bvh.stack_size,
+        ts.stack_size,
         bool(aux),
         nb.get_num_threads(),
     )
     spp = int(settings.spp)
     sampler = make_sampler(settings.sampler, spp)
     if spp >= MIN_SAMPLES:
-        cands = candidate_table(ks, cam, width, height, ts.bvh.stack_size)
+        cands = candidate_table(ks, cam, width, height, ts.stack_size)
     else:
         cands = no_candidates()
     shape = (height, width, 3)
