@@ -146,8 +146,7 @@ class ShadowRows(NamedTuple):
     """The traversal arrays a render reads: nodes, links (M' rows, the BVH's M rows first, so
     closest-hit traversal from row 0 sees the BVH alone) and the tree that light samples' shadow rays
     traverse (shadow_nodes, shadow_links, shadow_groups from row shadow_root), with the stack entries
-    its traversal needs (stack_size, see BVH.stack_size). kind : "all" (every triangle can block: the
-    BVH itself), "own tree" or "pruned rows" (see :func:`shadow_rows`)."""
+    its traversal needs (stack_size, see BVH.stack_size); see :func:`shadow_rows`."""
 
     nodes: np.ndarray
     links: np.ndarray
@@ -156,7 +155,6 @@ class ShadowRows(NamedTuple):
     shadow_groups: np.ndarray
     shadow_root: int
     stack_size: int
-    kind: str
 
 
 OWN_TREE_MAX = 4096  # occluding triangles for a tree of their own: 768 KiB of groups, in a core's L2
@@ -166,9 +164,10 @@ def shadow_rows(bvh: BVH, positions: np.ndarray, faces: np.ndarray, occluders: n
     """The tree for light samples' shadow rays over the faces with ``occluders`` set ((F,) bool, see
     :func:`emitter_occluders`) of the BVH built over ``positions``, ``faces`` (F, 3).
 
-    - Up to OWN_TREE_MAX occluding faces get a BVH of their own ("own tree"): on the Cornell box 24
+    - With every face an occluder, the BVH itself.
+    - Up to OWN_TREE_MAX occluding faces get a BVH of their own: on the Cornell box 24
       of 36 triangles, and the render took 1.02 s against 1.09 s.
-    - More share the BVH's triangle groups and most of its rows ("pruned rows"): the rows with a face
+    - More share the BVH's triangle groups and most of its rows (pruned rows): the rows with a face
       left out below them get a copy after the BVH's rows, with each box shrunk to its occluders (a
       child with none is never entered), linked to the copies of their pruned children and to the
       BVH's own rows elsewhere. A second tree over a million triangles would double the memory the
@@ -176,12 +175,10 @@ def shadow_rows(bvh: BVH, positions: np.ndarray, faces: np.ndarray, occluders: n
     """
     occluders = np.asarray(occluders, dtype=bool)
     if occluders.all():
-        return ShadowRows(bvh.nodes, bvh.links, bvh.nodes, bvh.links, bvh.groups, 0, bvh.stack_size, "all")
+        return ShadowRows(bvh.nodes, bvh.links, bvh.nodes, bvh.links, bvh.groups, 0, bvh.stack_size)
     if occluders.sum() <= OWN_TREE_MAX:
         own = build_bvh(positions, faces[occluders])
-        return ShadowRows(
-            bvh.nodes, bvh.links, own.nodes, own.links, own.groups, 0, own.stack_size, "own tree"
-        )
+        return ShadowRows(bvh.nodes, bvh.links, own.nodes, own.links, own.groups, 0, own.stack_size)
     corners = positions[faces[bvh.tri_face]]  # (F, 3, 3) in leaf order
     pad = 1e-9 * (1.0 + np.abs(bvh.node_bounds).max(axis=1, keepdims=True))
     bounds, inside = subset_bounds(
@@ -203,11 +200,12 @@ def shadow_rows(bvh: BVH, positions: np.ndarray, faces: np.ndarray, occluders: n
             if node >= 0 and (row < 0 or copy_of[row] < 0):
                 extra_links[r_new, REF + c] = bvh.links[r, REF + c]
                 extra_links[r_new, COUNT + c] = bvh.links[r, COUNT + c] if inside[node] > 0 else 0
-    combined = np.concatenate([bvh.nodes, extra_nodes])
-    nodes = _aligned_copy(combined)
+    nodes = _aligned_empty((m + len(rows), bvh.nodes.shape[1]), np.float32)
+    nodes[:m] = bvh.nodes
+    nodes[m:] = extra_nodes
     links = nodes.view(np.int32)
     root = m + int(copy_of[0])
-    return ShadowRows(nodes, links, nodes, links, bvh.groups, root, bvh.stack_size, "pruned rows")
+    return ShadowRows(nodes, links, nodes, links, bvh.groups, root, bvh.stack_size)
 
 
 @nb.njit(**JIT)
@@ -230,9 +228,3 @@ def _pruned_rows(child, child_row, inside, count):
             copy_of[r] = k
             k += 1
     return copy_of
-
-
-def _aligned_copy(rows: np.ndarray) -> np.ndarray:
-    out = _aligned_empty(rows.shape, rows.dtype)
-    out[...] = rows
-    return out
