@@ -15,10 +15,10 @@ from shadelab.scene.types import Camera, Light, Material, Mesh, RenderSettings, 
 from shadelab.trace import occluders as occluders_module
 from shadelab.trace import prepare as prepare_module
 from shadelab.trace import render_trace
-from shadelab.trace.bvh import any_hit, any_hit_from
+from shadelab.trace.bvh import BIG, any_hit, any_hit_from, closest_hit
 from shadelab.trace.occluders import emitter_occluders
 from shadelab.trace.prepare import prepare_scene
-from shadelab.trace.surface import GRAZING_COS, offset_origin
+from shadelab.trace.surface import GRAZING_COS, next_hit, offset_origin, unoccluded_to_emitter
 
 HERE = Path(__file__).resolve().parent
 CORNELL = HERE / "data" / "trace" / "cornell-box" / "scene.toml"
@@ -213,3 +213,121 @@ def test_the_image_is_the_same_with_every_triangle_tested(monkeypatch, integrato
     )
     every = render_trace(scene).image
     np.testing.assert_array_equal(pruned, every)
+
+
+def cornell_with_sphere(subdivisions=4, noise=0.0):
+    """The Cornell box with an icosphere of 20 4^s faces (5120 for s = 4: a large convex mesh) on the
+    floor; noise > 0 moves its vertices radially at random, so that it is no longer convex."""
+    import trimesh
+
+    scene = with_overrides(load_scene(str(CORNELL)), resolution=(24, 24), spp=8, seed=6)
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=0.3)
+    v = np.asarray(sphere.vertices, float)
+    if noise:
+        v *= 1.0 + noise * np.random.default_rng(3).uniform(-1.0, 1.0, (len(v), 1))
+    v += [0.3, -0.69, 0.3]
+    mesh = Mesh(
+        "sphere",
+        v,
+        v / np.linalg.norm(v, axis=1, keepdims=True),
+        np.asarray(sphere.faces, np.int64),
+        np.zeros(len(sphere.faces), np.int32),
+    )
+    return dataclasses.replace(
+        scene,
+        meshes=scene.meshes
+        + (dataclasses.replace(mesh, face_material=np.zeros(len(sphere.faces), np.int32)),),
+    )
+
+
+@nb.njit(cache=False)
+def hits_leaving(ks, stack, faces, o, d, p, q, n_q):
+    """For rays o[i] + t d[i] leaving faces[i]: next_hit's face, t, u, v and the BVH's; for the segments
+    p[i] -> q[i] from the same faces (offset as area_light_sample does), unoccluded_to_emitter's answer
+    and the whole BVH's."""
+    n = o.shape[0]
+    ours = np.empty((n, 4))
+    bvh = np.empty((n, 4))
+    free = np.empty(n, np.bool_)
+    full = np.empty(n, np.bool_)
+    for i in range(n):
+        f = faces[i]
+        a = (o[i, 0], o[i, 1], o[i, 2])
+        w = (d[i, 0], d[i, 1], d[i, 2])
+        lane, t, u, v = next_hit(ks, stack, f, a, w)
+        ours[i, 0] = ks.tri_face[lane] if lane >= 0 else -1
+        ours[i, 1], ours[i, 2], ours[i, 3] = t, u, v
+        lane, t, u, v = closest_hit(
+            ks.bvh_nodes, ks.bvh_links, ks.tri_groups, stack, a[0], a[1], a[2], w[0], w[1], w[2], BIG
+        )
+        bvh[i, 0] = ks.tri_face[lane] if lane >= 0 else -1
+        bvh[i, 1], bvh[i, 2], bvh[i, 3] = t, u, v
+        s = (q[i, 0] - p[i, 0], q[i, 1] - p[i, 1], q[i, 2] - p[i, 2])
+        start = offset_origin(
+            (p[i, 0], p[i, 1], p[i, 2]),
+            (ks.face_normals[f, 0], ks.face_normals[f, 1], ks.face_normals[f, 2]),
+            s,
+        )
+        end = offset_origin(
+            (q[i, 0], q[i, 1], q[i, 2]), (n_q[i, 0], n_q[i, 1], n_q[i, 2]), (-s[0], -s[1], -s[2])
+        )
+        seg = (end[0] - start[0], end[1] - start[1], end[2] - start[2])
+        free[i] = unoccluded_to_emitter(ks, stack, f, start, seg)
+        full[i] = not any_hit(
+            ks.bvh_nodes,
+            ks.bvh_links,
+            ks.tri_groups,
+            stack,
+            start[0],
+            start[1],
+            start[2],
+            seg[0],
+            seg[1],
+            seg[2],
+            1.0,
+        )
+    return ours, bvh, free, full
+
+
+def test_rays_leaving_a_large_convex_mesh_skip_it_and_get_the_same_hits():
+    ts = prepare_scene(cornell_with_sphere())
+    ks = ts.kernel
+    part = ks.convex_face_part
+    assert part.dtype == np.int32 and (part == 0).sum() == 5120 and (part == -1).sum() == 36
+    assert (ks.convex_face_outward[part == 0] == 1).all()  # trimesh winds its icosphere outward
+    rng = np.random.default_rng(9)
+    faces = rng.choice(np.flatnonzero(part == 0), 4000)
+    corners = ks.positions[ks.faces[faces]]
+    b = rng.dirichlet(np.ones(3), len(faces))
+    p = np.einsum("fk,fkj->fj", b, corners)
+    n = ks.face_normals[faces]
+    d = rng.normal(size=(len(faces), 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    d = np.where(np.einsum("ij,ij->i", d, n)[:, None] > 0, d, -d)  # outward, so the part's tree is used
+    o = p + 1e-6 * n
+    light = ks.emit_faces[rng.integers(0, len(ks.emit_faces), len(faces))]
+    q = np.einsum("fk,fkj->fj", rng.dirichlet(np.ones(3), len(faces)), ks.positions[ks.faces[light]])
+    ours, bvh, free, full = hits_leaving(
+        ks, np.empty(ts.stack_size), faces, o, d, p, q, ks.face_normals[light]
+    )
+    np.testing.assert_array_equal(ours, bvh)
+    assert (bvh[:, 0] >= 0).mean() > 0.5 and not np.isin(
+        bvh[:, 0], faces
+    ).any()  # some leave by the open front
+    np.testing.assert_array_equal(free, full)
+    assert 0.05 < full.mean() < 0.95
+
+
+def test_a_mesh_that_is_not_convex_is_no_part():
+    ks = prepare_scene(cornell_with_sphere(noise=0.05)).kernel
+    assert (
+        ks.convex_face_part.dtype == np.uint8 and len(ks.convex_face_part) == 0
+    )  # compiled without the test
+
+
+def test_the_image_is_the_same_without_the_convex_part(monkeypatch):
+    scene = cornell_with_sphere()
+    with_part = render_trace(scene).image
+    monkeypatch.setattr(prepare_module, "convex_parts", lambda *args: (None, args[5], args[6], 0))
+    without = render_trace(scene).image
+    np.testing.assert_array_equal(with_part, without)

@@ -686,6 +686,12 @@ def closest_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
     Returns (lane, t, u, v): the lane index g LANES + j of the triangle hit (-1 on a miss; see
     BVH.lane_slot) and the barycentric weights of its v1 and v2.
     """
+    return closest_hit_from(nodes, links, groups, 0, stack, ox, oy, oz, dx, dy, dz, t_max)
+
+
+@nb.njit(**JIT, inline="always")
+def closest_hit_from(nodes, links, groups, root, stack, ox, oy, oz, dx, dy, dz, t_max):
+    """:func:`closest_hit` from traversal row ``root`` (see :func:`any_hit_from`)."""
     i = (safe_inverse(dx), safe_inverse(dy), safe_inverse(dz))
     oi = (ox * i[0], oy * i[1], oz * i[2])
     near = near_planes(i[0], i[1], i[2])
@@ -693,7 +699,7 @@ def closest_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
     best_slot = -1
     best_u = 0.0
     best_v = 0.0
-    row = 0
+    row = root
     sp = 0
     while True:
         near_row, near_t = -1, BIG  # the nearest interior child, visited next; the others are pushed

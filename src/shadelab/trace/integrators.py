@@ -26,11 +26,11 @@ from .surface import (
     area_light_sample,
     hit_point,
     material_record,
+    next_hit,
     offset_origin,
     point_lights,
     power_heuristic,
     shading_frame,
-    trace_closest,
 )
 
 STRATEGY_MIS = 0  # next-event estimation and BRDF sampling combined with the power heuristic
@@ -142,7 +142,7 @@ def path_radiance(ks, stack, scratch, key, o, d, hit, max_depth, rr_depth, strat
                 lb += tb * db
             if has_emitters and strategy != STRATEGY_BRDF:
                 light_u = (us[0], us[1], us[2])
-                c, pdf_light, pdf_brdf = area_light_sample(ks, stack, rec, p, ng, frame, wo_local, light_u)
+                c, pdf_light, pdf_brdf = area_light_sample(ks, stack, f, rec, p, ng, frame, wo_local, light_u)
                 w = power_heuristic(pdf_light, pdf_brdf) if strategy == STRATEGY_MIS else 1.0
                 lr += tr * c[0] * w
                 lg += tg * c[1] * w
@@ -165,7 +165,7 @@ def path_radiance(ks, stack, scratch, key, o, d, hit, max_depth, rr_depth, strat
             tr /= q
             tg /= q
             tb /= q
-        lane, t, u, v = trace_closest(ks, stack, o, d)
+        lane, t, u, v = next_hit(ks, stack, f, o, d)
     return (lr, lg, lb), al, nrm
 
 
@@ -211,7 +211,7 @@ def whitted_radiance(ks, stack, scratch, key, o, d, hit, max_depth, aux):
             dr, dg, db = point_lights(ks, stack, rec, p, ng, frame, wo_local)
             if has_emitters:
                 light_u = (us[0], us[1], us[2])
-                c, pdf_light, pdf_brdf = area_light_sample(ks, stack, rec, p, ng, frame, wo_local, light_u)
+                c, pdf_light, pdf_brdf = area_light_sample(ks, stack, f, rec, p, ng, frame, wo_local, light_u)
                 dr += c[0]
                 dg += c[1]
                 db += c[2]
@@ -229,5 +229,5 @@ def whitted_radiance(ks, stack, scratch, key, o, d, hit, max_depth, aux):
         if tr == 0.0 and tg == 0.0 and tb == 0.0:
             break
         depth += 1
-        lane, t, u, v = trace_closest(ks, stack, o, d)
+        lane, t, u, v = next_hit(ks, stack, f, o, d)
     return (lr, lg, lb), al, nrm

@@ -32,7 +32,20 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import JIT
-from .bvh import BVH, COUNT, REF, _aligned_empty, build_bvh, pack_rows, row_children, subset_bounds
+from .bvh import (
+    BVH,
+    COUNT,
+    LANES,
+    REF,
+    ROW_SLOTS,
+    TRIANGLE_COMPONENTS,
+    WIDTH,
+    _aligned_empty,
+    build_bvh,
+    pack_rows,
+    row_children,
+    subset_bounds,
+)
 
 PLANE_EPS = 1e-9  # relative: OFFSET_EPS (surface.py) is 1e-7
 NORMAL_EPS = 1e-9  # largest difference of unit normals for a face to lie on a hull facet's plane
@@ -67,6 +80,13 @@ def emitter_occluders(
 def hull_faces(positions, faces, face_normals, used, eps) -> np.ndarray:
     """(F,) bool: faces that lie on a supporting plane of the vertices ``used`` (see module docstring);
     all False when the vertices span no volume (Qhull cannot build a hull of a flat scene)."""
+    return hull_sides(positions, faces, face_normals, used, eps) != 0
+
+
+def hull_sides(positions, faces, face_normals, used, eps) -> np.ndarray:
+    """(F,) int8: +1 for a face on a supporting plane of the vertices ``used`` whose normal points out
+    of their hull, -1 for one whose normal points in, 0 for a face on no such plane (all 0 when the
+    vertices span no volume)."""
     from scipy.spatial import ConvexHull, QhullError
 
     # meshes share corners by position, not index (each file has its own vertices): one point each
@@ -76,7 +96,7 @@ def hull_faces(positions, faces, face_normals, used, eps) -> np.ndarray:
     try:
         hull = ConvexHull(points)
     except (QhullError, ValueError):
-        return np.zeros(len(faces), dtype=bool)
+        return np.zeros(len(faces), dtype=np.int8)
     # the facets at each point (CSR by point index)
     facet_point = hull.simplices.ravel()
     by_point = np.argsort(facet_point, kind="stable")
@@ -95,12 +115,12 @@ def hull_faces(positions, faces, face_normals, used, eps) -> np.ndarray:
 
 @nb.njit(**JIT)
 def _on_facet_plane(positions, faces, face_points, face_normals, equations, starts, incident, eps):
-    """(F,) bool: a facet at one of the face's corners has the face's normal or its opposite (to
-    NORMAL_EPS per component) and the three corners on its plane (to eps). face_points : (F, 3) the
-    hull's point at each corner; equations : (H, 4) the facets' outward unit normals and offsets
-    (n.x + offset <= 0 inside); starts, incident : the facets at point i are
-    incident[starts[i]:starts[i + 1]]."""
-    out = np.zeros(faces.shape[0], np.bool_)
+    """(F,) int8: +1 (-1) where a facet at one of the face's corners has the face's normal (its
+    opposite) to NORMAL_EPS per component and the three corners on its plane (to eps).
+    face_points : (F, 3) the hull's point at each corner; equations : (H, 4) the facets' outward
+    unit normals and offsets (n.x + offset <= 0 inside); starts, incident : the facets at point i
+    are incident[starts[i]:starts[i + 1]]."""
+    out = np.zeros(faces.shape[0], np.int8)
     for f in range(faces.shape[0]):
         n = face_normals[f]
         for corner in range(3):
@@ -117,9 +137,9 @@ def _on_facet_plane(positions, faces, face_points, face_normals, equations, star
                     if abs(e[0] * p[0] + e[1] * p[1] + e[2] * p[2] + e[3]) > eps:
                         on = False
                 if on:
-                    out[f] = True
+                    out[f] = 1 if same else -1
                     break
-            if out[f]:
+            if out[f] != 0:
                 break
     return out
 
@@ -228,3 +248,101 @@ def _pruned_rows(child, child_row, inside, count):
             copy_of[r] = k
             k += 1
     return copy_of
+
+
+CONVEX_MIN = OWN_TREE_MAX  # faces of a mesh worth trees without it, when it is convex
+MAX_CONVEX_PARTS = 8
+
+
+class ConvexKernel(NamedTuple):
+    """Large convex meshes (parts), and for each the trees of everything else (KernelScene.convex).
+
+    A ray that leaves a face of a convex mesh outward stays in the open half-space beyond that face's
+    supporting plane, so it cannot meet the mesh again: it traverses its part's trees, which leave the
+    mesh out (in a scene of a large convex mesh in a small room: the room's few triangles).
+
+    face_part : (F,) int32 each face's part, -1 for none; face_outward : (F,) int8 +1 where the face's
+    normal points out of its mesh, -1 where it points in, 0 off the parts.
+    nodes, links, roots : the closest-hit trees, part k's from row roots[k], their leaves' groups
+        appended to KernelScene.tri_groups (so a hit's lane names its face through tri_face);
+    shadow_nodes, shadow_links, shadow_groups, shadow_roots : the light samples' shadow trees without
+        each part (over the light samples' occluders, :func:`emitter_occluders`).
+    """
+
+    face_part: np.ndarray
+    face_outward: np.ndarray
+    nodes: np.ndarray
+    links: np.ndarray
+    roots: np.ndarray
+    shadow_nodes: np.ndarray
+    shadow_links: np.ndarray
+    shadow_groups: np.ndarray
+    shadow_roots: np.ndarray
+
+
+def convex_parts(positions, faces, face_normals, face_mesh, occluders, groups, lane_face):
+    """The meshes (face_mesh (F,) each face's mesh) of at least CONVEX_MIN faces whose faces all lie on
+    their own convex hull, up to MAX_CONVEX_PARTS, with everything else at most OWN_TREE_MAX faces;
+    positions, faces (F, 3), face_normals : the scene as the kernels number it; groups, lane_face :
+    the BVH's triangle groups and each lane's face. Returns (ConvexKernel or None when there is no
+    such mesh, the triangle groups with the parts' appended, each lane's face, the stack entries the
+    deepest tree needs).
+
+    The 1.31M-triangle icosphere in the Cornell box: Qhull over its 655K points takes 0.7 s.
+    """
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    face_part = np.full(len(faces), -1, np.int32)
+    face_outward = np.zeros(len(faces), np.int8)
+    closest, shadows = [], []
+    counts = np.bincount(face_mesh) if len(face_mesh) else np.zeros(0, np.int64)
+    for mesh in np.flatnonzero(counts >= CONVEX_MIN):
+        own = face_mesh == mesh
+        if (~own).sum() > OWN_TREE_MAX or len(closest) == MAX_CONVEX_PARTS:
+            continue
+        used = np.unique(faces[own])
+        eps = PLANE_EPS * (1.0 + float(np.abs(positions[used]).max()))
+        sides = hull_sides(positions, faces[own], face_normals[own], used, eps)
+        if not np.all(sides != 0):
+            continue
+        face_part[own] = len(closest)
+        face_outward[own] = sides
+        others = np.flatnonzero(~own)
+        closest.append((build_bvh(positions, faces[others]), others))
+        shadows.append(build_bvh(positions, faces[others[occluders[others]]]))
+    if not closest:
+        return None, groups, lane_face, 0
+    nodes, links, part_groups, roots = _concatenated([t for t, _ in closest], group_offset=len(groups))
+    lanes = [
+        np.where(t.lane_slot >= 0, others[t.tri_face[np.maximum(t.lane_slot, 0)]], -1)
+        for t, others in closest
+    ]
+    all_groups = _aligned_empty((len(groups) + len(part_groups),) + groups.shape[1:], np.float64)
+    all_groups[: len(groups)] = groups
+    all_groups[len(groups) :] = part_groups
+    all_lane_face = np.concatenate([lane_face] + lanes).astype(np.int32)
+    s_nodes, s_links, s_groups, s_roots = _concatenated(shadows)
+    kernel = ConvexKernel(face_part, face_outward, nodes, links, roots, s_nodes, s_links, s_groups, s_roots)
+    stack = max(t.stack_size for t in [t for t, _ in closest] + shadows)
+    return kernel, all_groups, all_lane_face, stack
+
+
+def _concatenated(trees, group_offset=0):
+    """The traversal rows and triangle groups of several BVHs in one set of arrays: each tree's row
+    links shifted by the rows before it, its leaves' group links by the groups before it (plus
+    group_offset). Returns (nodes, links, groups, roots (K,) int64 the row of each tree's root)."""
+    n_rows = sum(len(t.nodes) for t in trees)
+    n_groups = sum(len(t.groups) for t in trees)
+    nodes = _aligned_empty((n_rows, ROW_SLOTS), np.float32)
+    links = nodes.view(np.int32)
+    groups = _aligned_empty((n_groups, TRIANGLE_COMPONENTS, LANES), np.float64)
+    roots = np.zeros(len(trees), np.int64)
+    row, group = 0, 0
+    for k, t in enumerate(trees):
+        m, g = len(t.nodes), len(t.groups)
+        nodes[row : row + m] = t.nodes
+        refs = t.links[:, REF : REF + WIDTH]
+        links[row : row + m, REF : REF + WIDTH] = np.where(refs >= 0, refs + row, refs - group - group_offset)
+        groups[group : group + g] = t.groups
+        roots[k] = row
+        row, group = row + m, group + g
+    return nodes, links, groups, roots

@@ -19,7 +19,7 @@ from ..scene.geometry import merge_meshes
 from ..scene.lights import ambient_radiance, pack_lights
 from ..scene.types import Scene
 from .bvh import BVH, build_bvh
-from .occluders import emitter_occluders, shadow_rows
+from .occluders import ConvexKernel, convex_parts, emitter_occluders, shadow_rows
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 / sRGB primaries
 
@@ -47,6 +47,10 @@ class KernelScene(NamedTuple):
         traverse from row shadow_root: one over only the triangles that can block them
         (:func:`~.occluders.shadow_rows`); the BVH's own arrays (and root 0) when all can
     tri_face : (G LANES,) int32 the face of each triangle lane of tri_groups (-1 for padding)
+    convex_* : the large convex meshes and the trees without each, the fields of
+        :class:`~.occluders.ConvexKernel` (whose closest-hit trees' groups follow the BVH's in
+        tri_groups); when the scene has none, empty arrays with convex_face_part of dtype uint8 (then
+        the kernels are compiled without the test, see :func:`~.surface.next_hit`)
     """
 
     positions: np.ndarray
@@ -76,6 +80,15 @@ class KernelScene(NamedTuple):
     shadow_links: np.ndarray
     shadow_groups: np.ndarray
     shadow_root: int
+    convex_face_part: np.ndarray
+    convex_face_outward: np.ndarray
+    convex_nodes: np.ndarray
+    convex_links: np.ndarray
+    convex_roots: np.ndarray
+    convex_shadow_nodes: np.ndarray
+    convex_shadow_links: np.ndarray
+    convex_shadow_groups: np.ndarray
+    convex_shadow_roots: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -115,6 +128,18 @@ def _first_use_order(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np
     return vertex_order, new_index[faces]
 
 
+def convex_fields(convex: ConvexKernel | None) -> dict:
+    """KernelScene's convex_* fields from :func:`~.occluders.convex_parts`' ConvexKernel, or the empty
+    ones (convex_face_part of dtype uint8 marks a scene without large convex meshes at compile time)."""
+    if convex is None:
+        rows = np.zeros((0, 32), np.float32)
+        convex = ConvexKernel(
+            np.zeros(0, np.uint8), np.zeros(0, np.int8), rows, rows.view(np.int32), np.zeros(0, np.int64),
+            rows, rows.view(np.int32), np.zeros((0, 12, 4)), np.zeros(0, np.int64),
+        )  # fmt: skip
+    return {"convex_" + name: value for name, value in convex._asdict().items()}
+
+
 def prepare_scene(scene: Scene) -> TraceScene:
     """Merge, pack and index ``scene`` for the kernels (builds the BVH: O(F log F))."""
     g = merge_meshes(scene)
@@ -146,6 +171,9 @@ def prepare_scene(scene: Scene) -> TraceScene:
     emit_faces = new_face[emit_faces].astype(np.int32)  # the same emitters in the same order
     vertex_order, faces = _first_use_order(faces, len(positions))
     positions, normals, uvs = positions[vertex_order], g.normals[vertex_order], g.uvs[vertex_order]
+    convex, tri_groups, tri_face, convex_stack = convex_parts(
+        positions, faces, face_normals, g.face_mesh[order], occluders[order], bvh.groups, bvh.lane_slot
+    )
     c = np.ascontiguousarray
     f64, i64, i32 = np.float64, np.int64, np.int32
     kernel = KernelScene(
@@ -170,11 +198,12 @@ def prepare_scene(scene: Scene) -> TraceScene:
         background=np.broadcast_to(np.asarray(scene.background, dtype=f64), 3).copy(),
         bvh_nodes=shadow.nodes,
         bvh_links=shadow.links,
-        tri_groups=bvh.groups,
-        tri_face=bvh.lane_slot,  # faces are numbered in leaf order: a lane's face is its leaf slot
+        tri_groups=tri_groups,
+        tri_face=tri_face,  # faces are numbered in leaf order: a BVH lane's face is its leaf slot
         shadow_nodes=shadow.shadow_nodes,
         shadow_links=shadow.shadow_links,
         shadow_groups=shadow.shadow_groups,
         shadow_root=shadow.shadow_root,
+        **convex_fields(convex),
     )
-    return TraceScene(kernel, bvh, max(bvh.stack_size, shadow.stack_size))
+    return TraceScene(kernel, bvh, max(bvh.stack_size, shadow.stack_size, convex_stack))
