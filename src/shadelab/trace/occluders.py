@@ -297,8 +297,8 @@ def convex_parts(positions, faces, face_normals, face_mesh, occluders, groups, l
     counts = np.bincount(face_mesh) if len(face_mesh) else np.zeros(0, np.int64)
     for mesh in np.flatnonzero(counts >= CONVEX_MIN):
         own = face_mesh == mesh
-        if (~own).sum() > OWN_TREE_MAX or len(closest) == MAX_CONVEX_PARTS:
-            continue
+        if not 0 < (~own).sum() <= OWN_TREE_MAX or len(closest) == MAX_CONVEX_PARTS:
+            continue  # (alone in the scene, its rays trace the BVH)
         used = np.unique(faces[own])
         eps = PLANE_EPS * (1.0 + float(np.abs(positions[used]).max()))
         sides = hull_sides(positions, faces[own], face_normals[own], used, eps)
