@@ -288,7 +288,10 @@ def convex_parts(positions, faces, face_normals, face_mesh, occluders, groups, l
     such mesh, the triangle groups with the parts' appended, each lane's face, the stack entries the
     deepest tree needs).
 
-    The 1.31M-triangle icosphere in the Cornell box: Qhull over its 655K points takes 0.7 s.
+    With both bounds at 4096 a scene has one part at most (two only when each mesh has exactly
+    4096 faces and nothing else is there); the trees are kept per part all the same, so that the
+    bounds can change. The 1.31M-triangle icosphere in the Cornell box: Qhull over its 655K points
+    takes 0.7 s.
     """
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     face_part = np.full(len(faces), -1, np.int32)

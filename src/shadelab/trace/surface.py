@@ -158,6 +158,7 @@ def unoccluded_to_emitter(ks, stack, face, o, seg):
 
 @nb.njit(**JIT, inline="always")
 def _unoccluded_in_shadow_tree(ks, stack, o, seg):
+    """:func:`unoccluded_to_emitter` through the light samples' shadow tree (KernelScene.shadow_*)."""
     nodes, links, groups, root = ks.shadow_nodes, ks.shadow_links, ks.shadow_groups, ks.shadow_root
     return not any_hit_from(nodes, links, groups, root, stack, o[0], o[1], o[2], seg[0], seg[1], seg[2], 1.0)
 
