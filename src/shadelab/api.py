@@ -59,15 +59,19 @@ def with_overrides(scene: Scene, **overrides) -> Scene:
 
 def render_outputs(scene: Scene, progress: bool = False, aux: bool = False, **overrides):
     """Render and return the integrator's full result object: the image, and its auxiliary buffers
-    (the rasterizer's always; the tracers' variance, albedo and normal when ``aux``)."""
+    (the rasterizer's always; the tracers' variance, albedo and normal when ``aux``). ``progress``
+    shows a progress bar, and says on stderr when kernels are compiled (first run only)."""
+    from .compilation import compile_notice
+
     scene = with_overrides(scene, **overrides)
-    if scene.render.integrator == "raster":
-        from .raster import render_raster
+    with compile_notice(enabled=progress):
+        if scene.render.integrator == "raster":
+            from .raster import render_raster
 
-        return render_raster(scene, progress=progress)
-    from .trace import render_trace
+            return render_raster(scene, progress=progress)
+        from .trace import render_trace
 
-    return render_trace(scene, progress=progress, aux=aux)
+        return render_trace(scene, progress=progress, aux=aux)
 
 
 def render(scene: Scene, **overrides) -> np.ndarray:

@@ -15,6 +15,8 @@ import numba
 from numba.core.errors import NumbaPerformanceWarning
 from numba.core.registry import cpu_target
 
+from .. import kernel_cache
+
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 JIT = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
 PARALLEL_JIT = {**JIT, "parallel": True}
@@ -44,6 +46,7 @@ def prefer_512_bit_vectors() -> bool:
     return True
 
 
+kernel_cache.install()  # before the first kernel of the package is defined: see shadelab.kernel_cache
 WIDE_VECTORS = prefer_512_bit_vectors()
 
 NO_PARALLEL_LOOP = "(?s).*parallel=True.*no transformation for parallel execution"  # Numba's warning
@@ -63,3 +66,9 @@ def quiet_serial_parallel() -> Iterator[None]:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", NO_PARALLEL_LOOP, NumbaPerformanceWarning)
         yield
+
+
+def compile_for(kernel, *args) -> None:
+    """Compile (or load from the disk cache) ``kernel``'s specialisation for the types of ``args``
+    without running it, so that a progress bar created afterwards times only the work."""
+    kernel.compile(tuple(numba.typeof(a) for a in args))

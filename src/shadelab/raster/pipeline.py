@@ -312,7 +312,8 @@ def render_raster(scene: Scene, progress: bool = False) -> RasterResult:
     ``progress`` shows a progress bar over the stages when the frame takes over a second.
     """
     width, height, spp, sx, sy = check_settings(scene)
-    with tqdm(total=4, desc="raster", unit="stage", delay=1.0, disable=not progress, leave=False) as bar:
+    stages = "{desc}: {n_fmt}/{total_fmt} stages"  # no rate or ETA: the first frame's stages compile
+    with tqdm(total=4, desc="raster", bar_format=stages, delay=1.0, disable=not progress, leave=False) as bar:
         inputs = raster_inputs(scene)
         bar.update(1)
         fragments = rasterize_scene(inputs.merged, scene, width * sx, height * sy)

@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ..brdf.jit import JIT, PARALLEL_JIT, UNCOUNTED_SERIAL_PARALLEL_JIT, quiet_serial_parallel
+from ..brdf.jit import JIT, PARALLEL_JIT, UNCOUNTED_SERIAL_PARALLEL_JIT, compile_for, quiet_serial_parallel
 from ..brdf.record import RECORD_SIZE
 from ..errors import ShadelabError
 from ..scene.types import Scene
@@ -331,6 +331,9 @@ def render_trace(
     aux_shape = shape if aux else (0, 0, 3)
     sums = Accumulators(_written_zeros(shape), *(_written_zeros(aux_shape) for _ in Accumulators._fields[1:]))
     done = np.zeros(2, np.int64)  # samples finished, and the pass's row counter
+    kernel = whitted_pass if pass_settings.integrator == WHITTED else path_pass
+    with quiet_serial_parallel():  # before the progress bar starts: its rate never counts compilation
+        compile_for(kernel, ks, cam, pass_settings, sampler, cands, 0, 1, sums, done)
     bar = _progress_bar(progress, spp * width * height)
     interrupted = False
     try:
