@@ -1,4 +1,4 @@
-"""The ``shadelab`` command: ``render``, ``compare`` and ``brdf``.
+"""The ``shadelab`` command: ``render``, ``compare``, ``brdf`` and ``warmup``.
 
 Bad input (a :class:`~shadelab.errors.ShadelabError`, a missing file, an unwritable output) prints one
 line ``shadelab: error: ...`` to stderr and exits with code 2, without a traceback.
@@ -13,7 +13,7 @@ from .errors import ShadelabError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import commands
+    from . import commands, warmup
     from .analysis import command as brdf_command
 
     parser = argparse.ArgumentParser(prog="shadelab", description=__doc__.splitlines()[0])
@@ -21,6 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands.add_render_parser(sub)
     commands.add_compare_parser(sub)
     brdf_command.add_parser(sub)
+    warmup.add_parser(sub)
     return parser
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm import tqdm
 
+from ..compilation import runnable
 from ..errors import ShadelabError
 from ..scene.geometry import MergedGeometry
 from ..scene.types import Scene
@@ -36,6 +37,7 @@ from .shading import (
     shade_faces,
     shade_kernel,
     shade_points,
+    shade_samples,
     shading_points,
     zero_base_records,
 )
@@ -272,24 +274,27 @@ def shade_stage(inputs: RasterInputs, fragments: Fragments, scene: Scene) -> Sha
     normal = frame_buffer("normal", (grid_h, grid_w, 3), np.float32)
     background = np.broadcast_to(np.asarray(scene.background, dtype=np.float64), 3).copy()
     mode = SHADING_MODES[scene.render.shading]
+    args = (
+        mode,
+        fragments.face_id,
+        fragments.bary,
+        surf,
+        env,
+        background,
+        lighting.face_side,
+        lighting.face_light,
+        lighting.corner_point,
+        lighting.front_light,
+        lighting.back_light,
+        color,
+        depth,
+        normal,
+    )
     kernel = shade_kernel(mode, geom.records, grid_h * grid_w)
+    if kernel is not shade_samples and not runnable(kernel, args):
+        kernel = shade_samples  # the frame's own kernel compiles in the background (interactive use)
     with dynamic_schedule():
-        kernel(
-            mode,
-            fragments.face_id,
-            fragments.bary,
-            surf,
-            env,
-            background,
-            lighting.face_side,
-            lighting.face_light,
-            lighting.corner_point,
-            lighting.front_light,
-            lighting.back_light,
-            color,
-            depth,
-            normal,
-        )
+        kernel(*args)
     return ShadedSamples(color=color, depth=depth, normal=normal)
 
 
