@@ -82,9 +82,8 @@ def _brdf_analysis() -> None:
 
 
 JOBS = {
-    "path tracer": lambda: _render("path", spp=16, sampler="stratified"),
-    "path tracer, independent sampler": lambda: _render("path", spp=2, sampler="independent"),
-    "Whitted tracer": lambda: _render("whitted", spp=16),
+    "path tracer": lambda: _render("path", spp=16),  # both samplers share the kernel
+    "Whitted tracer": lambda: _render("whitted", spp=2),  # no frustum table: the path job compiles it
     "rasterizer": lambda: [_render("raster", shading=s, shadows=True) for s in ("flat", "gouraud", "phong")],
     **{
         f"rasterizer, {name} frames of 1M samples": (

@@ -1,0 +1,7 @@
+"""``python -m shadelab``: the ``shadelab`` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())
