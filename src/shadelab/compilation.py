@@ -72,36 +72,50 @@ _prefer_ready = False
 _pending: dict[tuple, object] = {}  # variant key -> the process compiling it
 
 
+class KernelsCompiling(RuntimeError):
+    """Raised, with :func:`prefer_ready_kernels` on, by a render whose kernel is compiling in a
+    background process and has no generic stand-in (a tracer's pass): try again later."""
+
+
 def prefer_ready_kernels(enabled: bool = True) -> None:
-    """For interactive front ends: where a frame would wait for a specialised kernel that is neither
-    compiled in this process nor in the disk cache, shade it with the generic kernel now (the same
-    image to within the test tolerances) and compile the specialised one in a background process,
-    used from the first frame after it is in the cache. Off by default: a batch render waits and
-    its image never depends on timing."""
+    """For interactive front ends: where a frame would wait for a kernel that is neither compiled in
+    this process nor in the disk cache, compile it in a background process into the disk cache instead,
+    and meanwhile shade with the generic kernel where there is one (a model's own raster kernel: the
+    same image to within the test tolerances) or raise :class:`KernelsCompiling` (a tracer's pass).
+    Off by default: a batch render waits, and its image never depends on timing."""
     global _prefer_ready
     _prefer_ready = bool(enabled)
 
 
 def runnable(kernel, args: tuple) -> bool:
-    """Whether ``kernel`` (a variant from :func:`shadelab.brdf.specialize.variant`) can run on ``args``
-    without compiling, or this process prefers to wait (the default). When it cannot, a background
-    process is started (once) that compiles it into the disk cache, and False is returned."""
+    """Whether ``kernel`` (a dispatcher, or a variant from :func:`shadelab.brdf.specialize.variant`) can
+    run on ``args`` now: compiled in this process or in the disk cache, or this process prefers to wait
+    (the default). Otherwise a background process is started (once) that compiles it into the disk
+    cache, and False is returned until that process has ended (then True: whatever it left, the kernel
+    is loaded or compiled here, where an error reaches the caller)."""
     from numba import typeof
-
-    from .brdf import specialize
 
     if not _prefer_ready:
         return True
     signature = tuple(typeof(a) for a in args)
     if signature in kernel.overloads or _in_disk_cache(kernel, signature):
         return True
-    variants = specialize._variants.items()
-    base, precision, constants, _ = next(key for key, value in variants if value is kernel)
-    key = (base.py_func.__module__, base.py_func.__qualname__, np_name(precision), constants, signature)
-    process = _pending.get(key)
-    if process is None or process.poll() not in (None, 0):
-        _pending[key] = _compile_elsewhere(key[:4], signature)
-    return False
+    job = _job_of(kernel)
+    process = _pending.get(job + (signature,))
+    if process is None:
+        _pending[job + (signature,)] = _compile_elsewhere(job, signature)
+        return False
+    return process.poll() is not None
+
+
+def _job_of(kernel) -> tuple:
+    """(module, qualified name, precision name or None, constants) that rebuild ``kernel`` elsewhere."""
+    from .brdf import specialize
+
+    for (base, precision, constants, _), value in specialize._variants.items():
+        if value is kernel:
+            return base.py_func.__module__, base.py_func.__qualname__, np_name(precision), constants
+    return kernel.py_func.__module__, kernel.py_func.__qualname__, None, ()
 
 
 def np_name(precision) -> str:
@@ -135,7 +149,7 @@ def _compile_elsewhere(key: tuple, signature: tuple):
 
 
 def _compile_job(path: str) -> None:
-    """Compile the variant a pickled job names (see :func:`_compile_elsewhere`), then delete the job."""
+    """Compile the kernel a pickled job names (see :func:`_compile_elsewhere`), then delete the job."""
     import importlib
     import os
     import pickle
@@ -149,8 +163,10 @@ def _compile_job(path: str) -> None:
             (module, qualname, precision, constants), signature = pickle.load(job)
     finally:
         os.unlink(path)
-    base = getattr(importlib.import_module(module), qualname)
-    variant(base, np.dtype(precision).type, dict(constants)).compile(signature)
+    kernel = getattr(importlib.import_module(module), qualname)
+    if precision is not None:
+        kernel = variant(kernel, np.dtype(precision).type, dict(constants))
+    kernel.compile(signature)
 
 
 if __name__ == "__main__":

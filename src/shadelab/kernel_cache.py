@@ -37,6 +37,9 @@ PACKAGE_ROOT = Path(__file__).resolve().parent
 PACKAGE = PACKAGE_ROOT.name
 COMPILER_MODULES = ("shadelab.brdf.jit", "shadelab.brdf.specialize", "shadelab.kernel_cache")
 """Modules whose source changes how every kernel is compiled (options, variants, this locator)."""
+NO_KERNEL_CODE = ("shadelab.compilation",)
+"""Modules that kernels import but whose source no compiled code depends on (they decide when to
+compile, not what): left out of every stamp."""
 STAMP_LENGTH = 20  # hex digits of the sha256 stamp in a folder name
 
 
@@ -117,7 +120,7 @@ def module_stamp(name: str) -> str:
     while pending:
         current = pending.pop()
         for imported in _imported_modules(current, modules[current]):
-            if imported not in closure:
+            if imported not in closure and imported not in NO_KERNEL_CODE:
                 closure.add(imported)
                 pending.append(imported)
     digest = hashlib.sha256()

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..brdf.jit import JIT, PARALLEL_JIT, UNCOUNTED_SERIAL_PARALLEL_JIT, compile_for, quiet_serial_parallel
 from ..brdf.record import RECORD_SIZE
+from ..compilation import KernelsCompiling, runnable
 from ..errors import ShadelabError
 from ..scene.types import Scene
 from .frustum import MIN_SAMPLES, camera_hit, candidate_table, no_candidates
@@ -332,8 +333,11 @@ def render_trace(
     sums = Accumulators(_written_zeros(shape), *(_written_zeros(aux_shape) for _ in Accumulators._fields[1:]))
     done = np.zeros(2, np.int64)  # samples finished, and the pass's row counter
     kernel = whitted_pass if pass_settings.integrator == WHITTED else path_pass
+    args = (ks, cam, pass_settings, sampler, cands, 0, 1, sums, done)
+    if not runnable(kernel, args):
+        raise KernelsCompiling(f"the {settings.integrator} tracer's kernels are compiling (first use)")
     with quiet_serial_parallel():  # before the progress bar starts: its rate never counts compilation
-        compile_for(kernel, ks, cam, pass_settings, sampler, cands, 0, 1, sums, done)
+        compile_for(kernel, *args)
     bar = _progress_bar(progress, spp * width * height)
     interrupted = False
     try:
