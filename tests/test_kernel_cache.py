@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import shadelab.brdf.jit  # noqa: F401  (as every kernel module does first: it sets Numba's CPU features)
 from shadelab import kernel_cache
 
 SOURCES = Path(kernel_cache.__file__).parent
