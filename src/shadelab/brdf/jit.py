@@ -3,16 +3,13 @@
 FASTMATH allows reassociation and fused multiply-adds but keeps IEEE semantics for NaN and infinity
 (a directional light's distance is +inf; the kernels must compare it correctly). ``error_model="numpy"``
 makes a division by zero give inf instead of raising, which removes a branch from every division and
-lets LLVM vectorise the loops. Use ``@numba.njit(**JIT)`` (``**PARALLEL_JIT`` for prange loops).
+lets LLVM vectorise the loops. Use ``@numba.njit(**JIT)`` (``**PARALLEL_JIT`` for prange loops; keep
+their bodies short and call a plain function for the work, as ``trace.render.path_pass`` does: Numba's
+parallel passes over a large inlined body triple its compilation).
 """
-
-import warnings
-from collections.abc import Iterator
-from contextlib import contextmanager
 
 import llvmlite.binding as llvm
 import numba
-from numba.core.errors import NumbaPerformanceWarning
 from numba.core.registry import cpu_target
 
 from .. import kernel_cache
@@ -48,24 +45,6 @@ def prefer_512_bit_vectors() -> bool:
 
 kernel_cache.install()  # before the first kernel of the package is defined: see shadelab.kernel_cache
 WIDE_VECTORS = prefer_512_bit_vectors()
-
-NO_PARALLEL_LOOP = "(?s).*parallel=True.*no transformation for parallel execution"  # Numba's warning
-SERIAL_PARALLEL_JIT = PARALLEL_JIT
-"""For a function without a parallel loop that is called from one (``trace.render.path_row``): Numba's
-parallel pipeline made the same code 1.45x faster in the tracer than plain ``JIT`` (measured; the cause
-is not pinned down). Numba warns that it parallelised nothing; call through
-:func:`quiet_serial_parallel`."""
-UNCOUNTED_SERIAL_PARALLEL_JIT = {**SERIAL_PARALLEL_JIT, "_nrt": False}
-"""SERIAL_PARALLEL_JIT without reference counting (see UNCOUNTED_JIT): the tracer's row functions."""
-
-
-@contextmanager
-def quiet_serial_parallel() -> Iterator[None]:
-    """Silence Numba's "parallel=True ... no transformation for parallel execution" warning, which a
-    SERIAL_PARALLEL_JIT function raises when it is compiled, for the block only."""
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", NO_PARALLEL_LOOP, NumbaPerformanceWarning)
-        yield
 
 
 def compile_for(kernel, *args) -> None:

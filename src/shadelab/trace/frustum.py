@@ -167,17 +167,22 @@ def frustum_groups(ks, stack, planes, out):
     out[0] = n
 
 
+@nb.njit(**JIT)
+def candidate_row(ks, cam, width, height, y, stack, planes, table):
+    """Row y of :func:`candidate_table`; stack, planes : the row's scratch (BVH.stack_size,) and
+    (PLANES, PLANE_SIZE). A plain function, so that the parallel loop's passes see one call."""
+    for x in range(width):
+        pixel_frustum(cam, width, height, x, y, planes)
+        frustum_groups(ks, stack, planes, table[y, x])
+
+
 @nb.njit(**PARALLEL_JIT)
 def candidate_table(ks, cam, width, height, stack_size):
     """(height, width, TABLE_SLOTS) int32: for each pixel (row 0 at the top) :func:`frustum_groups` of
     its frustum. cam : :func:`shadelab.trace.surface.camera_record`; stack_size : BVH.stack_size."""
     table = np.empty((height, width, TABLE_SLOTS), np.int32)
     for y in nb.prange(height):
-        stack = np.empty(stack_size)
-        planes = np.empty((PLANES, PLANE_SIZE))
-        for x in range(width):
-            pixel_frustum(cam, width, height, x, y, planes)
-            frustum_groups(ks, stack, planes, table[y, x])
+        candidate_row(ks, cam, width, height, y, np.empty(stack_size), np.empty((PLANES, PLANE_SIZE)), table)
     return table
 
 

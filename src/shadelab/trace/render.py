@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ..brdf.jit import JIT, PARALLEL_JIT, UNCOUNTED_SERIAL_PARALLEL_JIT, compile_for, quiet_serial_parallel
+from ..brdf.jit import JIT, PARALLEL_JIT, UNCOUNTED_JIT, compile_for
 from ..brdf.record import RECORD_SIZE
 from ..compilation import KernelsCompiling, runnable
 from ..errors import ShadelabError
@@ -99,7 +99,9 @@ def row_scratch(ks, settings, sampler):
     """A row's traversal stack, material scratch (see surface.material_record) and sampler table (see
     sampler.pixel_table; no rows for the independent sampler)."""
     scratch = np.empty((ks.records.shape[0] + 1, RECORD_SIZE))
-    scratch[:-1] = ks.records
+    for m in range(ks.records.shape[0]):  # a slice assignment would compile Numba's error messages
+        for k in range(RECORD_SIZE):
+            scratch[m, k] = ks.records[m, k]
     rows = TABLE_ROWS if sampler.net.shape[0] > 0 else 0
     return np.empty(settings.stack_size), scratch, np.empty((rows, GROUP_LANES), np.uint32)
 
@@ -129,7 +131,7 @@ def accumulate(sums, x, y, c, a, n, aux):
             sums.normal[y, x, j] += n[j]
 
 
-@nb.njit(**UNCOUNTED_SERIAL_PARALLEL_JIT)
+@nb.njit(**UNCOUNTED_JIT)
 def path_row(ks, cam, settings, sampler, cands, y, s_begin, s_end, sums, stack, scratch, table):
     """Add path-traced samples s_begin .. s_end - 1 of every pixel of row y to ``sums``; stack, scratch,
     table : the row's traversal stack, material scratch and sampler table (:func:`row_scratch`, made by
@@ -137,16 +139,11 @@ def path_row(ks, cam, settings, sampler, cands, y, s_begin, s_end, sums, stack, 
     table (:func:`shadelab.trace.frustum.candidate_table`, or ``no_candidates()``), where a pixel's camera
     rays find their hits when it has few triangles in its frustum.
 
-    Compiled without Numba's runtime (``shadelab.brdf.jit.UNCOUNTED_SERIAL_PARALLEL_JIT``): no array
-    it passes to the integrator is reference-counted, which took 14 % of the time (Cornell box 1.79 s
-    against 2.0 s, with brdf_sample and brdf_pdf compiled the same way); hence the caller allocates.
-
-    A function of its own, called once per row, rather than the body of render_pass's parallel loop:
-    Numba's parallel-loop passes then see a few lines instead of the whole inlined integrator, which
-    cut the first compilation of a render from 207 s to 89 s (2 cores). It has no parallel loop, yet
-    it is compiled with ``parallel=True``: as a plain njit function the same code ran 1.45x slower
-    (3.44 against 2.37 s for the Cornell box, 1.6x on one thread); see
-    ``shadelab.brdf.jit.SERIAL_PARALLEL_JIT``.
+    Compiled without Numba's runtime (``shadelab.brdf.jit.UNCOUNTED_JIT``): no array it passes to the
+    integrator is reference-counted; hence the caller allocates. A plain function called once per row
+    by render_pass's parallel loop: Numba's parallel passes see the loop's few lines, never the
+    inlined integrator (they would triple its compilation). Nothing in it may need Numba's runtime:
+    a slice assignment between two rows of one array allocates a temporary.
     """
     for x in range(settings.width):
         pixel = pixel_key(settings.seed, y * settings.width + x)
@@ -170,7 +167,7 @@ def path_row(ks, cam, settings, sampler, cands, y, s_begin, s_end, sums, stack, 
             accumulate(sums, x, y, c, a, n, settings.aux)
 
 
-@nb.njit(**UNCOUNTED_SERIAL_PARALLEL_JIT)
+@nb.njit(**UNCOUNTED_JIT)
 def whitted_row(ks, cam, settings, sampler, cands, y, s_begin, s_end, sums, stack, scratch, table):
     """:func:`path_row` for the Whitted integrator."""
     for x in range(settings.width):
@@ -336,8 +333,7 @@ def render_trace(
     args = (ks, cam, pass_settings, sampler, cands, 0, 1, sums, done)
     if not runnable(kernel, args):
         raise KernelsCompiling(f"the {settings.integrator} tracer's kernels are compiling (first use)")
-    with quiet_serial_parallel():  # before the progress bar starts: its rate never counts compilation
-        compile_for(kernel, *args)
+    compile_for(kernel, *args)  # before the progress bar starts: its rate never counts compilation
     bar = _progress_bar(progress, spp * width * height)
     interrupted = False
     try:
@@ -346,8 +342,7 @@ def render_trace(
             t0 = time.perf_counter()
             s_begin = int(done[0])
             s_end = min(spp, s_begin + batch)
-            with quiet_serial_parallel():
-                render_pass(ks, cam, pass_settings, sampler, cands, s_begin, s_end, sums, done)
+            render_pass(ks, cam, pass_settings, sampler, cands, s_begin, s_end, sums, done)
             if bar is not None:
                 bar.update((s_end - s_begin) * width * height)
             batch = next_pass_size(s_end - s_begin, time.perf_counter() - t0, spp - s_end)

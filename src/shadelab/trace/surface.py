@@ -224,7 +224,8 @@ def material_record(ks, m, f, u, v, scratch):
     if offset < 0:
         return scratch[m]
     rec = scratch[scratch.shape[0] - 1]
-    rec[:] = scratch[m]
+    for k in range(rec.shape[0]):  # not a slice assignment: see trace.render.path_row
+        rec[k] = scratch[m, k]
     w = 1.0 - u - v
     i0, i1, i2 = ks.faces[f, 0], ks.faces[f, 1], ks.faces[f, 2]
     tu = w * ks.uvs[i0, 0] + u * ks.uvs[i1, 0] + v * ks.uvs[i2, 0]
