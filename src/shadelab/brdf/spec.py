@@ -12,6 +12,7 @@ import difflib
 import functools
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -29,20 +30,79 @@ SHADOWING = {
     "cook-torrance": R.SHADOW_COOK_TORRANCE,
     "schlick": R.SHADOW_SCHLICK,
 }
-_ROUGH_KEYS = ("distribution", "alpha", "alpha_u", "alpha_v", "shadowing")
-MODEL_KEYS = {
-    "lambert": ("albedo",),
-    "phong": ("kd", "ks", "exponent", "normalized"),
-    "blinn-phong": ("kd", "ks", "exponent", "normalized"),
-    "mirror": ("fresnel",),
-    "microfacet": _ROUGH_KEYS + ("fresnel", "multiscatter"),
-    "plastic": ("albedo", "eta") + _ROUGH_KEYS,
-    "metallic-roughness": ("base_color", "metallic", "roughness", "reflectance"),
-    "measured": ("file",),
-    "dielectric": ("eta",),
+
+
+@dataclass(frozen=True)
+class Param:
+    """One key of a model's material table: the single definition that ``from_spec`` validates against
+    and that front ends (``shadelab lab``) build their controls from.
+
+    kind : "rgb" (a number or 3 numbers), "number", "flag", "choice", "fresnel" (a table or preset
+        name), "file" (a path)
+    default : the value used when the key is left out (None: no default, e.g. ``alpha_u``)
+    lo, hi : the allowed closed range (None: unbounded); ``strict_lo`` makes the lower bound open
+    choices : the allowed names of a "choice"
+    soft_hi : the top of a slider for an unbounded number; larger values are still accepted
+    """
+
+    name: str
+    kind: str
+    default: object = None
+    lo: float | None = None
+    hi: float | None = None
+    strict_lo: bool = False
+    choices: tuple[str, ...] = ()
+    soft_hi: float | None = None
+
+
+def _rough_params(default_alpha: float) -> tuple[Param, ...]:
+    return (
+        Param("distribution", "choice", "ggx", choices=tuple(DISTRIBUTIONS)),
+        Param("alpha", "number", default_alpha, lo=0.0, soft_hi=1.0),
+        Param("alpha_u", "number", None, lo=0.0, soft_hi=1.0),
+        Param("alpha_v", "number", None, lo=0.0, soft_hi=1.0),
+        Param("shadowing", "choice", "smith-correlated", choices=tuple(SHADOWING)),
+    )
+
+
+def _phong_params() -> tuple[Param, ...]:
+    return (
+        Param("kd", "rgb", 0.5, lo=0.0, hi=1.0),
+        Param("ks", "rgb", 0.5, lo=0.0, hi=1.0),
+        Param("exponent", "number", 32.0, lo=0.0, soft_hi=512.0),
+        Param("normalized", "flag", False),
+    )
+
+
+PARAMS: dict[str, tuple[Param, ...]] = {
+    "lambert": (Param("albedo", "rgb", 0.8, lo=0.0, hi=1.0),),
+    "phong": _phong_params(),
+    "blinn-phong": _phong_params(),
+    "mirror": (Param("fresnel", "fresnel", {"type": "none"}),),
+    "microfacet": _rough_params(0.3)
+    + (
+        Param("fresnel", "fresnel", {"type": "schlick", "f0": [0.91, 0.92, 0.92]}),
+        Param("multiscatter", "flag", False),
+    ),
+    "plastic": (
+        Param("albedo", "rgb", 0.5, lo=0.0, hi=1.0),
+        Param("eta", "number", 1.5, lo=0.0, strict_lo=True, soft_hi=3.0),
+    )
+    + _rough_params(0.1),
+    "metallic-roughness": (
+        Param("base_color", "rgb", 0.8, lo=0.0, hi=1.0),
+        Param("metallic", "number", 0.0, lo=0.0, hi=1.0),
+        Param("roughness", "number", 0.5, lo=0.0, hi=1.0),
+        Param("reflectance", "number", 0.5, lo=0.0, hi=1.0),
+    ),
+    "measured": (Param("file", "file"),),
+    "dielectric": (Param("eta", "number", 1.5, lo=0.0, strict_lo=True, soft_hi=3.0),),
 }
+"""Every model's keys, in the order error messages list them (``ka`` is common to all: COMMON_PARAMS)."""
+COMMON_PARAMS = (Param("ka", "rgb", None, lo=0.0, hi=1.0),)
+MODEL_KEYS = {model: tuple(p.name for p in params) for model, params in PARAMS.items()}
 ALIASES = {"glass": "dielectric", "ggx": "microfacet", "beckmann": "microfacet", "blinn": "blinn-phong"}
-COMMON_KEYS = ("brdf", "ka")
+COMMON_KEYS = ("brdf",) + tuple(p.name for p in COMMON_PARAMS)
 FRESNEL_TYPES = {
     "none": ("type",),
     "schlick": ("type", "f0"),
@@ -109,6 +169,27 @@ def _choice(spec: dict, key: str, table: dict, default: str, where: str) -> int:
     return table[value]
 
 
+def param(model: str, key: str) -> Param:
+    """The :class:`Param` of ``key`` in ``model``'s table (or the common ``ka``)."""
+    for p in PARAMS[model] + COMMON_PARAMS:
+        if p.name == key:
+            return p
+    raise KeyError(f"{model}.{key}")
+
+
+def _read(spec: dict, model: str, key: str, where: str, default=None):
+    """Validate ``spec[key]`` against ``model``'s table entry; ``default`` replaces the table's."""
+    p = param(model, key)
+    d = p.default if default is None else default
+    if p.kind == "rgb":
+        return _rgb(spec, key, d, lo=p.lo, hi=p.hi, where=where)
+    if p.kind == "number":
+        return _number(spec, key, d, lo=p.lo, hi=p.hi, where=where, strict_lo=p.strict_lo)
+    if p.kind == "flag":
+        return _flag(spec, key, d, where)
+    raise KeyError(f"{model}.{key} is a {p.kind}")
+
+
 def _fresnel_into(rec: np.ndarray, fresnel, where: str) -> None:
     """Write a ``fresnel`` spec (dict or preset name) into a record."""
     if isinstance(fresnel, str):
@@ -159,16 +240,17 @@ def _check_keys(spec: dict, allowed, where: str) -> None:
             )
 
 
-def _roughness_into(rec: np.ndarray, spec: dict, where: str, default_alpha: float) -> float:
-    rec[R.DIST] = _choice(spec, "distribution", DISTRIBUTIONS, "ggx", where)
-    rec[R.SHADOW] = _choice(spec, "shadowing", SHADOWING, "smith-correlated", where)
+def _roughness_into(rec: np.ndarray, spec: dict, where: str, model: str) -> float:
+    rec[R.DIST] = _choice(spec, "distribution", DISTRIBUTIONS, param(model, "distribution").default, where)
+    rec[R.SHADOW] = _choice(spec, "shadowing", SHADOWING, param(model, "shadowing").default, where)
+    default_alpha = param(model, "alpha").default
     if "alpha_u" in spec or "alpha_v" in spec:
         if "alpha" in spec:
             raise ShadelabError(f"{where}give either alpha or alpha_u + alpha_v, not both")
-        au = _number(spec, "alpha_u", spec.get("alpha_v", default_alpha), lo=0.0, where=where)
-        av = _number(spec, "alpha_v", spec.get("alpha_u", default_alpha), lo=0.0, where=where)
+        au = _read(spec, model, "alpha_u", where, spec.get("alpha_v", default_alpha))
+        av = _read(spec, model, "alpha_v", where, spec.get("alpha_u", default_alpha))
     else:
-        au = av = _number(spec, "alpha", default_alpha, lo=0.0, where=where)
+        au = av = _read(spec, model, "alpha", where)
     if rec[R.DIST] == R.DIST_BLINN_PHONG and au != av:
         raise ShadelabError(f"{where}distribution 'blinn-phong' is isotropic: alpha_u must equal alpha_v")
     rec[R.ALPHA_U] = max(au, R.ALPHA_MIN)
@@ -180,18 +262,19 @@ def _build(spec: dict, base_dir: str | None) -> tuple[np.ndarray, np.ndarray]:
     name = ALIASES.get(spec["brdf"], spec["brdf"])
     where = f"brdf {spec['brdf']!r}: "
     _check_keys(spec, COMMON_KEYS + MODEL_KEYS[name], where)
+    fresnel_default = next((p.default for p in PARAMS[name] if p.kind == "fresnel"), None)
     blob = np.zeros(0)
     if name == "lambert":
         rec = R.new_record(R.LAMBERT)
-        rec[R.COLOR_A : R.COLOR_A + 3] = _rgb(spec, "albedo", 0.8, where=where)
+        rec[R.COLOR_A : R.COLOR_A + 3] = _read(spec, name, "albedo", where)
     elif name in ("phong", "blinn-phong"):
         rec = R.new_record(R.PHONG if name == "phong" else R.BLINN_PHONG)
-        kd = _rgb(spec, "kd", 0.5, where=where)
-        ks = _rgb(spec, "ks", 0.5, where=where)
+        kd = _read(spec, name, "kd", where)
+        ks = _read(spec, name, "ks", where)
         rec[R.COLOR_A : R.COLOR_A + 3] = kd
         rec[R.COLOR_B : R.COLOR_B + 3] = ks
-        rec[R.EXPONENT] = _number(spec, "exponent", 32.0, lo=0.0, where=where)
-        rec[R.NORMALIZED] = float(_flag(spec, "normalized", False, where))
+        rec[R.EXPONENT] = _read(spec, name, "exponent", where)
+        rec[R.NORMALIZED] = float(_read(spec, name, "normalized", where))
         lk, ls = luminance(*kd), luminance(*ks)
         rec[R.SPEC_WEIGHT] = ls / (lk + ls) if lk + ls > 0 else 0.5
         rec[R.KA : R.KA + 3] = kd
@@ -199,26 +282,26 @@ def _build(spec: dict, base_dir: str | None) -> tuple[np.ndarray, np.ndarray]:
     elif name == "mirror":
         rec = R.new_record(R.MIRROR)
         rec[R.IS_DELTA] = 1.0
-        _fresnel_into(rec, spec.get("fresnel", {"type": "none"}), where)
+        _fresnel_into(rec, spec.get("fresnel", fresnel_default), where)
     elif name == "microfacet":
         rec = R.new_record(R.MICROFACET)
-        _fresnel_into(rec, spec.get("fresnel", {"type": "schlick", "f0": [0.91, 0.92, 0.92]}), where)
-        if _roughness_into(rec, spec, where, 0.3) < R.ALPHA_MIN:
+        _fresnel_into(rec, spec.get("fresnel", fresnel_default), where)
+        if _roughness_into(rec, spec, where, name) < R.ALPHA_MIN:
             rec[R.MODEL] = R.MIRROR
             rec[R.IS_DELTA] = 1.0
-        rec[R.MULTISCATTER] = float(_flag(spec, "multiscatter", False, where))
+        rec[R.MULTISCATTER] = float(_read(spec, name, "multiscatter", where))
     elif name == "plastic":
         rec = R.new_record(R.PLASTIC)
-        rec[R.COLOR_A : R.COLOR_A + 3] = _rgb(spec, "albedo", 0.5, where=where)
-        _roughness_into(rec, spec, where, 0.1)
+        rec[R.COLOR_A : R.COLOR_A + 3] = _read(spec, name, "albedo", where)
+        _roughness_into(rec, spec, where, name)
         rec[R.FRESNEL_TYPE] = R.FRESNEL_DIELECTRIC
-        rec[R.ETA] = _number(spec, "eta", 1.5, lo=0.0, strict_lo=True, where=where)
+        rec[R.ETA] = _read(spec, name, "eta", where)
     elif name == "metallic-roughness":
         rec = R.new_record(R.METALLIC_ROUGHNESS)
-        base = _rgb(spec, "base_color", 0.8, where=where)
-        metallic = _number(spec, "metallic", 0.0, lo=0.0, hi=1.0, where=where)
-        roughness = _number(spec, "roughness", 0.5, lo=0.0, hi=1.0, where=where)
-        reflectance = _number(spec, "reflectance", 0.5, lo=0.0, hi=1.0, where=where)
+        base = _read(spec, name, "base_color", where)
+        metallic = _read(spec, name, "metallic", where)
+        roughness = _read(spec, name, "roughness", where)
+        reflectance = _read(spec, name, "reflectance", where)
         rec[R.COLOR_A : R.COLOR_A + 3] = base
         rec[R.METALLIC] = metallic
         rec[R.ALPHA_U] = rec[R.ALPHA_V] = max(roughness * roughness, R.ALPHA_MIN)
@@ -238,14 +321,14 @@ def _build(spec: dict, base_dir: str | None) -> tuple[np.ndarray, np.ndarray]:
     else:  # dielectric
         rec = R.new_record(R.DIELECTRIC)
         rec[R.IS_DELTA] = 1.0
-        eta = spec.get("eta", 1.5)
+        eta = spec.get("eta", param(name, "eta").default)
         if isinstance(eta, str):  # an insulator preset: "water", "diamond", "glass-high", ...
             from .presets import eta_from_f0, get_preset
 
             eta = eta_from_f0(float(get_preset(eta).f0_linear[0]))
-        rec[R.ETA] = _number({"eta": eta}, "eta", 1.5, lo=0.0, strict_lo=True, where=where)
+        rec[R.ETA] = _read({"eta": eta}, name, "eta", where)
     if "ka" in spec:
-        rec[R.KA : R.KA + 3] = _rgb(spec, "ka", 0.0, where=where)
+        rec[R.KA : R.KA + 3] = _read(spec, name, "ka", where, 0.0)
         rec[R.HAS_KA] = 1.0
     fill_tables(rec, blob)
     return rec, blob
