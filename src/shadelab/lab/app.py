@@ -86,6 +86,7 @@ class Lab:
         s.frame_spp = 0
         s.frame_version = 0
         s.frame_lossless = False
+        s.frame_current = False
         s.side_text = ""
         s.spec_text = ""
         s.chart_lobe = s.chart_albedo = s.chart_fresnel = ""
@@ -247,6 +248,7 @@ class Lab:
                 s.frame_spp = frame.spp
                 s.frame_version = frame.version
                 s.frame_lossless = frame.lossless
+                s.frame_current = frame.version == self.views["main"].current()[1]
                 h, w = frame.image.shape[:2]
                 s.frame_text = (
                     f"{frame.integrator}: {w} x {h}, {frame.spp} spp"
@@ -293,19 +295,30 @@ def build(scene, server, side_by_side: bool = True) -> Lab:
 
     @ctrl.add("on_server_ready")
     def _views(**_):
+        from trame_rca.utils import RcaViewAdapter
+
         from .frames import LabView
 
         main = LabView(scene, lab.state0, lambda f: lab.on_frame("main", f), lab.on_error)
         lab.views["main"] = main
-        main_area.create_view_handler(main)
+        main_area.add_view_handler(RcaViewAdapter(main, "main", scheduler=main))
         if side_by_side:
             side = LabView(scene, lab.state0, lambda f: lab.on_frame("side", f), lab.on_error)
             lab.views["side"] = side
-            side_area.create_view_handler(side)
+            side_area.add_view_handler(RcaViewAdapter(side, "side", scheduler=side))
             side.set_paused(True)  # until a comparison is chosen
         from ..brdf import from_spec
 
         lab.update_charts(from_spec(lab.state0.specs[s.material], base_dir=_base_dir(scene)))
+
+    @ctrl.add("on_client_connected")
+    def _resend(**_):
+        # A page that connects after a frame was pushed has none yet: send the last ones again once its
+        # image areas have subscribed to the stream.
+        loop = asyncio.get_event_loop()
+        for delay in (0.3, 1.0, 2.5):
+            for view in lab.views.values():
+                loop.call_later(delay, view.schedule_render)
 
     @ctrl.add("on_server_bind")
     def _session_route(wslink_server, **_):

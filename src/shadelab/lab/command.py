@@ -45,6 +45,13 @@ def run_lab(args) -> int:
 
     if missing_packages():
         raise ShadelabError(INSTALL_HINT)
+    if args.host not in ("127.0.0.1", "localhost", "::1"):
+        print(
+            f"shadelab lab: warning: listening on {args.host}: anyone who can reach this address can use "
+            "the lab (and the CPU it renders on)",
+            file=sys.stderr,
+            flush=True,
+        )
     if not 0 <= args.port <= 65535:
         raise ShadelabError(f"--port {args.port}: expected 0 (a free port) to 65535")
     for name in ("width", "height"):
@@ -56,13 +63,6 @@ def run_lab(args) -> int:
 
     path = args.scene or default_scene()
     scene = with_overrides(load_scene(path), width=args.width, height=args.height)
-    if args.host not in ("127.0.0.1", "localhost", "::1"):
-        print(
-            f"shadelab lab: warning: listening on {args.host}: anyone who can reach this address can use "
-            "the lab (and the CPU it renders on)",
-            file=sys.stderr,
-            flush=True,
-        )
     from trame.app import get_server
 
     from .app import build
