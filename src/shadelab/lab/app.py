@@ -385,9 +385,12 @@ def build(scene, server, side_by_side: bool = True) -> Lab:
             return
         spec = lab._spec_from_controls(model)
         state, _v = lab.views["main"].current() if "main" in lab.views else (None, 0)
-        if state is not None and state.specs.get(s.material) == spec:
+        if state is None or state.specs.get(s.material) == spec:
             return
-        lab.apply(spec=spec)
+        if not lab.apply(spec=spec):
+            message = s.error
+            lab._load_controls(state.specs[s.material])  # the controls show what is rendered
+            s.error = message
 
     @s.change("material")
     def _material(material, **_):
@@ -553,13 +556,17 @@ def _controls(v, lab: Lab) -> None:
         with v.VSheet(v_if=f"model === '{model}'", classes=f"lab-params-{model}"):
             for p in params + lab.common:
                 _param_control(v, model, p, dense)
-    v.VTextField(
-        label="material spec (JSON, Enter applies)",
-        v_model=("spec_text",),
-        classes="lab-spec-text mt-2",
-        keydown_enter="trigger('lab_apply_spec', [spec_text])",
-        **dense,
-    )
+    apply_spec = "trigger('lab_apply_spec', [spec_text])"
+    with v.VRow(dense=True, classes="ma-0 mt-2 align-center"):
+        v.VTextField(
+            label="material spec (JSON, Enter applies)",
+            v_model=("spec_text",),
+            classes="lab-spec-text",
+            keydown_enter=apply_spec,
+            __events=[("keydown_enter", "keydown.enter")],
+            **dense,
+        )
+        v.VBtn("apply", classes="lab-apply-spec ml-1", size="small", click=apply_spec)
 
 
 def _param_control(v, model: str, p, dense: dict) -> None:
