@@ -37,8 +37,8 @@ CHROMIUM_FLAGS = [
 # Every change of the displayed image is stamped with the page's clock and the image's type.
 OBSERVER = """() => {
     window.labFrames = [];
-    const img = document.querySelector('.lab-view img');
-    img.addEventListener('load', () => window.labFrames.push([performance.now(), img.src]));
+    document.querySelector('.lab-view').addEventListener(
+        'load', (e) => window.labFrames.push([performance.now(), e.target.src]), true);
 }"""
 
 
@@ -84,8 +84,9 @@ def wait_until(page, condition: str, timeout_s: float = 900.0) -> None:
 def open_lab(browser, url):
     page = browser.new_page(viewport={"width": 1500, "height": 1000})
     page.goto(url)
-    wait_until(page, "() => window.trame?.state?.get('frame_lossless') === true")
+    page.wait_for_selector(".lab-view", timeout=900_000)
     page.evaluate(OBSERVER)
+    wait_until(page, "() => window.trame?.state?.get('frame_lossless') === true")
     return page
 
 
