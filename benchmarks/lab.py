@@ -110,8 +110,9 @@ def drag(page, seconds: float) -> tuple[int, float]:
 
 
 def slider_latency(page, selector: str, steps: int) -> list[float]:
-    """Seconds from each ArrowRight on ``selector``'s thumb to the next lossless frame on screen."""
-    times = []
+    """Seconds from each ArrowRight on ``selector``'s thumb to the first frame on screen (half size,
+    JPEG) and to the full lossless one."""
+    first, lossless = [], []
     thumb = page.locator(selector)
     for _ in range(steps):
         wait_until(page, "() => window.trame.state.get('frame_lossless') === true")
@@ -128,8 +129,9 @@ def slider_latency(page, selector: str, steps: int) -> list[float]:
         )
         time.sleep(0.2)
         shown = page.evaluate(f"() => window.labFrames.filter(f => f[0] > {t0}).map(f => f[0])")
-        times.append((shown[-1] - t0) / 1000.0)
-    return times
+        first.append((shown[0] - t0) / 1000.0)
+        lossless.append((shown[-1] - t0) / 1000.0)
+    return first, lossless
 
 
 def choose(page, selector: str, option: str) -> float:
@@ -167,12 +169,14 @@ def main(argv=None) -> int:
                     f"({frames} in {seconds:.1f} s)"
                 )
                 exponent = ".lab-params-blinn-phong .lab-param-exponent .v-slider-thumb"
-                latencies = slider_latency(page, exponent, args.slider_steps)
-                print(
-                    "slider change to frame on screen, bunny 512 x 512: "
-                    f"median {1000 * statistics.median(latencies):.0f} ms (min {1000 * min(latencies):.0f}, "
-                    f"max {1000 * max(latencies):.0f}, n = {len(latencies)})"
-                )
+                first, lossless = slider_latency(page, exponent, args.slider_steps)
+                for what, latencies in (("first frame", first), ("full lossless frame", lossless)):
+                    print(
+                        f"slider change to {what} on screen, bunny 512 x 512: "
+                        f"median {1000 * statistics.median(latencies):.0f} ms "
+                        f"(min {1000 * min(latencies):.0f}, max {1000 * max(latencies):.0f}, "
+                        f"n = {len(latencies)})"
+                    )
                 switches = [
                     (".lab-shading", "flat"),
                     (".lab-shading", "gouraud"),

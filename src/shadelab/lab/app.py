@@ -15,6 +15,7 @@ import dataclasses
 import json
 import os
 import threading
+import time
 
 import numpy as np
 
@@ -24,6 +25,7 @@ from .state import INTEGRATORS, SHADINGS, TERMS, LabState, initial_state, scene_
 DOWNLOADS = (("PNG", "png", "image/png"), ("EXR", "exr", "image/x-exr"), ("scene TOML", "toml", "text/plain"))
 RESOLUTIONS = (64, 128, 256, 384, 512, 768, 1024)
 FRESNEL_AS_GIVEN = "(as given)"
+CHARTS_DELAY_S = 0.25
 
 
 def _var(model: str, key: str, channel: int | None = None) -> str:
@@ -58,8 +60,9 @@ class Lab:
         self.common = COMMON_PARAMS
         self.fresnel_given: dict[str, object] = {}
         self.views: dict[str, object] = {}
-        self._charts_lock = threading.Lock()
+        self._charts_cond = threading.Condition()
         self._charts_pending = None
+        self._charts_thread = None
         self._build_state()
 
     # ------------------------------------------------------------ page state
@@ -160,7 +163,7 @@ class Lab:
     def refuse(self, message: str) -> None:
         self.server.state.error = message
 
-    def apply(self, spec: dict | None = None, **changes) -> bool:
+    def apply(self, spec: dict | None = None, moving: bool = False, **changes) -> bool:
         """Validate and show a new material spec and/or state fields; False (and a message) if refused."""
         from ..brdf import from_spec
 
@@ -180,7 +183,7 @@ class Lab:
             self.refuse(str(e))
             return False
         s.error = ""
-        view.set_state(new)
+        view.set_state(new, moving=moving)
         if spec is not None:
             s.spec_text = json.dumps(spec)
             self.update_charts(brdf)
@@ -208,27 +211,32 @@ class Lab:
         side.set_state(other)
 
     def update_charts(self, brdf) -> None:
-        """Recompute the analysis charts of ``brdf`` on a thread; only the newest request is drawn."""
+        """Recompute the analysis charts of ``brdf`` on the charts thread, ``CHARTS_DELAY_S`` later (the
+        frame goes first); only the newest request is drawn."""
         theta = float(self.server.state.theta_i)
-        with self._charts_lock:
-            self._charts_pending = (brdf, theta)
-        loop = asyncio.get_event_loop()
+        with self._charts_cond:
+            self._charts_pending = (brdf, theta, asyncio.get_event_loop())
+            self._charts_cond.notify()
+        if self._charts_thread is None:
+            self._charts_thread = threading.Thread(target=self._charts_worker, name="lab-charts", daemon=True)
+            self._charts_thread.start()
 
-        def work():
-            from .charts import charts_for
+    def _charts_worker(self) -> None:
+        from .charts import charts_for
 
-            with self._charts_lock:
-                job, self._charts_pending = self._charts_pending, None
-            if job is None:
-                return
+        while True:
+            with self._charts_cond:
+                while self._charts_pending is None:
+                    self._charts_cond.wait()
+            time.sleep(CHARTS_DELAY_S)
+            with self._charts_cond:
+                (brdf, theta, loop), self._charts_pending = self._charts_pending, None
             try:
-                charts = charts_for(*job)
+                charts = charts_for(brdf, theta)
             except Exception as e:  # noqa: BLE001 - the charts must never stop the server
                 loop.call_soon_threadsafe(self._set_charts_error, f"analysis failed: {e}")
-                return
+                continue
             loop.call_soon_threadsafe(self._set_charts, charts)
-
-        threading.Thread(target=work, daemon=True).start()
 
     def _set_charts(self, charts) -> None:
         with self.server.state as s:
@@ -318,7 +326,7 @@ def build(scene, server, side_by_side: bool = True) -> Lab:
         loop = asyncio.get_event_loop()
         for delay in (0.3, 1.0, 2.5):
             for view in lab.views.values():
-                loop.call_later(delay, view.schedule_render)
+                loop.call_later(delay, view.resend)
 
     @ctrl.add("on_server_bind")
     def _session_route(wslink_server, **_):
@@ -387,7 +395,7 @@ def build(scene, server, side_by_side: bool = True) -> Lab:
         state, _v = lab.views["main"].current() if "main" in lab.views else (None, 0)
         if state is None or state.specs.get(s.material) == spec:
             return
-        if not lab.apply(spec=spec):
+        if not lab.apply(spec=spec, moving=True):  # a slider moves: a quick frame, then the full one
             message = s.error
             lab._load_controls(state.specs[s.material])  # the controls show what is rendered
             s.error = message

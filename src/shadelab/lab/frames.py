@@ -133,6 +133,10 @@ class LabView:
         self._push_callback = callback
 
     def schedule_render(self) -> None:
+        pass  # called on every mouse event; frames follow state changes instead (see _run)
+
+    def resend(self) -> None:
+        """Push the last frame again (to a page that connected or resized after it was sent)."""
         frame = self.last_frame
         if frame is not None:
             self._push(frame)
@@ -144,7 +148,7 @@ class LabView:
         self.stop()
 
     def process_resize_event(self, width: int, height: int) -> None:
-        pass  # the image has the scene's resolution; the page scales it
+        self.resend()  # the image keeps the scene's resolution; the page scales it
 
     def process_interaction_event(self, event: dict) -> None:
         kind = event.get("type", "")
