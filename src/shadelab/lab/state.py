@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import json
 import math
 import os
 import tomllib
@@ -23,6 +24,8 @@ SHADINGS = ("flat", "gouraud", "phong")
 INTEGRATORS = ("raster", "whitted", "path")
 TERMS = ("ambient", "diffuse", "specular")
 PITCH_LIMIT = math.radians(89.0)
+MATERIALS_KEPT = 8
+_MATERIALS: dict = {}
 
 
 @dataclass(frozen=True)
@@ -154,22 +157,33 @@ def camera_for(scene: Scene, state: LabState) -> Camera:
 
 def scene_for(scene: Scene, state: LabState, **render_overrides) -> Scene:
     """``scene`` as ``state`` shows it (materials, lights, camera, [render]); built with
-    :func:`shadelab.brdf.from_spec` and :func:`shadelab.api.with_overrides`."""
+    :func:`shadelab.brdf.from_spec` and :func:`shadelab.api.with_overrides`.
+
+    The same specs and terms give the same materials tuple (the last ``MATERIALS_KEPT`` are kept), so a
+    camera move reuses the renderers' merged geometry, which they key on the materials' identity.
+    """
     from ..api import with_overrides
     from ..brdf import from_spec
 
-    base_dir = os.path.dirname(scene.path) if scene.path else None
-    materials = []
-    for m in scene.materials:
-        spec = state.specs.get(m.name)
-        if spec is not None:
-            m = dataclasses.replace(m, brdf=from_spec(term_spec(spec, state.terms), base_dir=base_dir))
-        if "diffuse" not in state.terms and "specular" not in state.terms:
-            m = dataclasses.replace(m, emission=np.zeros(3))
-        materials.append(m)
+    key = (id(scene), json.dumps(state.specs, sort_keys=True, default=str), state.terms)
+    materials = _MATERIALS.get(key)
+    if materials is None:
+        base_dir = os.path.dirname(scene.path) if scene.path else None
+        materials = []
+        for m in scene.materials:
+            spec = state.specs.get(m.name)
+            if spec is not None:
+                m = dataclasses.replace(m, brdf=from_spec(term_spec(spec, state.terms), base_dir=base_dir))
+            if "diffuse" not in state.terms and "specular" not in state.terms:
+                m = dataclasses.replace(m, emission=np.zeros(3))
+            materials.append(m)
+        materials = tuple(materials)
+        if len(_MATERIALS) >= MATERIALS_KEPT:
+            del _MATERIALS[next(iter(_MATERIALS))]
+        _MATERIALS[key] = materials
     lights = tuple(light for light in scene.lights if _lights_shown(light.kind, state.terms))
     shown = dataclasses.replace(
-        scene, materials=tuple(materials), lights=lights, camera=camera_for(scene, state)
+        scene, materials=materials, lights=lights, camera=camera_for(scene, state)
     )
     settings = dict(
         integrator=state.integrator, shading=state.shading, max_depth=state.max_depth, spp=state.spp
