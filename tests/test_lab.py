@@ -252,6 +252,16 @@ def test_exported_toml_renders_the_same_image_through_the_cli(page, tmp_path):
     with page.expect_download() as info:
         page.click(".lab-save-png")
     assert relative_mean_error(shown, pixels(Path(info.value.path()).read_bytes())) < 1e-3
+    from shadelab.image import load_image
+    from shadelab.lab.frames import to_display8
+
+    with page.expect_download() as info:
+        page.click(".lab-save-exr")
+    exr = tmp_path / "lab.exr"
+    info.value.save_as(exr)
+    linear = load_image(exr)
+    assert linear.shape == (SIZE, SIZE, 3) and np.isfinite(linear).all()
+    assert relative_mean_error(shown, to_display8(linear).astype(np.float64)) < 1e-3
 
 
 def test_out_of_range_value_is_refused_and_the_server_survives(page):

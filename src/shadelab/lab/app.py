@@ -85,6 +85,7 @@ class Lab:
         s.compare_model = "gold"
         s.theta_i = 45.0
         s.error = ""
+        s.notice = ""
         s.frame_text = ""
         s.frame_spp = 0
         s.frame_version = 0
@@ -252,6 +253,7 @@ class Lab:
 
     def on_frame(self, name: str, frame) -> None:
         with self.server.state as s:
+            s.notice = ""
             if name == "main":
                 s.frame_spp = frame.spp
                 s.frame_version = frame.version
@@ -265,9 +267,12 @@ class Lab:
             else:
                 s.side_text = f"{frame.integrator}: {frame.spp} spp"
 
-    def on_error(self, message: str) -> None:
+    def on_error(self, message: str, notice: bool = False) -> None:
         with self.server.state as s:
-            s.error = message
+            if notice:
+                s.notice = message
+            else:
+                s.error = message
 
     # ---------------------------------------------------------------- export
     def export(self, kind: str):
@@ -476,6 +481,13 @@ def build(scene, server, side_by_side: bool = True) -> Lab:
                 with v.VCol(cols=3, classes="lab-controls"):
                     _controls(v, lab)
                 with v.VCol(cols=6):
+                    v.VAlert(
+                        v_if="notice",
+                        text=("notice",),
+                        type="info",
+                        density="compact",
+                        classes="lab-notice mb-2",
+                    )
                     v.VAlert(
                         v_if="error",
                         text=("error",),

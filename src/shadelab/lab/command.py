@@ -65,9 +65,11 @@ def run_lab(args) -> int:
     scene = with_overrides(load_scene(path), width=args.width, height=args.height)
     from trame.app import get_server
 
+    from ..compilation import prefer_ready_kernels
     from .app import build
 
     server = get_server("shadelab-lab", client_type="vue3")
+    prefer_ready_kernels(True)  # a first use compiles in the background; the view stays live
     build(scene, server)
 
     @server.controller.add("on_server_ready")

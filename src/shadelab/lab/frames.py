@@ -8,7 +8,10 @@ public API and hands encoded images to trame-rca.
   any change starts over. Each accumulated frame is sent lossless with its sample count.
 
 A render that raises a :class:`~shadelab.errors.ShadelabError` is reported through ``on_error`` and
-the worker keeps going with the next state.
+the worker keeps going with the next state. With :func:`shadelab.compilation.prefer_ready_kernels` on
+(``shadelab lab`` turns it on), a kernel not yet compiled is compiled in a background process: the
+rasterizer shades with its generic kernel meanwhile, and a tracer's frame is retried every
+``COMPILING_RETRY_S`` with a notice (``on_error(message, notice=True)``) until it runs.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..compilation import KernelsCompiling
 from ..errors import ShadelabError
 from .state import LabState, scene_for
 
@@ -32,6 +36,8 @@ FIRST_BATCH_SPP = 1
 MAX_BATCH_SPP = 16
 MAX_SPP = 4096
 JPEG_QUALITY = 80
+COMPILING_RETRY_S = 1.0
+COMPILING_NOTICE = "compiling kernels, first use only: the view follows when they are ready"
 
 
 @dataclass(frozen=True)
@@ -203,8 +209,8 @@ class LabView:
 
         self._loop.call_soon_threadsafe(deliver)
 
-    def _report(self, message: str) -> None:
-        self._loop.call_soon_threadsafe(self._on_error, message)
+    def _report(self, message: str, notice: bool = False) -> None:
+        self._loop.call_soon_threadsafe(self._on_error, message, notice)
 
     def _run(self) -> None:
         shown_version, lossless_version = -1, -1
@@ -252,6 +258,11 @@ class LabView:
                     batch = min(MAX_BATCH_SPP, batch * 2, MAX_SPP - accum_spp) or 1
                     mean = (accum / accum_spp).astype(np.float32)
                     frame = Frame(mean, accum_spp, True, version, time.perf_counter() - start, integrator)
+            except KernelsCompiling:
+                self._report(f"{COMPILING_NOTICE} ({integrator})", notice=True)
+                with self._cond:
+                    self._cond.wait(COMPILING_RETRY_S)
+                continue
             except ShadelabError as e:
                 shown_version = lossless_version = version
                 accum_spp = MAX_SPP

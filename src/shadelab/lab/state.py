@@ -182,9 +182,7 @@ def scene_for(scene: Scene, state: LabState, **render_overrides) -> Scene:
             del _MATERIALS[next(iter(_MATERIALS))]
         _MATERIALS[key] = materials
     lights = tuple(light for light in scene.lights if _lights_shown(light.kind, state.terms))
-    shown = dataclasses.replace(
-        scene, materials=materials, lights=lights, camera=camera_for(scene, state)
-    )
+    shown = dataclasses.replace(scene, materials=materials, lights=lights, camera=camera_for(scene, state))
     settings = dict(
         integrator=state.integrator, shading=state.shading, max_depth=state.max_depth, spp=state.spp
     )
