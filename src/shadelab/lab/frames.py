@@ -1,7 +1,8 @@
 """The lab's frames: a worker thread renders the current :class:`~shadelab.lab.state.LabState` with the
 public API and hands encoded images to trame-rca.
 
-- Raster: while the camera moves, frames at ``MOVING_SCALE`` of the resolution, sent as JPEG; once the
+- Raster: while the camera moves, frames at ``MIN_MOVING_SCALE`` to ``MOVING_SCALE`` of the resolution
+  (scaled so that one takes about ``MOVING_FRAME_S``), sent as JPEG; once the
   mouse has been still for ``STILL_AFTER_S``, one full-resolution frame sent lossless (PNG).
 - Tracers: while nothing changes, batches of samples with successive seeds are averaged into one
   estimate (each batch is an independent render, so the mean of ``n`` spp is an ``n``-spp estimate);
@@ -30,7 +31,9 @@ from ..compilation import KernelsCompiling
 from ..errors import ShadelabError
 from .state import LabState, scene_for
 
-MOVING_SCALE = 0.5
+MOVING_SCALE = 0.5  # the largest; a moving frame that takes longer than MOVING_FRAME_S shrinks the next
+MIN_MOVING_SCALE = 0.25
+MOVING_FRAME_S = 0.04
 STILL_AFTER_S = 0.15
 FIRST_BATCH_SPP = 1
 MAX_BATCH_SPP = 16
@@ -104,6 +107,7 @@ class LabView:
         self._closing = False
         self.paused = False
         self._drag = None
+        self._moving_scale = MOVING_SCALE
         self.last_frame: Frame | None = None
         self.target_fps = 30.0
         self._thread = threading.Thread(target=self._run, name="shadelab-lab-render", daemon=True)
@@ -236,7 +240,7 @@ class LabView:
                     self._cond.wait(timeout)
             try:
                 if moving or integrator == "raster":
-                    scale = MOVING_SCALE if moving else 1.0
+                    scale = self._moving_scale if moving else 1.0
                     width, height = (max(8, round(v * scale)) for v in state.resolution)
                     start = time.perf_counter()
                     scene = scene_for(self.scene, state, integrator=integrator, width=width, height=height)
@@ -244,7 +248,11 @@ class LabView:
                         scene = _with_spp(scene, 1, 0)
                     image = _render(scene)
                     spp = scene.render.spp
-                    frame = Frame(image, spp, not moving, version, time.perf_counter() - start, integrator)
+                    seconds = time.perf_counter() - start
+                    frame = Frame(image, spp, not moving, version, seconds, integrator)
+                    if moving:
+                        shrink = (MOVING_FRAME_S / max(seconds, 1e-3)) ** 0.5
+                        self._moving_scale = min(MOVING_SCALE, max(MIN_MOVING_SCALE, scale * shrink))
                     accum, accum_spp, batch, batches = None, 0, FIRST_BATCH_SPP, 0
                 else:
                     if shown_version != version or accum is None or lossless_version != version:
