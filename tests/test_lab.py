@@ -22,7 +22,7 @@ CHROMIUM = "/usr/bin/chromium"
 SIZE = 64
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 START_TIMEOUT_S = 900.0  # the first start compiles the rasterizer's kernels on a cold cache
-FRAME_TIMEOUT_S = 60.0
+FRAME_TIMEOUT_S = 300.0  # a tracer frame waits for its kernel when `shadelab warmup` did not run
 CHROMIUM_FLAGS = [
     "--headless",
     "--no-sandbox",
@@ -331,6 +331,16 @@ def test_two_tabs_at_once(page, browser, lab_url):
         assert shown_png(other)[1] == shown_png(page)[1] or wait_frame(other, after_version=version)
     finally:
         context.close()
+
+
+def test_side_by_side_raster_against_path(page):
+    choose(page, ".lab-compare", "raster / path")
+    page.wait_for_function(
+        "() => (window.trame.state.get('side_text') || '').startsWith('path')", timeout=FRAME_TIMEOUT_S * 1000
+    )
+    _mime, side = shown_png(page, ".lab-side img")
+    assert pixels(side).shape == (SIZE, SIZE, 3) and pixels(side).mean() > 1.0
+    choose(page, ".lab-compare", "off")
 
 
 def test_lab_without_its_packages_says_how_to_install(monkeypatch, capsys):
