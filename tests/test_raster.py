@@ -521,3 +521,25 @@ def test_phong_runs_light_as_the_per_sample_path_does():
         images.append(render_raster(sc).image)
     assert (images[0] > 0.01).mean() > 0.2
     np.testing.assert_allclose(images[0], images[1], rtol=1e-6, atol=1e-9)
+
+
+def test_a_camera_inside_the_cornell_box_sees_the_walls(tmp_path):
+    import shutil
+    from pathlib import Path
+
+    from shadelab.scene import load_scene
+
+    box = tmp_path / "box"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "examples" / "scenes" / "cornell-box", box)
+    text = (
+        (box / "scene.toml").read_text().replace("position = [0.0, 0.0, 3.9]", "position = [0.3, -0.2, 0.2]")
+    )
+    text = text.replace("fov_y = 39.3077", "fov_y = 90").replace(
+        "resolution = [256, 256]", "resolution = [32, 32]"
+    )
+    text = text.replace(
+        "[render]", '[[lights]]\ntype = "point"\nposition = [0.0, 0.5, 0.0]\nintensity = 2.0\n\n[render]'
+    )
+    (box / "inside.toml").write_text(text)
+    image = render_raster(with_render(load_scene(box / "inside.toml"), integrator="raster", spp=1)).image
+    assert (image.max(axis=2) > 0).mean() > 0.9  # every direction from inside the box meets a lit wall

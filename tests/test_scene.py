@@ -448,21 +448,25 @@ def test_gltf_camera_in_toml_scene_is_transformed(tmp_path):
 
 
 @pytest.mark.parametrize("mesh", ["meshes/teapot.obj", "gltf/Box/Box.gltf", "meshes/bun_zipper_res4.ply"])
-def test_mesh_without_toml_frames_the_bounding_sphere(mesh):
+def test_mesh_without_toml_is_framed_as_seen_from_the_view_direction(mesh):
+    from shadelab.scene.framing import MARGIN, VIEW_DIRECTION
+
     scene = load_scene(DATA / mesh)
     cam = scene.camera
     positions = np.concatenate([m.positions for m in scene.meshes])
-    lo, hi = positions.min(axis=0), positions.max(axis=0)
-    centre = (lo + hi) / 2
-    radius = np.linalg.norm(positions - centre, axis=1).max()
     right, up, back = cam.basis()
-    to_centre = centre - cam.position
-    distance = np.linalg.norm(to_centre)
-    np.testing.assert_allclose(to_centre / distance, -back, atol=1e-12)
-    # the whole sphere (not only the vertices) lies inside the view frustum and the clip range
-    half_angle = math.degrees(math.asin(radius / distance))
-    assert half_angle < cam.fov_y / 2
-    assert cam.near < distance - radius and cam.far > distance + radius
+    np.testing.assert_allclose(back, VIEW_DIRECTION, atol=1e-12)
+    rel = positions - cam.position
+    depth = -(rel @ back)
+    w, h = cam.resolution
+    tan_y = math.tan(math.radians(cam.fov_y) / 2)
+    # screen coordinates of the vertices, -1 .. 1 across the view
+    sx, sy = (rel @ right) / (depth * tan_y * w / h), (rel @ up) / (depth * tan_y)
+    # the model fills 1 / MARGIN of the view in one dimension, and its extent is centred in both
+    assert max(np.abs(sx).max(), np.abs(sy).max()) == pytest.approx(1 / MARGIN, rel=1e-9)
+    assert sx.max() + sx.min() == pytest.approx(0.0, abs=1e-9)
+    assert sy.max() + sy.min() == pytest.approx(0.0, abs=1e-9)
+    assert cam.near < depth.min() and cam.far > depth.max()
     kinds = [light.kind for light in scene.lights]
     assert kinds == ["directional", "ambient"]
     assert scene.render.integrator == "raster" and scene.render.shading == "phong"
@@ -471,8 +475,10 @@ def test_mesh_without_toml_frames_the_bounding_sphere(mesh):
 def test_toml_without_camera_frames_the_scene(tmp_path):
     path = write_scene(tmp_path, minimal(), {"tri.obj": TRIANGLE_OBJ})
     cam = load_scene(path).camera
-    np.testing.assert_allclose(cam.look_at, [0.5, 0.5, 0])
-    assert cam.position[2] > 0  # in front of the triangle
+    right, up, back = cam.basis()
+    # the camera looks at the triangle's plane from in front, its view centred on the triangle
+    assert cam.position[2] > 0 and abs(cam.look_at[2]) < 0.01
+    assert np.linalg.norm(cam.look_at - [0.5, 0.5, 0]) < 0.05
 
 
 # ---- normals ---------------------------------------------------------------------------------------
@@ -647,3 +653,19 @@ def test_binary_glb_header_is_read():
     assert magic == b"glTF" and version == 2
     doc = read_gltf_json(str(DATA / "gltf" / "BoxTextured" / "BoxTextured.glb"))
     assert doc["asset"]["version"] == "2.0"
+
+
+def test_a_camera_inside_the_scene_gets_clip_planes_of_its_own(tmp_path):
+    import shutil
+
+    box = tmp_path / "box"
+    shutil.copytree(EXAMPLES / "cornell-box", box)
+    text = (box / "scene.toml").read_text()
+    text = text.replace("position = [0.0, 0.0, 3.9]", "position = [0.3, -0.2, 0.2]")
+    (box / "inside.toml").write_text(text.replace("fov_y = 39.3077", "fov_y = 90"))
+    cam = load_scene(box / "inside.toml").camera
+    positions = np.concatenate([m.positions for m in load_scene(box / "inside.toml").meshes])
+    # inside the box: nothing is nearer than the walls and boxes, 0.2 m and more away
+    assert cam.near < 0.01 and cam.far > np.linalg.norm(positions - cam.position, axis=1).max()
+    (box / "near.toml").write_text(text.replace("[camera]", "[camera]\nnear = 0.25"))
+    assert load_scene(box / "near.toml").camera.near == 0.25  # an explicit near is honoured

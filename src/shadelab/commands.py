@@ -61,7 +61,9 @@ def add_compare_parser(sub) -> None:
         "ambient + diffuse + specular = Phong (one row per shading mode).",
     )
     _add_common(p)
-    p.add_argument("--shading", default="phong", help="comma-separated list, e.g. flat,gouraud,phong")
+    p.add_argument(
+        "--shading", help="comma-separated list, e.g. flat,gouraud,phong (raster rows; default: the scene's)"
+    )
     p.add_argument("--brdf", help="comma-separated BRDF model or preset names (default: the scene's)")
     p.add_argument("--integrator", default="raster", help="comma-separated list, e.g. raster,path")
     p.add_argument(
@@ -155,6 +157,12 @@ def run_render(args) -> int:
         f"rendering {args.scene}: {width}x{height}, {settings.spp} spp, {what}, {triangles} triangles",
         flush=True,
     )
+    if args.shading is not None and settings.integrator != "raster":
+        print(
+            f"note: --shading {args.shading} applies to the rasterizer only; the {settings.integrator} "
+            "tracer shades every hit point with its interpolated normal",
+            file=sys.stderr,
+        )
     start = time.perf_counter()
     result = render_outputs(scene, progress=True, aux=bool(args.aux), **overrides)
     seconds = time.perf_counter() - start
@@ -250,26 +258,39 @@ def run_compare(args) -> int:
         col_labels = [label for label, _ in variants]
     else:
         combos = [(b, i) for b in brdfs for i in integrators]
+        traced = {i: with_overrides(scene, integrator=i).render.integrator != "raster" for i in integrators}
+        if all(traced.values()):  # shading applies to the rasterizer only: one column
+            if args.shading is not None:
+                print(
+                    f"note: --shading {args.shading} applies to the rasterizer only; the tracers shade "
+                    "every hit point with its interpolated normal",
+                    file=sys.stderr,
+                )
+            shadings = [None]
         rows, row_labels = [], []
-        bar = tqdm(total=len(combos) * len(shadings), desc="compare", unit="image", leave=False, delay=1.0)
+        bar = tqdm(total=len(combos), desc="compare", unit="row", leave=False, delay=1.0)
         for brdf, integrator in combos:
-            row, cache = [], None
-            traced = with_overrides(scene, integrator=integrator).render.integrator != "raster"
-            for shading in shadings:
-                if cache is None or not traced:  # shading only matters to the rasterizer
-                    cache = render_outputs(
-                        scene, shading=shading, integrator=integrator, brdf=brdf, **common
-                    ).image
-                row.append(cache)
-                bar.update(1)
+            # a tracer row holds one image, in the first column; its other cells stay empty
+            row = [
+                render_outputs(scene, shading=shading, integrator=integrator, brdf=brdf, **common).image
+                if not traced[integrator] or k == 0
+                else None
+                for k, shading in enumerate(shadings)
+            ]
+            bar.update(1)
             rows.append(row)
             label = " / ".join(x for x in (brdf, integrator) if x is not None)
             row_labels.append(label or "scene")
         bar.close()
-        col_labels = [s or scene.render.shading for s in shadings]
+        if all(traced.values()):
+            col_labels = ["shaded per hit point"]
+        elif any(traced.values()):
+            col_labels = [f"{s or scene.render.shading} (raster)" for s in shadings]
+        else:
+            col_labels = [s or scene.render.shading for s in shadings]
     grid = labelled_grid(rows, row_labels=row_labels, col_labels=col_labels, tonemap=tonemap)
     save_image(args.output, srgb_decode(grid / 255.0))
-    cells = sum(len(r) for r in rows)
+    cells = sum(c is not None for r in rows for c in r)
     print(f"compared {cells} images of {args.scene} in {time.perf_counter() - start:.2f} s -> {args.output}")
     return 0
 

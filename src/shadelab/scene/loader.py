@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import ShadelabError
 from . import schema
-from .framing import default_lights, framing_camera
+from .framing import clip_planes, default_lights, framing_camera
 from .meshfile import MESH_EXTENSIONS, FileMaterial, MeshFile, load_mesh_file
 from .normals import degenerate_faces, smooth_vertex_normals
 from .schema import Where, as_bool, as_color, as_float, as_int, as_str, as_vector, check_keys
@@ -180,7 +180,9 @@ class _Builder:
             )
 
 
-def _camera(table: dict | None, where: Where, framing: dict) -> Camera:
+def _camera(table: dict | None, where: Where, framing: dict, positions: np.ndarray) -> Camera:
+    """The ``[camera]`` table over the framing camera's values; clip planes not given are those of
+    the camera it describes (:func:`~shadelab.scene.framing.clip_planes`), not the framing camera's."""
     kw = dict(framing)
     if table is not None:
         check_keys(table, CAMERA_KEYS, where)
@@ -202,9 +204,12 @@ def _camera(table: dict | None, where: Where, framing: dict) -> Camera:
             )
         if "ortho_height" in table:
             kw["ortho_height"] = as_float(table["ortho_height"], where, "ortho_height", 0.0, strict_min=True)
+        kw["near"], kw["far"] = clip_planes(kw["position"], positions)
         for key in ("near", "far"):
             if key in table:
                 kw[key] = as_float(table[key], where, key, 0.0, strict_min=True)
+        if "far" not in table:
+            kw["far"] = max(kw["far"], 2.0 * kw["near"])
     view = np.asarray(kw["look_at"], float) - np.asarray(kw["position"], float)
     if np.linalg.norm(view) < 1e-12:
         raise where.error("position and look_at are the same point", "look_at")
@@ -373,7 +378,7 @@ def _load_toml(path: str) -> Scene:
             r = camera_table["resolution"]
             if len(r) == 2 and all(isinstance(x, int) and x > 0 for x in r):
                 resolution = tuple(r)
-        camera = _camera(camera_table, camera_where, framing_camera(all_positions, resolution))
+        camera = _camera(camera_table, camera_where, framing_camera(all_positions, resolution), all_positions)
 
     if "lights" in doc:
         if not isinstance(doc["lights"], list):
