@@ -3,6 +3,8 @@
 * ``shadelab brdf report [SPEC ...] -o DIR``: pictures and a Markdown table of reciprocity and energy checks
 * ``shadelab brdf eval SPEC --theta-i 30 --theta-o 45 --phi 180``: print f_r
 * ``shadelab brdf albedo SPEC``: print the directional albedo E(theta_o) rows
+* ``shadelab brdf check SPEC``: print the verdicts of reciprocity, white furnace and the two chi-square
+  tests of the importance sampling (:mod:`shadelab.analysis.goodness`)
 
 SPEC: a preset or model name (``gold``, ``lambert``, ``ggx``), ``name:key=value,...`` or a .toml/.json
 file with one material table (see :mod:`shadelab.analysis.specs`).
@@ -69,6 +71,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     al.add_argument("--samples", type=_positive_int, default=40000, help="samples per angle (default 40000)")
     al.add_argument("--seed", type=int, default=0)
     al.set_defaults(func=run_albedo)
+
+    ch = sub.add_parser(
+        "check", help="print the verdicts: reciprocity, white furnace, chi-square tests of sampling"
+    )
+    ch.add_argument("spec", metavar="SPEC", help=SPEC_HELP)
+    ch.add_argument("--samples", type=_positive_int, default=200000, help="samples per test (default 200000)")
+    ch.add_argument("--seed", type=int, default=0)
+    ch.set_defaults(func=run_check)
     return parser
 
 
@@ -150,6 +160,18 @@ def run_albedo(args) -> int:
         f"# white furnace: max E = {verdict.furnace_max:.5f} +- {verdict.furnace_err:.5f} "
         f"at theta_o = {verdict.theta_at_max:.1f}: {word}\n"
     )
+    return 0
+
+
+def run_check(args) -> int:
+    """``shadelab brdf check``: one line per verdict; exit code 0 whatever the verdicts."""
+    from . import check_brdf
+    from .specs import load_brdf
+
+    _, brdf = load_brdf(args.spec)
+    result = check_brdf(brdf, n_samples=args.samples, seed=args.seed)
+    for line in result.lines():
+        print(line)
     return 0
 
 

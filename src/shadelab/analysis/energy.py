@@ -66,7 +66,7 @@ def directional_albedo(
     _wi, weight, _pdf = brdf.sample(wo, rng.random((theta.size, n_samples, 2)))
     sampled, sampled_err = _mean_and_error(weight)
     uniform = uniform_err = None
-    if not brdf.is_delta:
+    if not getattr(brdf, "is_delta", False):
         wi = uniform_hemisphere(rng.random((theta.size, n_samples, 2)))
         f_cos = brdf.eval(wi, wo) * wi[..., 2:3]
         uniform, uniform_err = _mean_and_error(f_cos / UNIFORM_HEMISPHERE_PDF)

@@ -55,7 +55,7 @@ def plot_lobes(brdf, label: str, path: Path, theta_i: Sequence[float] = LOBE_THE
     ray = peak if peak > 0.0 else 1.0
     for th, colour in zip(theta_i, colours, strict=True):
         ax.plot([np.radians(th)] * 2, [0.0, ray], ":", color=colour, lw=0.8)
-    if brdf.is_delta:
+    if getattr(brdf, "is_delta", False):
         _delta_spikes(ax, brdf, theta_i, colours)
     ax.set_title(
         f"{label}: f_r cos θi in the plane of incidence (1/sr); dotted: toward the light", fontsize=8

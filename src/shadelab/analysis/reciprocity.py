@@ -57,7 +57,7 @@ def reciprocity_error(brdf, n_pairs: int = 20000, seed: int = 1) -> ReciprocityR
     rng = np.random.default_rng(seed)
     wi = uniform_hemisphere(rng.random((n_pairs, 2)))
     wo = uniform_hemisphere(rng.random((n_pairs, 2)))
-    if brdf.is_delta:
+    if getattr(brdf, "is_delta", False):
         return _delta_reciprocity(brdf, wo, rng)
     forward = brdf.eval(wi, wo)
     backward = brdf.eval(wo, wi)

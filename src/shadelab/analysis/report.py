@@ -90,8 +90,11 @@ class Report:
 
 
 def describe(brdf) -> str:
-    """A short description of a BRDF read from its record, e.g. 'microfacet (GGX, α = 0.3, ...)'."""
-    rec = brdf.record
+    """A short description of a BRDF read from its record, e.g. 'microfacet (GGX, α = 0.3, ...)'; for
+    an object without a record (a user's model) its class name."""
+    rec = getattr(brdf, "record", None)
+    if rec is None:
+        return f"user model ({type(brdf).__name__})"
     model = int(rec[R.MODEL])
     name = R.MODEL_NAMES.get(model, brdf.name)
     if model in (R.PHONG, R.BLINN_PHONG):
@@ -119,18 +122,26 @@ def _alpha_text(rec) -> str:
     return f"α = {au:g}" if au == av else f"αu = {au:g}, αv = {av:g}"
 
 
+def _model(brdf) -> int:
+    """The record's model id, -1 for an object without a record (a user's model)."""
+    rec = getattr(brdf, "record", None)
+    return -1 if rec is None else int(rec[R.MODEL])
+
+
 def is_classic_phong(brdf) -> bool:
-    return int(brdf.record[R.MODEL]) == R.PHONG and not brdf.record[R.NORMALIZED]
+    return _model(brdf) == R.PHONG and not brdf.record[R.NORMALIZED]
 
 
 def is_normalized_phong(brdf) -> bool:
-    return int(brdf.record[R.MODEL]) == R.PHONG and bool(brdf.record[R.NORMALIZED])
+    return _model(brdf) == R.PHONG and bool(brdf.record[R.NORMALIZED])
 
 
 def is_smith_microfacet(brdf) -> bool:
     smith = (R.SHADOW_SMITH_CORRELATED, R.SHADOW_SMITH_SEPARABLE)
+    if _model(brdf) != R.MICROFACET:
+        return False
     rec = brdf.record
-    return int(rec[R.MODEL]) == R.MICROFACET and int(rec[R.SHADOW]) in smith and not rec[R.IS_DELTA]
+    return int(rec[R.SHADOW]) in smith and not rec[R.IS_DELTA]
 
 
 def slugify(label: str) -> str:
@@ -188,12 +199,12 @@ def lecture_claims(models: Sequence[ModelAnalysis]) -> list[str]:
         ("Classic Phong does not conserve energy", is_classic_phong, lambda m: not m.energy.conserves),
         (
             "Lambert is reciprocal",
-            lambda b: int(b.record[R.MODEL]) == R.LAMBERT,
+            lambda b: _model(b) == R.LAMBERT,
             lambda m: m.reciprocity.reciprocal,
         ),
         (
             "Lambert conserves energy",
-            lambda b: int(b.record[R.MODEL]) == R.LAMBERT,
+            lambda b: _model(b) == R.LAMBERT,
             lambda m: m.energy.conserves,
         ),
         ("Normalized Phong is reciprocal", is_normalized_phong, lambda m: m.reciprocity.reciprocal),
@@ -223,7 +234,7 @@ def notes(models: Sequence[ModelAnalysis]) -> list[str]:
     """Explanations for results that look like errors but are properties of the model."""
     lines = []
     for m in models:
-        model = int(m.brdf.record[R.MODEL])
+        model = _model(m.brdf)
         if model == R.BLINN_PHONG and m.brdf.record[R.NORMALIZED] and not m.energy.conserves:
             lines.append(
                 f"- `{m.label}`: the Blinn-Phong normalization (n + 8) / (8π) is an approximation; "
@@ -276,10 +287,18 @@ def write_report(
     seed: int = 0,
 ) -> Report:
     """Analyse each SPEC (:data:`DEFAULT_SPECS` when empty) and write report.md and the PNGs into
-    ``out_dir``. Every SPEC is parsed and built before anything is written."""
+    ``out_dir``. A SPEC is a string, or a BRDF object (a :class:`shadelab.brdf.BRDF`, or a user's
+    object with eval / sample / pdf, see :mod:`shadelab.analysis.goodness`), labelled by its ``name``
+    attribute or else its class name. Every SPEC is parsed and built before anything is written."""
     texts = list(spec_texts) or list(DEFAULT_SPECS)
-    parsed = [parse_spec(t) for t in texts]
-    brdfs = [build_brdf(p) for p in parsed]
+    parsed, brdfs = [], []
+    for t in texts:
+        if isinstance(t, str):
+            parsed.append(parse_spec(t))
+            brdfs.append(build_brdf(parsed[-1]))
+        else:
+            parsed.append(MaterialSpec(str(getattr(t, "name", None) or type(t).__name__), {}))
+            brdfs.append(t)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     slugs = _unique_slugs([p.label for p in parsed])
