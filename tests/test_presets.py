@@ -129,3 +129,15 @@ def test_srgb_check_finds_the_one_disagreeing_row():
         assert r["max_abs_diff"] == pytest.approx(np.max(np.abs(r["srgb_encoded"] - r["srgb_table"])))
         if r["agrees"]:
             assert r["max_abs_diff"] <= 0.01
+
+
+@pytest.mark.parametrize(
+    "word, rows", [("glass", ("glass-low", "glass-high")), ("Plastic", ("plastic-low", "plastic-high"))]
+)
+def test_the_lecture_range_words_are_refused_with_the_rows_to_choose_from(word, rows):
+    from shadelab.brdf import from_spec
+
+    with pytest.raises(ShadelabError) as e:
+        from_spec({"brdf": "microfacet", "fresnel": word})
+    message = str(e.value)
+    assert "range of the lecture's F0 table" in message and all(repr(r) in message for r in rows)

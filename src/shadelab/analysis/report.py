@@ -237,9 +237,9 @@ def notes(models: Sequence[ModelAnalysis]) -> list[str]:
         model = _model(m.brdf)
         if model == R.BLINN_PHONG and m.brdf.record[R.NORMALIZED] and not m.energy.conserves:
             lines.append(
-                f"- `{m.label}`: the Blinn-Phong normalization (n + 8) / (8π) is an approximation; "
-                "its specular lobe alone reflects a few percent more than it receives near normal "
-                f"incidence, so kd + ks close to 1 exceeds 1 (max E = {m.energy.furnace_max:.4f})."
+                f"- `{m.label}`: normalized Blinn-Phong (exact normalization, albedo kd + ks at normal "
+                "view) conserves energy only for kd + ks <= 1 per channel "
+                f"(max E = {m.energy.furnace_max:.4f})."
             )
         if model == R.DIELECTRIC:
             lines.append(

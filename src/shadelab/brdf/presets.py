@@ -61,6 +61,9 @@ _TABLE = (
     _preset("diamond", "insulator", 0.17, 0.45),
 )
 
+#: the lecture's words that name more than one row of its F0 table -> the presets of those rows
+RANGES = {"plastic": ("plastic-low", "plastic-high"), "glass": ("glass-low", "glass-high")}
+
 #: name or alias -> Preset (an alias maps to the same object as its canonical name)
 PRESETS: dict[str, Preset] = {}
 for _p in _TABLE:
@@ -81,6 +84,9 @@ def get_preset(name: str) -> Preset:
     key = _normalise(name)
     if key in PRESETS:
         return PRESETS[key]
+    if key in RANGES:
+        rows = " or ".join(f"{n!r} (F0 {PRESETS[n].f0_linear[0]:g})" for n in RANGES[key])
+        raise ShadelabError(f"material preset {name!r} is a range of the lecture's F0 table: give {rows}")
     known = sorted(PRESETS)
     close = difflib.get_close_matches(key, known, n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
