@@ -188,3 +188,47 @@ def test_traced_render_writes_variance_albedo_and_normal_only_with_aux(tmp_path)
     assert variance.shape == albedo.shape == (16, 16, 3)
     assert variance.min() >= 0.0 and variance.max() > 0.0
     assert 0.0 < albedo.min() and albedo.max() < 1.0
+
+
+EXAMPLE_SPHERE = str(HERE.parent / "examples" / "scenes" / "shading-modes" / "scene.toml")
+
+
+def test_shading_with_a_tracer_says_that_it_does_not_apply(tmp_path, capsys):
+    out = tmp_path / "p.npy"
+    args = ["render", EXAMPLE_SPHERE, "-o", str(out), "--integrator", "whitted", "--shading", "flat"]
+    assert main(args + ["--width", "8", "--height", "8"]) == 0
+    err = capsys.readouterr().err
+    assert "--shading flat applies to the rasterizer only" in err and "whitted" in err
+    assert main(["render", EXAMPLE_SPHERE, "-o", str(out), "--width", "8", "--height", "8"]) == 0
+    assert "applies to the rasterizer only" not in capsys.readouterr().err
+
+
+def test_compare_labels_no_shading_column_on_tracer_rows(tmp_path, monkeypatch, capsys):
+    import shadelab.image
+
+    grids = []
+    real = shadelab.image.labelled_grid
+
+    def capture(rows, **kw):
+        grids.append((rows, kw))
+        return real(rows, **kw)
+
+    monkeypatch.setattr(shadelab.image, "labelled_grid", capture)
+    common = ["-o", str(tmp_path / "g.png"), "--width", "8", "--height", "8", "--spp", "1"]
+    assert (
+        main(
+            ["compare", EXAMPLE_SPHERE, "--integrator", "raster,whitted", "--shading", "flat,phong", *common]
+        )
+        == 0
+    )
+    rows, kw = grids[-1]
+    assert kw["col_labels"] == ["flat (raster)", "phong (raster)"]
+    assert kw["row_labels"] == ["raster", "whitted"]
+    assert rows[0][0] is not None and rows[0][1] is not None
+    assert rows[1][0] is not None and rows[1][1] is None  # one traced image, not one per shading
+    assert (
+        main(["compare", EXAMPLE_SPHERE, "--integrator", "whitted", "--shading", "flat,phong", *common]) == 0
+    )
+    rows, kw = grids[-1]
+    assert kw["col_labels"] == ["shaded per hit point"] and len(rows[0]) == 1
+    assert "applies to the rasterizer only" in capsys.readouterr().err

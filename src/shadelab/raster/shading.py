@@ -36,8 +36,8 @@ from ..brdf.jit import JIT, PARALLEL_JIT, UNCOUNTED_JIT
 from ..brdf.kernels import brdf_ambient, brdf_eval
 from ..brdf.specialize import record_tuple
 from ..scene.lights import light_incidence
+from ..scene.texturing import is_textured, mapped_normal, sample_texture, textured_record
 from .shadows import STACK_SIZE, occluded
-from .textures import sample_texture
 
 FLAT = 0
 GOURAUD = 1
@@ -57,7 +57,8 @@ class SurfaceArrays(NamedTuple):
     face_material : (F,) int32; face_normals : (F, 3) float64 unit geometric normals (front side);
     records : (M, RECORD_SIZE) float64 BRDF records; records0 : the same with a zero base colour
     (see :func:`_light_point`); emission : (M, 3) float64 W/(sr m^2); two_sided : (M,) bool;
-    texture_info : (M, 3) int64 (offset, width, height) into texels : (T, 3) float32.
+    texture_info : (M, 9) int64 (offset, width, height) into texels : (T, 3) float32 of the base-colour,
+    metallic-roughness and normal textures (see :mod:`shadelab.scene.texturing`).
     """
 
     positions: np.ndarray
@@ -351,12 +352,9 @@ def copy_record(dst, records, m):
 
 @nb.njit(**JIT)
 def _textured_record(scratch, m, u, v, records, texture_info, texels):
-    """Fill scratch with the record of material m, its base colour times the texture at (u, v)."""
-    tr, tg, tb = sample_texture(texels, texture_info[m, 0], texture_info[m, 1], texture_info[m, 2], u, v)
-    copy_record(scratch, records, m)
-    scratch[R.COLOR_A] *= tr
-    scratch[R.COLOR_A + 1] *= tg
-    scratch[R.COLOR_A + 2] *= tb
+    """Fill scratch with the record of material m with its textures applied at (u, v)
+    (:func:`shadelab.scene.texturing.textured_record`, the tracers' lookup too)."""
+    textured_record(scratch, records, m, u, v, texture_info, texels)
 
 
 @nb.njit(**JIT)
@@ -394,6 +392,10 @@ def zero_base_records(records: np.ndarray) -> np.ndarray:
     """(M, RECORD_SIZE) copy of the BRDF records with the base colour set to 0 (see _light_point)."""
     records0 = records.copy()
     records0[:, R.COLOR_A : R.COLOR_A + 3] = 0.0
+    # a metal's F0 is affine in the base colour too: mix(F0 dielectric, base colour, metallic)
+    mr = records[:, R.MODEL] == R.METALLIC_ROUGHNESS
+    for k in range(3):
+        records0[mr, R.FRESNEL_A + k] = (1.0 - records[mr, R.METALLIC]) * records[mr, R.F0_DIELECTRIC]
     return records0
 
 
@@ -618,7 +620,7 @@ def shade_row(i, mode, face_id, bary, surf, env, background, lighting, frame, wo
                 normal[i, j, c] = 0.0
             depth[i, j] = np.inf
             continue
-        if mode == PHONG and texture_info[m, 1] <= 0:
+        if mode == PHONG and not is_textured(texture_info, m):
             if m != run_m:
                 copy_record(rec, local_records, m)
                 run_m = m
@@ -680,6 +682,11 @@ def shade_row(i, mode, face_id, bary, surf, env, background, lighting, frame, wo
             u = b0 * uvs[v0, 0] + b1 * uvs[v1, 0] + b2 * uvs[v2, 0]
             v = b0 * uvs[v0, 1] + b1 * uvs[v1, 1] + b2 * uvs[v2, 1]
             _textured_record(tex_rec, m, u, v, local_records, texture_info, texels)
+            # the normal texture bends the front side's normal
+            fx, fy, fz = mapped_normal(
+                (sign * nx, sign * ny, sign * nz), texture_info, texels, m, f, faces, positions, uvs, u, v
+            )
+            nx, ny, nz = sign * fx, sign * fy, sign * fz
             p, n, g = (px, py, pz), (nx, ny, nz), (gx, gy, gz)
             r, g, b = local_illumination(tex_rec, blob, lights, ambient, env, p, n, g, (vx, vy, vz), stack)
         if front or two_sided[m]:

@@ -2,8 +2,9 @@
 
 Index conventions: ``faces`` index the merged vertex arrays; ``face_material`` indexes
 ``Scene.materials`` and the per-material arrays (``records``, ``emission``, ``two_sided``,
-``texture_table``). Texel (row, col) of material m, row 0 = top of the image (v = 1), is
-``texels[texture_table[m, 0] + row * texture_table[m, 1] + col]``.
+``texture_table``). Texel (row, col) of material m's base-colour texture, row 0 = top of the image
+(v = 1), is ``texels[texture_table[m, 0] + row * texture_table[m, 1] + col]``; columns 3..5 and 6..8
+do the same for its metallic-roughness and normal textures (:mod:`shadelab.scene.texturing`).
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ class MergedGeometry:
     emission : (M, 3) float64 emitted radiance W/(sr m^2), front side (both sides if two_sided)
     two_sided : (M,) bool
     texels : (T, 3) float32 linear RGB of every material texture, concatenated row-major (T >= 1)
-    texture_table : (M, 3) int64 (offset into texels, width, height); (-1, -1, -1) without texture
+    texture_table : (M, 9) int64 (offset into texels, width, height) of the base-colour, the
+        metallic-roughness and the normal texture; (-1, -1, -1) without that texture
     """
 
     positions: np.ndarray
@@ -59,17 +61,28 @@ class MergedGeometry:
 
 
 def pack_textures(materials) -> tuple[np.ndarray, np.ndarray]:
-    """Texture atlas: texels (T, 3) float32 and table (M, 3) int64 (offset, width, height) or -1."""
-    table = np.full((len(materials), 3), -1, dtype=np.int64)
+    """Texture atlas: texels (T, 3) float32 and table (M, TEXTURE_INFO_SIZE) int64 (offset, width,
+    height) or -1 per texture kind (see :mod:`shadelab.scene.texturing`)."""
+    from .texturing import BASE_COLOR, METALLIC_ROUGHNESS, NORMAL, TEXTURE_INFO_SIZE
+
+    table = np.full((len(materials), TEXTURE_INFO_SIZE), -1, dtype=np.int64)
     parts, offset = [], 0
     for i, material in enumerate(materials):
-        if material.texture is None:
-            continue
-        tex = np.asarray(material.texture, dtype=np.float32)
-        h, w = tex.shape[:2]
-        table[i] = (offset, w, h)
-        parts.append(tex.reshape(-1, 3))
-        offset += h * w
+        for column, texture in (
+            (BASE_COLOR, material.texture),
+            (METALLIC_ROUGHNESS, getattr(material, "metallic_roughness_texture", None)),
+            (NORMAL, getattr(material, "normal_texture", None)),
+        ):
+            if texture is None:
+                continue
+            tex = np.asarray(texture, dtype=np.float32)
+            if column == NORMAL:  # stored 0..1, packed as the tangent-space vector
+                scale = getattr(material, "normal_scale", 1.0)
+                tex = (2.0 * tex - 1.0) * np.array([scale, scale, 1.0], dtype=np.float32)
+            h, w = tex.shape[:2]
+            table[i, column : column + 3] = (offset, w, h)
+            parts.append(tex.reshape(-1, 3))
+            offset += h * w
     texels = np.concatenate(parts) if parts else np.zeros((1, 3), dtype=np.float32)
     return np.ascontiguousarray(texels, dtype=np.float32), table
 

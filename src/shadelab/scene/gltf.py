@@ -70,8 +70,8 @@ def world_matrices(doc: dict) -> dict[int, np.ndarray]:
 
 
 def material_factors(doc: dict) -> dict[str, dict]:
-    """material name -> {"base_color", "metallic", "roughness", "emission", "two_sided"} (glTF defaults
-    filled in), in linear units as stored in the file."""
+    """material name -> {"base_color", "metallic", "roughness", "emission", "two_sided", "normal_scale"}
+    (glTF defaults filled in), in linear units as stored in the file."""
     out = {}
     for i, mat in enumerate(doc.get("materials", [])):
         pbr = mat.get("pbrMetallicRoughness", {})
@@ -85,6 +85,7 @@ def material_factors(doc: dict) -> dict[str, dict]:
                 for c in mat.get("emissiveFactor", [0.0, 0.0, 0.0])
             ],
             "two_sided": bool(mat.get("doubleSided", False)),
+            "normal_scale": float(mat.get("normalTexture", {}).get("scale", 1.0)),
         }
     return out
 

@@ -121,7 +121,17 @@ class _Builder:
             where = Where(mesh_path, f"material {fm.name!r}")
             brdf = _build_brdf(fm.spec, where, os.path.dirname(mesh_path))
             name = f"{os.path.basename(mesh_path)}:{fm.name}"
-            material = Material(name, brdf, np.asarray(fm.emission, float), fm.two_sided, fm.texture)
+            material = Material(
+                name,
+                brdf,
+                np.asarray(fm.emission, float),
+                fm.two_sided,
+                fm.texture,
+                fm.metallic_roughness_texture,
+                fm.normal_texture,
+                fm.normal_scale,
+                fm.occlusion_texture,
+            )
             self.add_material(key, material)
         return self.index[key]
 

@@ -27,7 +27,9 @@ class FileMaterial:
     """A material defined inside a mesh file.
 
     spec : the dict for :func:`shadelab.brdf.from_spec`; emission : (3,) radiance W/(sr m^2);
-    texture : (H, W, 3) float32 linear base-colour texture or None.
+    texture : (H, W, 3) float32 linear base-colour texture or None; the glTF data textures (as stored,
+    see :class:`shadelab.scene.types.Material`): metallic_roughness_texture, normal_texture (with
+    normal_scale), occlusion_texture, each or None.
     """
 
     name: str
@@ -35,6 +37,10 @@ class FileMaterial:
     emission: np.ndarray = field(default_factory=lambda: np.zeros(3))
     two_sided: bool = False
     texture: np.ndarray | None = None
+    metallic_roughness_texture: np.ndarray | None = None
+    normal_texture: np.ndarray | None = None
+    normal_scale: float = 1.0
+    occlusion_texture: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -112,7 +118,21 @@ def _gltf_material(material, factors: dict) -> FileMaterial:
     }
     image = getattr(material, "baseColorTexture", None)
     texture = texture_from_pil(image) if image is not None else None
-    return FileMaterial(name, spec, np.array(exact["emission"], float), exact["two_sided"], texture)
+    data = {}
+    for key in ("metallicRoughnessTexture", "normalTexture", "occlusionTexture"):
+        image = getattr(material, key, None)
+        data[key] = texture_from_pil(image, linear=True) if image is not None else None
+    return FileMaterial(
+        name,
+        spec,
+        np.array(exact["emission"], float),
+        exact["two_sided"],
+        texture,
+        metallic_roughness_texture=data["metallicRoughnessTexture"],
+        normal_texture=data["normalTexture"],
+        normal_scale=float(exact.get("normal_scale", 1.0)),
+        occlusion_texture=data["occlusionTexture"],
+    )
 
 
 def _file_normals(mesh) -> np.ndarray | None:

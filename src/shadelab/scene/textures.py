@@ -14,8 +14,9 @@ from ..image.srgb import srgb_decode
 from .schema import Where
 
 
-def texture_from_pil(image) -> np.ndarray:
-    """(H, W, 3) float32 linear RGB from a Pillow image (alpha dropped)."""
+def texture_from_pil(image, linear: bool = False) -> np.ndarray:
+    """(H, W, 3) float32 linear RGB from a Pillow image (alpha dropped): sRGB-decoded, or with
+    ``linear`` the stored values / 255 (data textures: glTF metallic-roughness, normals, occlusion)."""
     if image.mode not in ("RGB", "L"):
         image = image.convert("RGBA" if "A" in image.mode or image.mode == "P" else "RGB")
     a = np.asarray(image)
@@ -23,7 +24,7 @@ def texture_from_pil(image) -> np.ndarray:
         a = a[:, :, None]
     a = np.broadcast_to(a[:, :, :3], a.shape[:2] + (3,))
     scale = 65535.0 if a.dtype == np.uint16 else 255.0
-    return srgb_decode(a / scale).astype(np.float32)
+    return (a / scale if linear else srgb_decode(a / scale)).astype(np.float32)
 
 
 def load_texture(path: str, where: Where, key: str) -> np.ndarray:

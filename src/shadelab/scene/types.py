@@ -80,7 +80,13 @@ class Material:
     emission : (3,) emitted radiance W/(sr m^2), from the front side of faces (counter-clockwise)
     two_sided : reflect (and emit) on both sides; otherwise a back face is black
     texture : (H, W, 3) float32 linear RGB that multiplies the BRDF's base colour
-        (albedo / kd / base_color) through the mesh's UVs, row 0 = top of the image (v = 1); or None
+        (albedo / kd / base_color; a metallic-roughness metal's F0 too) through the mesh's UVs, row 0 =
+        top of the image (v = 1); or None
+    metallic_roughness_texture : (H, W, 3) float32 as stored (glTF): blue multiplies metallic, green
+        roughness (metallic-roughness BRDFs); or None
+    normal_texture : (H, W, 3) float32 tangent-space normals as stored (x, y, z = 2 c - 1; glTF's
+        normalTexture), or None; normal_scale : its scale of x and y
+    occlusion_texture : (H, W, 3) float32 as stored, red = ambient occlusion (glTF); or None
     ka : (3,) ambient reflectance, or None for the model's default
     """
 
@@ -89,6 +95,10 @@ class Material:
     emission: np.ndarray = field(default_factory=lambda: np.zeros(3))
     two_sided: bool = False
     texture: np.ndarray | None = None
+    metallic_roughness_texture: np.ndarray | None = None
+    normal_texture: np.ndarray | None = None
+    normal_scale: float = 1.0
+    occlusion_texture: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

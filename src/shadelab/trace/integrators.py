@@ -21,6 +21,7 @@ from ..brdf import record as R
 from ..brdf.frame import to_local, to_world
 from ..brdf.jit import JIT
 from ..brdf.kernels import brdf_ambient, brdf_sample
+from ..scene.texturing import NORMAL, mapped_normal
 from .sampler import vertex_samples
 from .surface import (
     area_light_sample,
@@ -56,6 +57,12 @@ def interaction(ks, lane, u, v, d, scratch):
     f, p, ng, ns = hit_point(ks, lane, u, v)
     m = ks.face_material[f]
     rec = material_record(ks, m, f, u, v, scratch)
+    if ks.texture_info[m, NORMAL] >= 0:
+        w = 1.0 - u - v
+        i0, i1, i2 = ks.faces[f, 0], ks.faces[f, 1], ks.faces[f, 2]
+        tu = w * ks.uvs[i0, 0] + u * ks.uvs[i1, 0] + v * ks.uvs[i2, 0]
+        tv = w * ks.uvs[i0, 1] + u * ks.uvs[i1, 1] + v * ks.uvs[i2, 1]
+        ns = mapped_normal(ns, ks.texture_info, ks.texels, m, f, ks.faces, ks.positions, ks.uvs, tu, tv)
     wo = (-d[0], -d[1], -d[2])
     front = ng[0] * wo[0] + ng[1] * wo[1] + ng[2] * wo[2] > 0.0
     emits = front or ks.two_sided[m]

@@ -37,7 +37,8 @@ class KernelScene(NamedTuple):
     records : (M, RECORD_SIZE) float64, blob : (B,) float64 (see shadelab.brdf.record)
     emission : (M, 3) float64 radiance W/(sr m^2); two_sided : (M,) bool
     texels : (T, 3) float32 all base-colour textures, concatenated row-major, linear RGB
-    texture_info : (M, 3) int64 (offset into texels, width, height); offset -1 = untextured
+    texture_info : (M, 9) int64 (offset into texels, width, height) of the base-colour, metallic-roughness
+        and normal textures; offset -1 = none (see :mod:`shadelab.scene.texturing`)
     emit_faces : (K,) int32 emissive faces; emit_cdf : (K,) float64 cumulative pick probability
     face_light_pdf : (F,) float64 area density (1/m^2) of a light sample landing on the face
     lights : (L, LIGHT_RECORD_SIZE) float64 point / spot / directional lights

@@ -18,11 +18,11 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from ..brdf import record as R
 from ..brdf.frame import normalize, orthonormal_basis, to_local
 from ..brdf.jit import JIT
 from ..brdf.kernels import brdf_eval, brdf_pdf
 from ..scene.lights import light_incidence
+from ..scene.texturing import is_textured, textured_record
 from .bvh import BIG, any_hit, any_hit_from, closest_hit, closest_hit_from
 
 OFFSET_EPS = 1e-7
@@ -218,24 +218,17 @@ def material_record(ks, m, f, u, v, scratch):
 
     scratch : (M + 1, RECORD_SIZE) float64, rows 0 .. M - 1 the thread's copy of ks.records (a view
         into it touches only the thread's own reference count), row M for a textured material: its
-        record with the base colour multiplied by the nearest texel.
+        record with its textures applied (:func:`shadelab.scene.texturing.textured_record`, bilinear,
+        the rasterizer's lookup).
     """
-    offset = ks.texture_info[m, 0]
-    if offset < 0:
+    if not is_textured(ks.texture_info, m):
         return scratch[m]
     rec = scratch[scratch.shape[0] - 1]
-    rec[:] = scratch[m]
     w = 1.0 - u - v
     i0, i1, i2 = ks.faces[f, 0], ks.faces[f, 1], ks.faces[f, 2]
     tu = w * ks.uvs[i0, 0] + u * ks.uvs[i1, 0] + v * ks.uvs[i2, 0]
     tv = w * ks.uvs[i0, 1] + u * ks.uvs[i1, 1] + v * ks.uvs[i2, 1]
-    tw, th = ks.texture_info[m, 1], ks.texture_info[m, 2]
-    tu -= math.floor(tu)
-    tv -= math.floor(tv)
-    col = min(int(tu * tw), tw - 1)
-    row = min(int((1.0 - tv) * th), th - 1)
-    for k in range(3):
-        rec[R.COLOR_A + k] *= ks.texels[offset + row * tw + col, k]
+    textured_record(rec, scratch, m, tu, tv, ks.texture_info, ks.texels)
     return rec
 
 
