@@ -277,7 +277,8 @@ name = "lamp"
     np.testing.assert_array_equal(lamp.emission, [5, 5, 5])
     assert scene.meshes[1].face_material.tolist() == [2] and scene.meshes[1].name == "lamp"
     geo = merge_meshes(scene)
-    np.testing.assert_array_equal(geo.texture_table, [[0, 3, 2], [-1, -1, -1], [-1, -1, -1]])
+    np.testing.assert_array_equal(geo.texture_table[:, :3], [[0, 3, 2], [-1, -1, -1], [-1, -1, -1]])
+    assert (geo.texture_table[:, 3:] == -1).all()  # no metallic-roughness or normal textures
     np.testing.assert_allclose(geo.texels[0], texture[0, 0], atol=1e-3)  # row 0 = top, row-major
     np.testing.assert_allclose(geo.texels[3], texture[1, 0], atol=1e-3)
     assert geo.two_sided.tolist() == [True, False, False]
