@@ -449,8 +449,14 @@ def test_texture_multiplies_the_base_colour():
     texture = np.array([[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]], dtype=np.float32)  # left red, right green
     sun = Light("directional", np.full(3, math.pi), direction=np.array([0.0, 0.0, -1.0]))
     image = render_trace(lit_floor([sun], texture=texture)).image
-    np.testing.assert_allclose(image[:, :4], np.broadcast_to([0.5, 0.0, 0.0], (8, 4, 3)), atol=1e-6)
-    np.testing.assert_allclose(image[:, 4:], np.broadcast_to([0.0, 0.5, 0.0], (8, 4, 3)), atol=1e-6)
+    # bilinear, as the rasterizer filters: red at the texel centre u = 0.25, green at u = 0.75 and a
+    # linear blend between them, over the whole view (u in 0.30 .. 0.70, linear in the image's x)
+    x = (2.0 * (np.arange(8) + 0.5) / 8 - 1.0) * 3.0 * math.tan(math.radians(15.0))
+    u = (x + 2.0) / 4.0
+    expected = 0.5 * np.stack([(0.75 - u) / 0.5, (u - 0.25) / 0.5, 0.0 * u], axis=-1)
+    np.testing.assert_allclose(image, np.broadcast_to(expected, (8, 8, 3)), atol=0.03)  # 2 jittered spp
+    np.testing.assert_allclose(image[..., 0] + image[..., 1], 0.5, atol=1e-6)  # the weights sum to 1
+    assert (image[..., 2] == 0).all()
 
 
 def test_shadelab_render_dispatches_to_the_tracer():
