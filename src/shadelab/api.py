@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 
+from . import validate
 from .errors import ShadelabError
 from .scene.loader import RENDER_CHOICES
 from .scene.types import Camera, RenderSettings, Scene
@@ -21,15 +22,17 @@ def with_overrides(scene: Scene, **overrides) -> Scene:
 
     ``resolution=(w, h)`` (or ``width=`` / ``height=``) changes the camera; ``brdf=`` replaces every
     material's BRDF with ``shadelab.brdf.from_spec(value)`` (a spec dict or a preset/model name).
+    Every value is checked by :func:`shadelab.validate.render_value` (ShadelabError naming the key).
     """
     render_kw, camera_kw = {}, {}
     materials = scene.materials
     for key, value in overrides.items():
         if value is None:
             continue
+        value = validate.render_value(key, value, key)
         if key in ("width", "height"):
             w, h = camera_kw.get("resolution", scene.camera.resolution)
-            camera_kw["resolution"] = (int(value), h) if key == "width" else (w, int(value))
+            camera_kw["resolution"] = (value, h) if key == "width" else (w, value)
         elif key == "brdf":
             from .brdf import from_spec
 
@@ -38,7 +41,7 @@ def with_overrides(scene: Scene, **overrides) -> Scene:
         elif key in _RENDER_KEYS:
             render_kw[key] = value
         elif key in _CAMERA_KEYS:
-            camera_kw[key] = tuple(int(v) for v in value) if key == "resolution" else value
+            camera_kw[key] = value
         else:
             import difflib
 
@@ -47,20 +50,18 @@ def with_overrides(scene: Scene, **overrides) -> Scene:
             hint = f" (did you mean {near[0]!r}?)" if near else ""
             raise ShadelabError(f"unknown render override {key!r}{hint}; known: {', '.join(known)}")
     settings = dataclasses.replace(scene.render, **render_kw)
-    if settings.integrator not in INTEGRATORS:
-        raise ShadelabError(
-            f"[render] integrator = {settings.integrator!r}: expected one of {', '.join(INTEGRATORS)}"
-        )
-    if settings.sampler not in SAMPLERS:
-        raise ShadelabError(f"[render] sampler = {settings.sampler!r}: expected one of {', '.join(SAMPLERS)}")
+    validate.render_settings(settings)
     camera = dataclasses.replace(scene.camera, **camera_kw)
     return dataclasses.replace(scene, render=settings, camera=camera, materials=materials)
 
 
 def render_outputs(scene: Scene, progress: bool = False, aux: bool = False, **overrides):
     """Render and return the integrator's full result object: the image, and its auxiliary buffers
-    (the rasterizer's always; the tracers' variance, albedo and normal when ``aux``)."""
+    (the rasterizer's always; the tracers' variance, albedo and normal when ``aux``). The scene and
+    its sizes are checked first (:func:`shadelab.validate.scene_contents` and ``render_budget``)."""
     scene = with_overrides(scene, **overrides)
+    validate.scene_contents(scene)
+    validate.render_budget(scene, aux=aux)
     if scene.render.integrator == "raster":
         from .raster import render_raster
 

@@ -7,6 +7,7 @@ through :func:`write_atomically`.
 
 from __future__ import annotations
 
+import errno
 import os
 import tempfile
 from collections.abc import Callable
@@ -18,6 +19,28 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def _temporary(path: str, folder: str, label: str) -> tuple[int, str]:
+    """A new temporary file beside ``path``, named ``.NAME.XXXXXXXX.EXT``: (descriptor, path)."""
+    suffix = os.path.splitext(path)[1]
+    try:
+        return tempfile.mkstemp(dir=folder, prefix=f".{os.path.basename(path)}.", suffix=suffix)
+    except OSError as e:
+        reason = e.strerror or str(e)
+        if e.errno == errno.ENAMETOOLONG:
+            reason += f" (the temporary file beside it adds {len(suffix) + 10} characters to the name)"
+        raise ShadelabError(f"{label}: {reason}") from None
+
+
+def probe_writable(path, label: str) -> None:
+    """Create and remove the temporary file :func:`write_atomically` would use for ``path``: raises
+    ShadelabError starting with ``label`` when the name is too long or the folder refuses it."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, temp = _temporary(path, folder, f"{label}: cannot create a file in {folder!r}")
+    os.close(fd)
+    os.remove(temp)
 
 
 def write_atomically(path, write: Callable[[str], None]) -> None:
@@ -32,11 +55,7 @@ def write_atomically(path, write: Callable[[str], None]) -> None:
         raise ShadelabError(f"cannot write {path!r}: folder {folder!r} does not exist")
     if os.path.isdir(path):
         raise ShadelabError(f"cannot write {path!r}: it is a folder")
-    suffix = os.path.splitext(path)[1]
-    try:
-        fd, temp = tempfile.mkstemp(dir=folder, prefix=f".{os.path.basename(path)}.", suffix=suffix)
-    except OSError as e:
-        raise ShadelabError(f"cannot write {path!r}: {e.strerror or e}") from None
+    fd, temp = _temporary(path, folder, f"cannot write {path!r}")
     os.close(fd)
     try:
         write(temp)

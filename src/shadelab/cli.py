@@ -1,7 +1,9 @@
 """The ``shadelab`` command: ``render``, ``compare`` and ``brdf``.
 
 Bad input (a :class:`~shadelab.errors.ShadelabError`, a missing file, an unwritable output) prints one
-line ``shadelab: error: ...`` to stderr and exits with code 2, without a traceback.
+line ``shadelab: error: ...`` to stderr and exits with code 2, without a traceback. Ctrl-C at any
+moment prints ``shadelab: interrupted`` and exits with code 130 without writing an output (see
+:mod:`shadelab.interrupts`).
 """
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from . import interrupts
 from .errors import ShadelabError
 
 
@@ -24,18 +27,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def main(argv: list[str] | None = None, interrupted: bool = False) -> int:
+    """Run the command in ``argv``; returns the exit code. ``interrupted``: Ctrl-C arrived before this
+    call (see ``shadelab_cli``)."""
+    previous = interrupts.install(interrupted)
     try:
+        interrupts.check()
+        parser = build_parser()
+        args = parser.parse_args(argv)
         return int(args.func(args) or 0)
     except (ShadelabError, FileNotFoundError, PermissionError, IsADirectoryError, NotADirectoryError) as e:
+        if interrupts.received():  # an error that follows a swallowed Ctrl-C is the interrupt's doing
+            print("shadelab: interrupted", file=sys.stderr)
+            return 130
         msg = str(e) if isinstance(e, ShadelabError) else f"{e.strerror}: {e.filename}"
         print(f"shadelab: error: {msg}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("shadelab: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as e:
+        detail = f": {e}" if isinstance(e, interrupts.Interrupted) and str(e) else ""
+        print(f"shadelab: interrupted{detail}", file=sys.stderr)
         return 130
+    finally:
+        interrupts.restore(previous)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,9 @@ import time
 
 import numpy as np
 
+from . import interrupts, validate
 from .errors import ShadelabError
+from .interrupts import Interrupted
 
 SHADINGS = ("flat", "gouraud", "phong")
 INTEGRATORS = ("raster", "whitted", "path")
@@ -89,27 +91,30 @@ def _brdf_value(value: str | None):
         spec = json.loads(value)
     except json.JSONDecodeError as e:
         raise ShadelabError(f"--brdf {value!r}: not valid JSON ({e.msg})") from None
+    except RecursionError:
+        raise ShadelabError("--brdf: JSON nested too deeply") from None
     if not isinstance(spec, dict):
         raise ShadelabError(f"--brdf {value!r}: expected a JSON object")
     return spec
 
 
-def check_output_path(path: str) -> None:
+def check_output_path(path: str, tonemap: str | None = None) -> None:
     """Refuse an output path that cannot be written, before spending time on rendering."""
-    from .image.io import WRITE_EXTENSIONS
+    from .validate import output_path
 
-    ext = os.path.splitext(path)[1].lower()
-    if ext not in WRITE_EXTENSIONS:
-        raise ShadelabError(
-            f"-o {path!r}: unknown image extension {ext!r}; expected one of {', '.join(WRITE_EXTENSIONS)}"
-        )
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise ShadelabError(f"-o {path!r}: folder {folder!r} does not exist")
-    if os.path.isdir(path):
-        raise ShadelabError(f"-o {path!r}: is a folder")
-    if not os.access(folder, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
-        raise ShadelabError(f"-o {path!r}: not writable")
+    output_path(path, "-o", tonemap)
+
+
+OPTION_NAMES = {"max_depth": "--max-depth"}
+
+
+def check_options(overrides: dict) -> None:
+    """The numeric and name options, each checked and named as given (``--spp``), before loading."""
+    from .validate import render_value
+
+    for key, value in overrides.items():
+        if value is not None:
+            render_value(key, value, OPTION_NAMES.get(key, f"--{key}"))
 
 
 def _common_overrides(args) -> dict:
@@ -136,12 +141,14 @@ def run_render(args) -> int:
     from .api import render_outputs, with_overrides
     from .image import save_image
 
-    check_output_path(args.output)
+    check_output_path(args.output, args.tonemap)
+    overrides = dict(_common_overrides(args), shading=args.shading, integrator=args.integrator)
+    check_options(overrides)
+    overrides["brdf"] = _brdf_value(args.brdf)
     scene = _load(args.scene)
-    overrides = dict(
-        _common_overrides(args), shading=args.shading, integrator=args.integrator, brdf=_brdf_value(args.brdf)
-    )
     final = with_overrides(scene, **overrides)
+    validate.scene_contents(final)
+    validate.render_budget(final, aux=bool(args.aux))
     width, height = final.camera.resolution
     triangles = sum(len(m.faces) for m in final.meshes)
     settings = final.render
@@ -158,9 +165,12 @@ def run_render(args) -> int:
     start = time.perf_counter()
     result = render_outputs(scene, progress=True, aux=bool(args.aux), **overrides)
     seconds = time.perf_counter() - start
-    save_image(args.output, result.image, tonemap=settings.tonemap)
     if getattr(result, "interrupted", False):
-        print(f"interrupted: wrote the {result.spp} samples per pixel finished so far")
+        raise Interrupted(
+            f"after {result.spp} of {settings.spp} samples per pixel; {args.output} not written"
+        )
+    interrupts.check()
+    save_image(args.output, result.image, tonemap=settings.tonemap)
     print(f"rendered in {seconds:.2f} s -> {args.output}")
     if args.aux:
         print(f"auxiliary buffers -> {write_aux(args.output, result)}")
@@ -233,12 +243,17 @@ def run_compare(args) -> int:
     from .image import labelled_grid, save_image
     from .image.srgb import srgb_decode
 
-    check_output_path(args.output)
+    check_output_path(args.output, args.tonemap)
     shadings = _split(args.shading, "--shading", SHADINGS)
     integrators = _split(args.integrator, "--integrator", INTEGRATORS)
     brdfs = _split(args.brdf, "--brdf")
-    scene = _load(args.scene)
     common = _common_overrides(args)
+    check_options(common)
+    scene = _load(args.scene)
+    for integrator in integrators:
+        final = with_overrides(scene, integrator=integrator, **common)
+        validate.scene_contents(final)
+        validate.render_budget(final)
     tonemap = with_overrides(scene, **common).render.tonemap
     start = time.perf_counter()
     if args.terms:
@@ -268,6 +283,7 @@ def run_compare(args) -> int:
         bar.close()
         col_labels = [s or scene.render.shading for s in shadings]
     grid = labelled_grid(rows, row_labels=row_labels, col_labels=col_labels, tonemap=tonemap)
+    interrupts.check()
     save_image(args.output, srgb_decode(grid / 255.0))
     cells = sum(len(r) for r in rows)
     print(f"compared {cells} images of {args.scene} in {time.perf_counter() - start:.2f} s -> {args.output}")

@@ -47,7 +47,8 @@ def dielectric(cos_i, eta):
 
 @nb.njit(**JIT)
 def conductor(cos_i, eta, k):
-    """Exact unpolarised Fresnel reflectance of a conductor of complex index eta + i k (cos_i in [0, 1])."""
+    """Exact unpolarised Fresnel reflectance of a conductor of complex index eta + i k (cos_i in [0, 1]),
+    in [0, 1]: the rounding that leaves eta = 1, k = 0 a hair below 0 is clamped off."""
     c = min(max(cos_i, 0.0), 1.0)
     cos2 = c * c
     sin2 = 1.0 - cos2
@@ -61,7 +62,7 @@ def conductor(cos_i, eta, k):
     t3 = cos2 * a2_plus_b2 + sin2 * sin2
     t4 = t2 * sin2
     # R_s = (t1 - t2) / (t1 + t2), R_p = R_s (t3 - t4) / (t3 + t4), and (R_s + R_p) / 2 in one division:
-    return (t1 - t2) * t3 / max((t1 + t2) * (t3 + t4), 1e-300)
+    return max((t1 - t2) * t3 / max((t1 + t2) * (t3 + t4), 1e-300), 0.0)
 
 
 @branches_on_ids

@@ -19,7 +19,7 @@ from .fresnel import schlick
 from .jit import JIT, UNCOUNTED_JIT
 from .lambert import lambert_eval
 from .merl import merl_eval
-from .microfacet import half_vector, reflect, reflected_pdf, sample_normal
+from .microfacet import MIN_COS, half_vector, reflect, reflected_pdf, sample_normal
 from .multiscatter import compensation_probability, energy_lookup
 from .phong import phong_eval
 from .rough import metallic_roughness_eval, microfacet_eval, plastic_eval
@@ -84,7 +84,7 @@ def _specular_lobe_pdf(rec, wo, wi):
         c = wo[0] * h[0] + wo[1] * h[1] + wo[2] * h[2]
         if c <= 0.0:
             return 0.0
-        return cosine_power_pdf(h[2], e) / (4.0 * c)
+        return cosine_power_pdf(h[2], e) / (4.0 * max(c, MIN_COS))  # finite for subnormal wo.h
     if model == R.METALLIC_ROUGHNESS:
         return reflected_pdf(R.DIST_GGX, wo, wi, rec[R.ALPHA_U], rec[R.ALPHA_V])
     return reflected_pdf(int(rec[R.DIST]), wo, wi, rec[R.ALPHA_U], rec[R.ALPHA_V])

@@ -21,6 +21,7 @@ from .specialize import branches_on_ids
 
 INV_PI = 1.0 / math.pi
 INV_SQRT_PI = 1.0 / math.sqrt(math.pi)
+MIN_COS = 1e-150  # cosines are taken as at least this where they divide: 1 / MIN_COS^2 stays finite
 
 # Grid of the Blinn-Phong masking correction (see shadelab.brdf.blinn_phong_table): alpha_i = i / 16,
 # mu_j = (j + 1/2) / 32. Below BP_ALPHAS[1] the correction is 1 (Beckmann's Lambda is exact enough).
@@ -253,7 +254,9 @@ def erfinv(x):
 def _beckmann_visible_slopes(cos_theta, u1, u2):
     """Slopes (x, y) of a visible normal of the unit-roughness isotropic Beckmann distribution seen from a
     direction at cos_theta in the x-z plane (Heitz and d'Eon 2014: invert the slope-x CDF by a safeguarded
-    Newton iteration, slope y is Gaussian)."""
+    Newton iteration, slope y is Gaussian). cos_theta is taken as at least MIN_COS: below it (subnormal
+    cosines) tan_theta would overflow to inf and the iteration to NaN."""
+    cos_theta = max(cos_theta, MIN_COS)
     if cos_theta > 0.99999:
         r = math.sqrt(-math.log(max(1.0 - u1, 1e-300)))
         c, s = unit_circle(u2)
@@ -338,7 +341,7 @@ def reflected_pdf(dist, wo, wi, ax, ay):
     if dist == R.DIST_BLINN_PHONG:
         return d * m[2] / (4.0 * cos_om)
     # visible normals: G1(wo) D(m) max(0, wo.m) / wo.z, times the reflection Jacobian 1 / (4 wo.m)
-    return d / (1.0 + smith_lambda(dist, wo, ax, ay)) / (4.0 * wo[2])
+    return d / (1.0 + smith_lambda(dist, wo, ax, ay)) / (4.0 * max(wo[2], MIN_COS))
 
 
 @nb.njit(**JIT)

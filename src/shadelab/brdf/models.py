@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import validate
 from . import batch
 from . import record as R
 
@@ -38,12 +39,14 @@ class BRDF:
         return self.blob if self.blob.size else np.zeros(1)
 
     def eval(self, wi, wo) -> np.ndarray:
-        """f_r(wi, wo) without the cosine. wi, wo: (..., 3) unit vectors, local frame (normal +z),
-        both pointing away from the surface. Returns (..., 3) RGB in 1/sr; 0 below the horizon.
-        float32 when both wi and wo are float32 arrays (the kernels then run in float32), else float64."""
+        """f_r(wi, wo) without the cosine. wi, wo: (..., 3) directions, local frame (normal +z),
+        both pointing away from the surface; non-unit ones are normalised, zero-length, non-finite and
+        non-real ones refused (ShadelabError naming wi or wo). Returns (..., 3) RGB in 1/sr; 0 below the
+        horizon. float32 when both wi and wo are float32 arrays (the kernels then run in float32),
+        else float64."""
         precision = _precision(wi, wo)
-        a, lead = batch.as_dirs(wi, precision)
-        b, lead_b = batch.as_dirs(wo, precision)
+        a, lead = batch.as_dirs(validate.directions(wi, "wi", precision), precision)
+        b, lead_b = batch.as_dirs(validate.directions(wo, "wo", precision), precision)
         a, b = np.broadcast_arrays(a, b)
         out = np.empty((a.shape[0], 3), precision)
         rec, blob = self._record_in(precision)
@@ -53,11 +56,11 @@ class BRDF:
 
     def eval_soa(self, wi, wo, out: np.ndarray | None = None) -> np.ndarray:
         """:meth:`eval` on structure-of-arrays, the layout of Mitsuba and Dr.Jit: wi, wo (3, N) (rows x, y,
-        z), local frame; returns (3, N) RGB rows (written into ``out`` when given). float32 when both are
-        float32, else float64."""
+        z), local frame, normalised or refused as in :meth:`eval`; returns (3, N) RGB rows (written into
+        ``out`` when given). float32 when both are float32, else float64."""
         precision = _precision(wi, wo)
-        a = np.ascontiguousarray(wi, dtype=precision)
-        b = np.ascontiguousarray(wo, dtype=precision)
+        a = validate.real_array(wi, "wi", precision)
+        b = validate.real_array(wo, "wo", precision)
         if a.ndim != 2 or a.shape[0] != 3 or a.shape != b.shape:
             raise ValueError(f"wi and wo must both have shape (3, N), got {a.shape} and {b.shape}")
         if out is None:
@@ -66,6 +69,8 @@ class BRDF:
             raise ValueError(
                 f"out must be a C-contiguous {np.dtype(precision).name} array of shape {a.shape}"
             )
+        a = np.ascontiguousarray(validate.directions(a.T, "wi", precision).T)
+        b = np.ascontiguousarray(validate.directions(b.T, "wo", precision).T)
         rec, blob = self._record_in(precision)
         self._kernel(batch.eval_batch_soa, precision, a.shape[1])(rec, blob, a, b, out)
         return out
@@ -86,21 +91,25 @@ class BRDF:
         return self._single
 
     def sample(self, wo, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Sample incident directions. wo: (..., 3) local frame; u: (..., 2) uniform in [0, 1).
+        """Sample incident directions. wo: (..., 3) local frame, normalised or refused as in
+        :meth:`eval`; u: (..., 2) uniform numbers in [0, 1] (1 is taken as the largest float below it;
+        others are refused).
 
-        Returns wi (..., 3), weight = f cos(theta_i) / pdf (..., 3), pdf (...) in 1/sr (1 for a
+        Returns wi (..., 3) unit, weight = f cos(theta_i) / pdf (..., 3), pdf (...) in 1/sr (1 for a
         delta lobe, 0 where no direction was produced)."""
-        w, lead = batch.as_dirs(wo)
-        u = np.ascontiguousarray(np.broadcast_to(np.asarray(u, float), lead + (2,)).reshape(-1, 2))
+        w, lead = batch.as_dirs(validate.directions(wo, "wo"))
+        u = validate.uniforms(u, "u")
+        u = np.ascontiguousarray(np.broadcast_to(u, lead + (2,)).reshape(-1, 2))
         n = w.shape[0]
         wi, weight, pdf = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
         batch.sample_batch(self.record, self._blob(), w, u, wi, weight, pdf)
         return wi.reshape(lead + (3,)), weight.reshape(lead + (3,)), pdf.reshape(lead)
 
     def pdf(self, wo, wi) -> np.ndarray:
-        """Solid-angle density (1/sr) with which ``sample(wo, .)`` returns wi; (...)."""
-        a, lead = batch.as_dirs(wo)
-        b, lead_b = batch.as_dirs(wi)
+        """Solid-angle density (1/sr) with which ``sample(wo, .)`` returns wi; (...). wo, wi are
+        normalised or refused as in :meth:`eval`."""
+        a, lead = batch.as_dirs(validate.directions(wo, "wo"))
+        b, lead_b = batch.as_dirs(validate.directions(wi, "wi"))
         a, b = np.broadcast_arrays(a, b)
         out = np.empty(a.shape[0])
         batch.pdf_batch(self.record, self._blob(), np.ascontiguousarray(a), np.ascontiguousarray(b), out)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import validate
 from ..errors import ShadelabError
 from . import record as R
 from .models import BRDF
@@ -67,9 +68,14 @@ def _rgb(
 ) -> np.ndarray:
     value = spec.get(key, default)
     try:
-        arr = np.asarray(value, dtype=np.float64)
-        arr = np.broadcast_to(arr, (3,)).copy() if arr.ndim <= 1 and arr.size in (1, 3) else None
-    except (TypeError, ValueError):
+        arr = np.asarray(value)
+        arr = None if arr.dtype.kind not in "iuf" else arr.astype(np.float64)  # not "0.5", not true
+        arr = (
+            np.broadcast_to(arr, (3,)).copy()
+            if arr is not None and arr.ndim <= 1 and arr.size in (1, 3)
+            else None
+        )
+    except (TypeError, ValueError, OverflowError):
         arr = None
     if arr is None:
         raise ShadelabError(f"{where}{key} = {value!r}: expected a number or a list of 3 numbers")
@@ -83,8 +89,12 @@ def _number(
     spec: dict, key: str, default, lo=None, hi=None, where: str = "", strict_lo: bool = False
 ) -> float:
     value = spec.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ShadelabError(f"{where}{key} = {value!r}: expected a finite number")
+    try:
+        finite = not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+    except OverflowError:  # an int beyond the float range, such as 10**400
+        finite = False
+    if not finite:
+        raise ShadelabError(f"{where}{key} = {validate.shown(value)}: expected a finite number")
     v = float(value)
     if lo is not None and (v < lo or (strict_lo and v <= lo)):
         raise ShadelabError(f"{where}{key} = {value!r}: must be {'>' if strict_lo else '>='} {lo:g}")
@@ -101,7 +111,7 @@ def _flag(spec: dict, key: str, default: bool, where: str) -> bool:
 
 
 def _choice(spec: dict, key: str, table: dict, default: str, where: str) -> int:
-    value = spec.get(key, default)
+    value = validate.name(spec.get(key, default), f"{where}{key}")
     if value not in table:
         raise ShadelabError(
             f"{where}{key} = {value!r}: unknown{_suggest(value, table)}; known: {', '.join(table)}"
@@ -121,6 +131,8 @@ def _fresnel_into(rec: np.ndarray, fresnel, where: str) -> None:
     if not isinstance(fresnel, dict):
         raise ShadelabError(f"{where}fresnel = {fresnel!r}: expected a table with 'type' or a preset name")
     kind = fresnel.get("type")
+    if not isinstance(kind, str | None):
+        validate.name(kind, f"{where}fresnel.type")
     if kind not in FRESNEL_TYPES:
         raise ShadelabError(
             f"{where}fresnel.type = {kind!r}: unknown{_suggest(kind, FRESNEL_TYPES)}; "
@@ -141,7 +153,7 @@ def _fresnel_into(rec: np.ndarray, fresnel, where: str) -> None:
         if "file" in fresnel:
             from .ior import conductor_rgb, load_ior
 
-            eta, k = conductor_rgb(load_ior(fresnel["file"]))
+            eta, k = conductor_rgb(load_ior(validate.name(fresnel["file"], f"{w}file")))
         else:
             eta = _rgb(fresnel, "eta", 1.0, lo=0.0, hi=None, where=w)
             k = _rgb(fresnel, "k", 0.0, lo=0.0, hi=None, where=w)
@@ -173,7 +185,7 @@ def _roughness_into(rec: np.ndarray, spec: dict, where: str, default_alpha: floa
         raise ShadelabError(f"{where}distribution 'blinn-phong' is isotropic: alpha_u must equal alpha_v")
     rec[R.ALPHA_U] = max(au, R.ALPHA_MIN)
     rec[R.ALPHA_V] = max(av, R.ALPHA_MIN)
-    return min(au, av)
+    return max(au, av)  # an ideal mirror only when both are below ALPHA_MIN (each is clamped to it)
 
 
 def _build(spec: dict, base_dir: str | None) -> tuple[np.ndarray, np.ndarray]:
@@ -264,7 +276,7 @@ def _resolve(spec) -> dict:
         raise ShadelabError(f"a material spec must be a table (dict) or a name, got {spec!r}")
     if "brdf" not in spec:
         raise ShadelabError(f"material spec {spec!r}: missing key 'brdf'; known names: {_names_list()}")
-    name = spec["brdf"]
+    name = validate.name(spec["brdf"], "brdf")
     if name in MODEL_KEYS or name in ALIASES:
         out = dict(spec)
         if name in ("ggx", "beckmann"):

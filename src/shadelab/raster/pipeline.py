@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm import tqdm
 
+from .. import validate
 from ..errors import ShadelabError
 from ..scene.geometry import MergedGeometry
 from ..scene.types import Scene
@@ -79,6 +80,8 @@ def check_settings(scene: Scene) -> tuple[int, int, int, int, int]:
             f"[render] shading = {scene.render.shading!r}: expected one of flat, gouraud, phong"
         )
     width, height, spp = int(width), int(height), int(spp)
+    if width * height * spp > MAX_GRID_SIDE**2:  # before sample_grid, whose divisor loop is O(sqrt(spp))
+        validate.render_budget(scene)
     sx, sy = sample_grid(spp)
     need = width * height * (spp * BYTES_PER_SAMPLE + BYTES_PER_PIXEL)
     avail = available_memory()

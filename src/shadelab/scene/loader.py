@@ -13,6 +13,7 @@ import warnings
 
 import numpy as np
 
+from .. import validate
 from ..errors import ShadelabError
 from . import schema
 from .framing import default_lights, framing_camera
@@ -145,6 +146,7 @@ class _Builder:
         flip = np.linalg.det(matrix[:3, :3]) < 0
         for part in mf.parts:
             p = transform_points(matrix, part.positions)
+            validate.coordinates(p, f"{self.file}: {name}")
             f = part.faces[:, [0, 2, 1]] if flip else part.faces
             bad = degenerate_faces(p, f)
             skipped += int(bad.sum())
@@ -253,7 +255,9 @@ def _render(table: dict, where: Where) -> RenderSettings:
             kw[key] = as_int(value, where, key, 0)
         elif key in ("shadows", "cull_backfaces"):
             kw[key] = as_bool(value, where, key)
-    return RenderSettings(**kw)
+    settings = RenderSettings(**kw)
+    validate.render_settings(settings, f"{where.label()} ")
+    return settings
 
 
 def _read_toml(path: str) -> dict:
@@ -264,6 +268,8 @@ def _read_toml(path: str) -> dict:
         raise ShadelabError(f"{path}: TOML syntax error: {e}") from None
     except UnicodeDecodeError as e:
         raise ShadelabError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start})") from None
+    except RecursionError:
+        raise ShadelabError(f"{path}: arrays or tables nested too deeply to read") from None
 
 
 def load_scene(path) -> Scene:
@@ -274,16 +280,18 @@ def load_scene(path) -> Scene:
     Raises ShadelabError (one line, naming the file and field) for any bad input.
     """
     path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise ShadelabError(f"{path}: no such scene or mesh file")
+    validate.input_file(path, "scene", missing="no such scene or mesh file")
     ext = os.path.splitext(path)[1].lower()
     if ext in MESH_EXTENSIONS:
-        return _load_mesh_only(path)
-    if ext != ".toml":
+        scene = _load_mesh_only(path)
+    elif ext != ".toml":
         raise ShadelabError(
             f"{path}: unknown scene format {ext!r}; expected .toml or {', '.join(MESH_EXTENSIONS)}"
         )
-    return _load_toml(path)
+    else:
+        scene = _load_toml(path)
+    validate.scene_contents(scene, path)
+    return scene
 
 
 def _load_mesh_only(path: str) -> Scene:

@@ -14,10 +14,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import validate
 from . import gltf
 from .schema import Where
 from .textures import texture_from_pil
 from .transforms import transform_normals, transform_points
+from .types import Camera
 
 MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
 
@@ -136,17 +138,18 @@ def load_mesh_file(path: str, where: Where, key: str | None = "mesh") -> MeshFil
         raise where.error(
             f"{path!r}: unknown mesh format {ext!r}; expected {', '.join(MESH_EXTENSIONS)}", key
         )
-    if not os.path.isfile(path):
-        raise where.error(f"mesh file {path!r} does not exist", key)
+    validate.input_file(path, f"{where.label(key)}: mesh file")
+    _check_container(path, ext, where.label(key))
     quiet = logging.getLogger("trimesh")
     level = quiet.level
     quiet.setLevel(logging.ERROR)  # e.g. "material file not found": a default material follows
     try:
         loaded = trimesh.load(path, process=False, force="scene")
     except Exception as e:
-        raise where.error(
-            f"cannot read mesh {path!r}: {str(e).splitlines()[0] if str(e) else e!r}", key
-        ) from None
+        reason = str(e).splitlines()[0] if str(e) else type(e).__name__
+        if isinstance(e, ImportError | AssertionError):  # trimesh's reader met what it did not expect
+            reason = f"not a valid {ext} file ({type(e).__name__} in trimesh's reader)"
+        raise where.error(f"cannot read mesh {path!r}: {reason}", key) from None
     finally:
         quiet.setLevel(level)
 
@@ -164,15 +167,9 @@ def load_mesh_file(path: str, where: Where, key: str | None = "mesh") -> MeshFil
         if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
             continue
         vertices = np.asarray(mesh.vertices, dtype=np.float64)
-        bad = ~np.all(np.isfinite(vertices), axis=1)
-        if bad.any():
-            first = int(np.argmax(bad))
-            raise where.error(
-                f"mesh {path!r} has {int(bad.sum())} vertices with NaN or infinite coordinates "
-                f"(first: vertex {first + 1}, {vertices[first].tolist()})",
-                key,
-            )
+        validate.coordinates(vertices, f"{where.label(key)}: mesh {path!r}")
         positions = transform_points(matrix, vertices)
+        validate.coordinates(positions, f"{where.label(key)}: mesh {path!r} (node transforms applied)")
         normals = _file_normals(mesh)
         if normals is not None:
             normals = transform_normals(matrix, normals)
@@ -186,10 +183,16 @@ def load_mesh_file(path: str, where: Where, key: str | None = "mesh") -> MeshFil
         material = None
         source = getattr(visual, "material", None) if visual.kind == "texture" else None
         if source is not None:
-            if ext in (".gltf", ".glb"):
-                material = _gltf_material(source, factors)
-            else:
-                material = _obj_material(source)
+            label = f"{where.label(key)}: mesh {path!r} material {getattr(source, 'name', None)!r}"
+            try:
+                if ext in (".gltf", ".glb"):
+                    material = _gltf_material(source, factors)
+                else:
+                    material = _obj_material(source)
+            except (TypeError, ValueError) as e:
+                raise validate.fail(label, f"unreadable value ({e})") from None
+            if material is not None:
+                validate.color(material.emission, f"{label} {'emissiveFactor' if doc else 'Ke'} (emission)")
         parts.append(
             MeshPart(
                 name=str(geometry_name),
@@ -202,6 +205,38 @@ def load_mesh_file(path: str, where: Where, key: str | None = "mesh") -> MeshFil
         )
     if not parts:
         raise where.error(f"mesh {path!r} has no triangles", key)
-    cameras = tuple(gltf.cameras(doc)) if doc else ()
-    lights = tuple(gltf.lights(doc)) if doc else ()
+    try:
+        cameras = tuple(gltf.cameras(doc)) if doc else ()
+        lights = tuple(gltf.lights(doc)) if doc else ()
+    except (TypeError, ValueError, KeyError, IndexError) as e:
+        raise where.error(f"mesh {path!r}: bad camera or light ({e})", key) from None
+    for i, kw in enumerate(cameras):
+        validate.camera(Camera(**kw), f"{where.label(key)}: mesh {path!r} camera #{i + 1}")
     return MeshFile(path, tuple(parts), cameras, lights)
+
+
+def _check_container(path: str, ext: str, label: str) -> None:
+    """What trimesh's readers assume without saying: text formats hold no NUL bytes, a binary STL is
+    as long as its triangle count says, a glTF file's buffers hold the bytes its accessors read."""
+    with open(path, "rb") as f:
+        head = f.read(1 << 16)
+    size = os.path.getsize(path)
+    if ext in (".obj", ".off", ".gltf") and b"\0" in head:
+        raise validate.fail(
+            label, f"{path!r} is not a text {ext} file (a NUL byte at offset {head.index(0)})"
+        )
+    if ext == ".stl" and not head.lstrip().startswith(b"solid"):
+        count = int.from_bytes(head[80:84], "little") if len(head) >= 84 else -1
+        if count < 0 or size != 84 + 50 * count:
+            raise validate.fail(
+                label,
+                f'{path!r} is neither an ASCII STL ("solid ...") nor a binary one ({size} bytes; a binary '
+                f"STL of the {max(count, 0)} triangles its header counts has {84 + 50 * max(count, 0)})",
+            )
+    if ext in (".gltf", ".glb"):
+        try:
+            problem = gltf.buffer_problem(path)
+        except (OSError, ValueError, KeyError, IndexError, TypeError, RecursionError) as e:
+            problem = f"not a valid glTF file ({e})"
+        if problem:
+            raise validate.fail(label, f"{path!r}: {problem}")

@@ -20,8 +20,12 @@ class Where:
     table: str
 
     def error(self, message: str, key: str | None = None) -> ShadelabError:
+        return ShadelabError(f"{self.label(key)}: {message}")
+
+    def label(self, key: str | None = None) -> str:
+        """``file: table key``: the start of a message about ``key`` (see :mod:`shadelab.validate`)."""
         place = " ".join(part for part in (self.table, key) if part)
-        return ShadelabError(f"{self.file}: {place}: {message}" if place else f"{self.file}: {message}")
+        return f"{self.file}: {place}" if place else self.file
 
 
 def check_keys(table: dict, known, where: Where) -> None:

@@ -6,8 +6,6 @@ to linear float32 (H, W, 3), row 0 = top of the image (v = 1 in OBJ / OpenGL tex
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
 from ..image.srgb import srgb_decode
@@ -30,9 +28,9 @@ def load_texture(path: str, where: Where, key: str) -> np.ndarray:
     """Read the colour texture at ``path``; ShadelabError naming ``where`` / ``key`` if unreadable."""
     from ..errors import ShadelabError
     from ..image import load_image
+    from ..validate import input_file
 
-    if not os.path.isfile(path):
-        raise where.error(f"texture file {path!r} does not exist", key)
+    input_file(path, f"{where.label(key)}: texture file")
     try:
         image = load_image(path)
     except ShadelabError as e:

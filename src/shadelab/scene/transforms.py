@@ -11,9 +11,12 @@ import math
 
 import numpy as np
 
+from ..validate import MAX_COORDINATE
 from .schema import Where, as_float, as_matrix, as_vector, check_keys
 
 TRANSFORM_KEYS = ("translate", "rotate", "scale", "matrix")
+MAX_LINEAR = 1e12  # largest entry of the 3x3 part (scale factor)
+SINGULAR = 1e-12  # |det| of the 3x3 part over its largest entry cubed: below it, singular
 
 
 def rotation_matrix(axis, degrees: float) -> np.ndarray:
@@ -65,8 +68,14 @@ def object_matrix(table: dict, where: Where) -> np.ndarray:
             m[:3, :3] = _rotation(table["rotate"], where) @ m[:3, :3]
         if "translate" in table:
             m[:3, 3] = as_vector(table["translate"], where, "translate")
-    if abs(np.linalg.det(m[:3, :3])) < 1e-12:
-        raise where.error("the transform is singular (a zero scale?)", given[0] if given else None)
+    key = given[0] if given else None
+    size = float(np.abs(m[:3, :3]).max())
+    if size > MAX_LINEAR:
+        raise where.error(f"entries up to {size:.3g}: expected at most {MAX_LINEAR:g} (a huge scale?)", key)
+    if size == 0.0 or abs(np.linalg.det(m[:3, :3] / size)) < SINGULAR:  # relative: scale 1e-5 is fine
+        raise where.error("the transform is singular (a zero scale?)", key)
+    if np.abs(m[:3, 3]).max() > MAX_COORDINATE:
+        raise where.error(f"translation beyond +-{MAX_COORDINATE:g} m", key)
     return m
 
 

@@ -18,6 +18,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from .. import interrupts
 from ..brdf.jit import JIT, PARALLEL_JIT, UNCOUNTED_SERIAL_PARALLEL_JIT, quiet_serial_parallel
 from ..brdf.record import RECORD_SIZE
 from ..errors import ShadelabError
@@ -344,6 +345,7 @@ def render_trace(
             if bar is not None:
                 bar.update((s_end - s_begin) * width * height)
             batch = next_pass_size(s_end - s_begin, time.perf_counter() - t0, spp - s_end)
+            interrupts.check()  # a Ctrl-C that something swallowed still ends the render
     except KeyboardInterrupt:
         interrupted = True
     finally:
