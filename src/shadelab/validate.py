@@ -47,6 +47,11 @@ def fail(label: str, message: str) -> ShadelabError:
     return ShadelabError(f"{label}: {message}" if label else message)
 
 
+def bad(label: str, value, expected: str) -> ShadelabError:
+    """The error for a bad value: ``"label = value: expected ..."``."""
+    return ShadelabError(f"{label} = {shown(value)}: expected {expected}")
+
+
 def shown(value) -> str:
     """``repr(value)``, or for an int too large to print or convert, its size."""
     if isinstance(value, int) and abs(value) > 10**30:
@@ -67,18 +72,15 @@ def _suggestion(value: str, choices) -> str:
 
 def integer(value, label: str, lo: int | None = None, hi: int | None = None) -> int:
     """An int (Python or NumPy, not bool) in [lo, hi]."""
+    if hi is None:
+        expected = "an integer" if lo is None else f"an integer >= {lo}"
+    else:
+        expected = f"an integer <= {hi}" if lo is None else f"an integer from {lo} to {hi}"
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise fail(label, f"expected an integer, got {value!r}")
+        raise bad(label, value, expected)
     v = int(value)
     if (lo is not None and v < lo) or (hi is not None and v > hi):
-        v = shown(v)
-        if hi is None:
-            expected = f"an integer >= {lo}"
-        elif lo is None:
-            expected = f"an integer <= {hi}"
-        else:
-            expected = f"an integer from {lo} to {hi}"
-        raise fail(label, f"{v}: expected {expected}")
+        raise bad(label, v, expected)
     return v
 
 
@@ -86,26 +88,26 @@ def number(value, label: str, lo: float | None = None, hi: float | None = None, 
     """A finite real number (int or float, not bool, not a string) in [lo, hi] (lo excluded with
     ``strict_lo``), as a float. Ints too large for a float are refused, not raised as OverflowError."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise fail(label, f"expected a finite number, got {value!r}")
+        raise bad(label, value, "a finite number")
     try:
         v = float(value)
     except OverflowError:
-        raise fail(label, f"{shown(value)}: expected a finite number") from None
+        raise bad(label, value, "a finite number") from None
     if not math.isfinite(v):
-        raise fail(label, f"{value!r}: expected a finite number")
+        raise bad(label, value, "a finite number")
     if lo is not None and (v < lo or (strict_lo and v <= lo)):
-        raise fail(label, f"{value!r}: must be {'>' if strict_lo else '>='} {lo:g}")
+        raise bad(label, value, f"a number {'>' if strict_lo else '>='} {lo:g}")
     if hi is not None and v > hi:
-        raise fail(label, f"{value!r}: must be <= {hi:g}")
+        raise bad(label, value, f"a number <= {hi:g}")
     return v
 
 
 def name(value, label: str, choices=None) -> str:
     """A string (not a list or table), one of ``choices`` when given (exact, lower case as listed)."""
     if not isinstance(value, str):
-        raise fail(label, f"expected a name (a string), got {value!r}")
+        raise bad(label, value, "a name (a string)")
     if choices is not None and value not in choices:
-        raise fail(label, f"{value!r} is not one of {', '.join(choices)}{_suggestion(value, choices)}")
+        raise bad(label, value, f"one of {', '.join(choices)}{_suggestion(value, choices)}")
     return value
 
 
@@ -115,7 +117,7 @@ def seed(value, label: str) -> int:
     try:
         return integer(value, label, 0, MAX_SEED)
     except ShadelabError:
-        raise fail(label, f"{value!r}: expected an integer from 0 to 2^48 - 1 ({MAX_SEED})") from None
+        raise bad(label, value, f"an integer from 0 to 2^48 - 1 ({MAX_SEED})") from None
 
 
 def render_value(key: str, value, label: str):
@@ -132,13 +134,13 @@ def render_value(key: str, value, label: str):
         return seed(value, label)
     if key in ("shadows", "cull_backfaces"):
         if not isinstance(value, bool | np.bool_):
-            raise fail(label, f"expected true or false, got {value!r}")
+            raise bad(label, value, "true or false")
         return bool(value)
     if key in ("width", "height"):
         return integer(value, label, 1, MAX_SIDE)
     if key == "resolution":
         if not isinstance(value, list | tuple) or len(value) != 2:
-            raise fail(label, f"expected (width, height) in pixels, got {value!r}")
+            raise bad(label, value, "(width, height) in pixels")
         return (
             integer(value[0], f"{label} width", 1, MAX_SIDE),
             integer(value[1], f"{label} height", 1, MAX_SIDE),
@@ -234,9 +236,9 @@ def color(value, label: str) -> np.ndarray:
     try:
         v = np.broadcast_to(np.asarray(value, dtype=np.float64), (3,)).copy()
     except (TypeError, ValueError):
-        raise fail(label, f"expected a number or 3 numbers (linear RGB), got {value!r}") from None
+        raise bad(label, value, "a number or 3 numbers (linear RGB)") from None
     if not np.all(np.isfinite(v)) or np.any(v < 0):
-        raise fail(label, f"{np.asarray(value).tolist()!r}: expected finite values >= 0")
+        raise bad(label, np.asarray(value).tolist(), "finite values >= 0")
     return v
 
 
