@@ -32,6 +32,7 @@ import shadelab
 from shadelab.api import with_overrides
 from shadelab.brdf import from_spec
 from shadelab.cli import main
+from shadelab.compilation import FIRST_RUN_MESSAGE
 from shadelab.errors import ShadelabError
 from shadelab.scene import load_scene
 
@@ -677,6 +678,7 @@ def test_corpus(run, tmp_path, monkeypatch, capsys):
 # ---- 1. Ctrl-C: a real SIGINT to a real shadelab render ----------------------------------------------
 
 SHADELAB = Path(sys.executable).with_name("shadelab")
+COMPILE_NOTICES = (f"shadelab: {FIRST_RUN_MESSAGE}", "shadelab: compiled ")  # first run only, not errors
 OLD_BYTES = b"the user's previous render\n"
 
 
@@ -731,6 +733,7 @@ def interrupted(tmp_path: Path, moment: str) -> None:
             proc.kill()
     text = err.decode()
     lines = [line.rsplit("\r", 1)[-1] for line in text.strip().split("\n")]  # after the progress bar's \r
+    lines = [line for line in lines if not line.startswith(COMPILE_NOTICES)]
     assert proc.returncode == 130, (proc.returncode, text[-2000:])
     assert len(lines) == 1 and lines[0].startswith("shadelab: interrupted"), text[-2000:]
     assert "Traceback" not in text

@@ -16,6 +16,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .. import validate
+from ..compilation import runnable
 from ..errors import ShadelabError
 from ..scene.geometry import MergedGeometry
 from ..scene.types import Scene
@@ -37,6 +38,7 @@ from .shading import (
     shade_faces,
     shade_kernel,
     shade_points,
+    shade_samples,
     shading_points,
     zero_base_records,
 )
@@ -275,24 +277,27 @@ def shade_stage(inputs: RasterInputs, fragments: Fragments, scene: Scene) -> Sha
     normal = frame_buffer("normal", (grid_h, grid_w, 3), np.float32)
     background = np.broadcast_to(np.asarray(scene.background, dtype=np.float64), 3).copy()
     mode = SHADING_MODES[scene.render.shading]
+    args = (
+        mode,
+        fragments.face_id,
+        fragments.bary,
+        surf,
+        env,
+        background,
+        lighting.face_side,
+        lighting.face_light,
+        lighting.corner_point,
+        lighting.front_light,
+        lighting.back_light,
+        color,
+        depth,
+        normal,
+    )
     kernel = shade_kernel(mode, geom.records, grid_h * grid_w)
+    if kernel is not shade_samples and not runnable(kernel, args):
+        kernel = shade_samples  # the frame's own kernel compiles in the background (interactive use)
     with dynamic_schedule():
-        kernel(
-            mode,
-            fragments.face_id,
-            fragments.bary,
-            surf,
-            env,
-            background,
-            lighting.face_side,
-            lighting.face_light,
-            lighting.corner_point,
-            lighting.front_light,
-            lighting.back_light,
-            color,
-            depth,
-            normal,
-        )
+        kernel(*args)
     return ShadedSamples(color=color, depth=depth, normal=normal)
 
 
@@ -315,7 +320,8 @@ def render_raster(scene: Scene, progress: bool = False) -> RasterResult:
     ``progress`` shows a progress bar over the stages when the frame takes over a second.
     """
     width, height, spp, sx, sy = check_settings(scene)
-    with tqdm(total=4, desc="raster", unit="stage", delay=1.0, disable=not progress, leave=False) as bar:
+    stages = "{desc}: {n_fmt}/{total_fmt} stages"  # no rate or ETA: the first frame's stages compile
+    with tqdm(total=4, desc="raster", bar_format=stages, delay=1.0, disable=not progress, leave=False) as bar:
         inputs = raster_inputs(scene)
         bar.update(1)
         fragments = rasterize_scene(inputs.merged, scene, width * sx, height * sy)
