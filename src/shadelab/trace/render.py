@@ -339,6 +339,7 @@ def render_trace(
         raise KernelsCompiling(f"the {settings.integrator} tracer's kernels are compiling (first use)")
     with quiet_serial_parallel():  # before the progress bar starts: its rate never counts compilation
         compile_for(kernel, *args)
+    interrupts.check()  # Ctrl-C while compiling, if the compiler swallowed it
     bar = _progress_bar(progress, spp * width * height)
     interrupted = False
     try:
