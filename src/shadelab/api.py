@@ -29,7 +29,7 @@ def with_overrides(scene: Scene, **overrides) -> Scene:
     for key, value in overrides.items():
         if value is None:
             continue
-        value = validate.render_value(key, value, key)
+        value = validate.render_value(key, value, f"[{'render' if key in _RENDER_KEYS else 'camera'}] {key}")
         if key in ("width", "height"):
             w, h = camera_kw.get("resolution", scene.camera.resolution)
             camera_kw["resolution"] = (value, h) if key == "width" else (w, value)

@@ -348,8 +348,8 @@ def render_budget(scene, aux: bool = False) -> int:
     avail = available_memory()
     if need > avail or grid:
         raise ShadelabError(
-            f"resolution {width}x{height} with spp={spp} and {triangles} triangles ({settings.integrator}) "
-            f"needs about {need} bytes ({_gib(need)}: {what} {_gib(pixels)}, geometry "
+            f"resolution {width}x{height} with spp={spp} needs {need} bytes ({_gib(need)}, "
+            f"{settings.integrator}: {what} {_gib(pixels)}, {triangles} triangles "
             f"{_gib(triangles * per_triangle)}); available: {_gib(avail)}{grid}"
         )
     return need
