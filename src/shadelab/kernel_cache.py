@@ -37,7 +37,7 @@ PACKAGE_ROOT = Path(__file__).resolve().parent
 PACKAGE = PACKAGE_ROOT.name
 COMPILER_MODULES = ("shadelab.brdf.jit", "shadelab.brdf.specialize", "shadelab.kernel_cache")
 """Modules whose source changes how every kernel is compiled (options, variants, this locator)."""
-NO_KERNEL_CODE = ("shadelab.compilation",)
+NO_KERNEL_CODE = ("shadelab.compilation", "shadelab.interrupts")
 """Modules that kernels import but whose source no compiled code depends on (they decide when to
 compile, not what): left out of every stamp."""
 STAMP_LENGTH = 20  # hex digits of the sha256 stamp in a folder name

@@ -18,6 +18,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from .. import interrupts
 from ..brdf.jit import JIT, PARALLEL_JIT, UNCOUNTED_JIT, compile_for
 from ..brdf.record import RECORD_SIZE
 from ..compilation import KernelsCompiling, runnable
@@ -334,6 +335,7 @@ def render_trace(
     if not runnable(kernel, args):
         raise KernelsCompiling(f"the {settings.integrator} tracer's kernels are compiling (first use)")
     compile_for(kernel, *args)  # before the progress bar starts: its rate never counts compilation
+    interrupts.check()  # Ctrl-C while compiling, if the compiler swallowed it
     bar = _progress_bar(progress, spp * width * height)
     interrupted = False
     try:
@@ -346,6 +348,7 @@ def render_trace(
             if bar is not None:
                 bar.update((s_end - s_begin) * width * height)
             batch = next_pass_size(s_end - s_begin, time.perf_counter() - t0, spp - s_end)
+            interrupts.check()  # a Ctrl-C that something swallowed still ends the render
     except KeyboardInterrupt:
         interrupted = True
     finally:
