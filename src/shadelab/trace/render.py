@@ -53,6 +53,10 @@ class TraceResult:
         requested)
     interrupted : True when Ctrl-C stopped the render early
     seconds : wall-clock time of the passes (compilation included on a first run)
+    radiance_sum : (H, W, 3) float64 sum of the ``spp`` samples taken per pixel (image = radiance_sum /
+        spp, rounded to float32); the parts of a split render add these (see render_trace's window)
+
+    With a window, H and W are the window's height and width.
     """
 
     image: np.ndarray
@@ -62,13 +66,18 @@ class TraceResult:
     normal: np.ndarray | None = None
     interrupted: bool = False
     seconds: float = 0.0
+    radiance_sum: np.ndarray | None = None
 
 
 class PassSettings(NamedTuple):
     """What every pass of a render shares: image size (pixels), integrator (WHITTED or PATH), max_depth,
     rr_depth, strategy (see STRATEGIES), seed (48 bits), the traversal stack's size, whether the
-    auxiliary sums (squared radiance, albedo, normal) are kept, and the number of threads that take
-    rows (Numba's thread count; it never changes the image)."""
+    auxiliary sums (squared radiance, albedo, normal) are kept, the number of threads that take
+    rows (Numba's thread count; it never changes the image), and the window of pixels traced:
+    columns x0 .. x1 - 1 and rows y0 .. y1 - 1 of the image (the whole image: 0, 0, width, height).
+    Pixel (x, y) of the window is entry (y - y0, x - x0) of the :class:`Accumulators`; its samples
+    depend on (seed, y * width + x, sample index) alone, so a window traces what the whole image
+    would there."""
 
     width: int
     height: int
@@ -80,12 +89,16 @@ class PassSettings(NamedTuple):
     stack_size: int
     aux: bool
     threads: int
+    x0: int
+    y0: int
+    x1: int
+    y1: int
 
 
 class Accumulators(NamedTuple):
-    """Per-pixel sums over the samples so far, each (H, W, 3) float64: radiance, its square, first-hit
-    albedo and first-hit shading normal; the last three (0, 0, 3) when the render keeps no auxiliary
-    sums."""
+    """Per-pixel sums over the samples so far, each (H, W, 3) float64 (H, W: the pass window's size):
+    radiance, its square, first-hit albedo and first-hit shading normal; the last three (0, 0, 3) when
+    the render keeps no auxiliary sums."""
 
     radiance: np.ndarray
     radiance2: np.ndarray
@@ -130,11 +143,12 @@ def accumulate(sums, x, y, c, a, n, aux):
 
 @nb.njit(**UNCOUNTED_SERIAL_PARALLEL_JIT)
 def path_row(ks, cam, settings, sampler, cands, y, s_begin, s_end, sums, stack, scratch, table):
-    """Add path-traced samples s_begin .. s_end - 1 of every pixel of row y to ``sums``; stack, scratch,
-    table : the row's traversal stack, material scratch and sampler table (:func:`row_scratch`, made by
-    the caller); sampler : :class:`shadelab.trace.sampler.SamplerData`; cands : the render's candidate
-    table (:func:`shadelab.trace.frustum.candidate_table`, or ``no_candidates()``), where a pixel's camera
-    rays find their hits when it has few triangles in its frustum.
+    """Add path-traced samples s_begin .. s_end - 1 of the window's pixels of row y to ``sums``;
+    stack, scratch, table : the row's traversal stack, material scratch and sampler table
+    (:func:`row_scratch`, made by the caller); sampler : :class:`shadelab.trace.sampler.SamplerData`;
+    cands : the render's candidate table (:func:`shadelab.trace.frustum.candidate_table`, or
+    ``no_candidates()``), where a pixel's camera rays find their hits when it has few triangles in
+    its frustum.
 
     Compiled without Numba's runtime (``shadelab.brdf.jit.UNCOUNTED_SERIAL_PARALLEL_JIT``): no array
     it passes to the integrator is reference-counted, which took 14 % of the time (Cornell box 1.79 s
@@ -147,7 +161,7 @@ def path_row(ks, cam, settings, sampler, cands, y, s_begin, s_end, sums, stack, 
     (3.44 against 2.37 s for the Cornell box, 1.6x on one thread); see
     ``shadelab.brdf.jit.SERIAL_PARALLEL_JIT``.
     """
-    for x in range(settings.width):
+    for x in range(settings.x0, settings.x1):
         pixel = pixel_key(settings.seed, y * settings.width + x)
         pixel_table(table, pixel)
         for s in range(s_begin, s_end):
@@ -166,20 +180,20 @@ def path_row(ks, cam, settings, sampler, cands, y, s_begin, s_end, sums, stack, 
                 settings.strategy,
                 settings.aux,
             )
-            accumulate(sums, x, y, c, a, n, settings.aux)
+            accumulate(sums, x - settings.x0, y - settings.y0, c, a, n, settings.aux)
 
 
 @nb.njit(**UNCOUNTED_SERIAL_PARALLEL_JIT)
 def whitted_row(ks, cam, settings, sampler, cands, y, s_begin, s_end, sums, stack, scratch, table):
     """:func:`path_row` for the Whitted integrator."""
-    for x in range(settings.width):
+    for x in range(settings.x0, settings.x1):
         pixel = pixel_key(settings.seed, y * settings.width + x)
         pixel_table(table, pixel)
         for s in range(s_begin, s_end):
             key, o, d = camera_sample(cam, settings, sampler, table, pixel, x, y, s)
             hit = camera_hit(ks, stack, cands, x, y, o, d)
             c, a, n = whitted_radiance(ks, stack, scratch, key, o, d, hit, settings.max_depth, settings.aux)
-            accumulate(sums, x, y, c, a, n, settings.aux)
+            accumulate(sums, x - settings.x0, y - settings.y0, c, a, n, settings.aux)
 
 
 @nb.njit(**JIT, inline="always")
@@ -194,20 +208,21 @@ def row_step(height):
 
 @nb.njit(**PARALLEL_JIT)
 def path_pass(ks, cam, settings, sampler, cands, s_begin, s_end, sums, done):
-    """Add path-traced samples s_begin .. s_end - 1 of every pixel to ``sums`` (:class:`Accumulators`),
-    rows spread over the threads (settings : :class:`PassSettings`, sampler : SamplerData, cands :
-    the candidate table, see :func:`path_row`); then set done[0] = s_end. done : int64 (2,); done[1]
-    is the pass's row counter (:mod:`shadelab.trace.rows`: each thread takes the next row until none
-    is left)."""
-    step = row_step(settings.height)
+    """Add path-traced samples s_begin .. s_end - 1 of every pixel of the window to ``sums``
+    (:class:`Accumulators`), the window's rows spread over the threads (settings :
+    :class:`PassSettings`, sampler : SamplerData, cands : the candidate table, see :func:`path_row`);
+    then set done[0] = s_end. done : int64 (2,); done[1] is the pass's row counter
+    (:mod:`shadelab.trace.rows`: each thread takes the next row until none is left)."""
+    rows = settings.y1 - settings.y0
+    step = row_step(rows)
     done[1] = 0
     for _ in nb.prange(settings.threads):
         stack, scratch, table = row_scratch(ks, settings, sampler)
         while True:
-            k = take_row(done, 1, settings.height)
+            k = take_row(done, 1, rows)
             if k < 0:
                 break
-            y = (k * step) % settings.height
+            y = settings.y0 + (k * step) % rows
             path_row(ks, cam, settings, sampler, cands, y, s_begin, s_end, sums, stack, scratch, table)
     done[0] = s_end
 
@@ -215,15 +230,16 @@ def path_pass(ks, cam, settings, sampler, cands, s_begin, s_end, sums, done):
 @nb.njit(**PARALLEL_JIT)
 def whitted_pass(ks, cam, settings, sampler, cands, s_begin, s_end, sums, done):
     """:func:`path_pass` for the Whitted integrator."""
-    step = row_step(settings.height)
+    rows = settings.y1 - settings.y0
+    step = row_step(rows)
     done[1] = 0
     for _ in nb.prange(settings.threads):
         stack, scratch, table = row_scratch(ks, settings, sampler)
         while True:
-            k = take_row(done, 1, settings.height)
+            k = take_row(done, 1, rows)
             if k < 0:
                 break
-            y = (k * step) % settings.height
+            y = settings.y0 + (k * step) % rows
             whitted_row(ks, cam, settings, sampler, cands, y, s_begin, s_end, sums, stack, scratch, table)
     done[0] = s_end
 
@@ -279,6 +295,8 @@ def render_trace(
     strategy: str = "mis",
     prepared: TraceScene | None = None,
     aux: bool = False,
+    window: tuple[int, int, int, int] | None = None,
+    samples: tuple[int, int] | None = None,
 ) -> TraceResult:
     """Render ``scene`` with its ``[render]`` integrator ("whitted" or "path").
 
@@ -288,6 +306,14 @@ def render_trace(
     aux : also return the per-pixel variance and the first-hit albedo and normal (TraceResult's
         ``variance``, ``albedo``, ``normal``; None otherwise). Keeping them costs about 1.5 % of the
         Cornell box render (the albedo's BRDF evaluation and three more sums per sample).
+    window : (x0, y0, x1, y1), pixels: trace only columns x0 .. x1 - 1 and rows y0 .. y1 - 1
+        (default the whole image); the result's arrays are the window's, (y1 - y0, x1 - x0, 3).
+    samples : (s_begin, s_end): take only samples s_begin .. s_end - 1 of each pixel's ``spp``
+        (default all). A pixel's samples are the same whatever the window and sample range (their
+        random numbers come from the seed, the pixel's index in the whole image and the sample's
+        index, the stratified sampler's table from the total spp), so the ``radiance_sum`` of
+        windows and sample ranges that cover the image and 0 .. spp - 1 add up to the whole
+        render's (to float64 rounding: the order of the additions differs).
     Returns a :class:`TraceResult`; on Ctrl-C, the image of the samples finished so far.
     """
     settings = scene.render
@@ -305,6 +331,14 @@ def render_trace(
     if width < 1 or height < 1:
         raise ShadelabError(f"[camera] resolution = {scene.camera.resolution!r}: expected two integers >= 1")
 
+    x0, y0, x1, y1 = (0, 0, width, height) if window is None else (int(v) for v in window)
+    if not (0 <= x0 < x1 <= width and 0 <= y0 < y1 <= height):
+        raise ShadelabError(f"window = {window!r}: expected (x0, y0, x1, y1) within {width} x {height}")
+    spp = int(settings.spp)
+    s_begin, s_end = (0, spp) if samples is None else (int(v) for v in samples)
+    if not 0 <= s_begin < s_end <= spp:
+        raise ShadelabError(f"samples = {samples!r}: expected (begin, end) with 0 <= begin < end <= {spp}")
+
     started = time.perf_counter()
     ts = prepare_scene(scene) if prepared is None else prepared
     ks = ts.kernel
@@ -320,36 +354,40 @@ def render_trace(
         ts.stack_size,
         bool(aux),
         nb.get_num_threads(),
+        x0,
+        y0,
+        x1,
+        y1,
     )
-    spp = int(settings.spp)
     sampler = make_sampler(settings.sampler, spp)
     if spp >= MIN_SAMPLES:
         cands = candidate_table(ks, cam, width, height, ts.stack_size)
     else:
         cands = no_candidates()
-    shape = (height, width, 3)
+    shape = (y1 - y0, x1 - x0, 3)
     aux_shape = shape if aux else (0, 0, 3)
     sums = Accumulators(_written_zeros(shape), *(_written_zeros(aux_shape) for _ in Accumulators._fields[1:]))
-    done = np.zeros(2, np.int64)  # samples finished, and the pass's row counter
-    bar = _progress_bar(progress, spp * width * height)
+    done = np.array([s_begin, 0], np.int64)  # samples finished, and the pass's row counter
+    pixels = shape[0] * shape[1]
+    bar = _progress_bar(progress, (s_end - s_begin) * pixels)
     interrupted = False
     try:
         batch = 1
-        while done[0] < spp:
+        while done[0] < s_end:
             t0 = time.perf_counter()
-            s_begin = int(done[0])
-            s_end = min(spp, s_begin + batch)
+            first = int(done[0])
+            last = min(s_end, first + batch)
             with quiet_serial_parallel():
-                render_pass(ks, cam, pass_settings, sampler, cands, s_begin, s_end, sums, done)
+                render_pass(ks, cam, pass_settings, sampler, cands, first, last, sums, done)
             if bar is not None:
-                bar.update((s_end - s_begin) * width * height)
-            batch = next_pass_size(s_end - s_begin, time.perf_counter() - t0, spp - s_end)
+                bar.update((last - first) * pixels)
+            batch = next_pass_size(last - first, time.perf_counter() - t0, s_end - last)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         if bar is not None:
             bar.close()
-    n = int(done[0])
+    n = int(done[0]) - s_begin
     if n == 0:
         zeros = np.zeros(shape, np.float32)
         return TraceResult(zeros, 0, None, None, None, interrupted, time.perf_counter() - started)
@@ -366,4 +404,5 @@ def render_trace(
         normal=(sums.normal / n).astype(np.float32) if aux else None,
         interrupted=interrupted,
         seconds=time.perf_counter() - started,
+        radiance_sum=sums.radiance,
     )
