@@ -74,15 +74,27 @@ def _relative(base_dir: str, value: str) -> str:
     return os.path.normpath(os.path.join(base_dir, os.path.expanduser(value)))
 
 
+@dataclasses.dataclass
+class MeshCache:
+    """Mesh files read and world-space meshes built, kept across loads of variants of one scene
+    (``load_scene(path, document=..., cache=...)``): a variant whose [[objects]] are unchanged reuses
+    them instead of reading and building them again. files : path -> MeshFile; meshes : (path, object
+    matrix, material indices of the file's parts, name) -> (Mesh, degenerate faces skipped)."""
+
+    files: dict = dataclasses.field(default_factory=dict)
+    meshes: dict = dataclasses.field(default_factory=dict)
+
+
 class _Builder:
     """State of one load: the materials list (name -> index) and mesh-file cache."""
 
-    def __init__(self, scene_file: str):
+    def __init__(self, scene_file: str, cache: MeshCache | None = None):
         self.file = scene_file
         self.base_dir = os.path.dirname(os.path.abspath(scene_file))
         self.materials: list[Material] = []
         self.index: dict[object, int] = {}
-        self.mesh_files: dict[str, MeshFile] = {}
+        self.cache = MeshCache() if cache is None else cache
+        self.mesh_files: dict[str, MeshFile] = self.cache.files
         self.skipped: dict[str, int] = {}
 
     def add_material(self, key, material: Material) -> int:
@@ -140,10 +152,20 @@ class _Builder:
 
     def object_mesh(self, mf: MeshFile, matrix: np.ndarray, material_of_part, name: str) -> Mesh:
         """One world-space Mesh from all parts of a mesh file; ``material_of_part(part) -> index``."""
+        materials = tuple(material_of_part(part) for part in mf.parts)
+        key = (mf.path, matrix.tobytes(), materials, name)
+        if key not in self.cache.meshes:
+            self.cache.meshes[key] = self._build_object_mesh(mf, matrix, materials, name)
+        mesh, skipped = self.cache.meshes[key]
+        if skipped:
+            self.skipped[mf.path] = self.skipped.get(mf.path, 0) + skipped
+        return mesh
+
+    def _build_object_mesh(self, mf: MeshFile, matrix: np.ndarray, materials: tuple, name: str):
         positions, normals, uvs, faces, face_material = [], [], [], [], []
         offset, any_uv, skipped = 0, False, 0
         flip = np.linalg.det(matrix[:3, :3]) < 0
-        for part in mf.parts:
+        for part, material in zip(mf.parts, materials, strict=True):
             p = transform_points(matrix, part.positions)
             f = part.faces[:, [0, 2, 1]] if flip else part.faces
             bad = degenerate_faces(p, f)
@@ -158,11 +180,9 @@ class _Builder:
             any_uv |= part.uvs is not None
             uvs.append(part.uvs if part.uvs is not None else np.zeros((len(p), 2)))
             faces.append(f + offset)
-            face_material.append(np.full(len(f), material_of_part(part), dtype=np.int32))
+            face_material.append(np.full(len(f), material, dtype=np.int32))
             offset += len(p)
-        if skipped:
-            self.skipped[mf.path] = self.skipped.get(mf.path, 0) + skipped
-        return Mesh(
+        mesh = Mesh(
             name=name,
             positions=np.concatenate(positions),
             normals=np.concatenate(normals),
@@ -170,6 +190,7 @@ class _Builder:
             face_material=np.concatenate(face_material),
             uvs=np.concatenate(uvs) if any_uv else None,
         )
+        return mesh, skipped
 
     def warn_skipped(self) -> None:
         if self.skipped:
@@ -266,14 +287,19 @@ def _read_toml(path: str) -> dict:
         raise ShadelabError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start})") from None
 
 
-def load_scene(path) -> Scene:
+def load_scene(path, document: dict | None = None, cache: MeshCache | None = None) -> Scene:
     """Load a scene: a ``.toml`` scene file, or a mesh file (.obj, .ply, .stl, .off, .gltf, .glb) shown
     with its own materials, cameras and lights or else defaults (see :mod:`shadelab.scene.framing`).
 
+    document : the parsed tables of a TOML scene to use instead of the file's (a variant of it, such
+        as a sweep's); ``path`` still names it in messages and resolves its relative paths.
+    cache : a :class:`MeshCache` shared by loads of variants of one scene.
     Returns a :class:`~shadelab.scene.types.Scene` in world space (metres, linear RGB).
     Raises ShadelabError (one line, naming the file and field) for any bad input.
     """
     path = os.fspath(path)
+    if document is not None:
+        return _load_toml(path, document, cache)
     if not os.path.isfile(path):
         raise ShadelabError(f"{path}: no such scene or mesh file")
     ext = os.path.splitext(path)[1].lower()
@@ -303,11 +329,11 @@ def _load_mesh_only(path: str) -> Scene:
     return Scene(camera=camera, materials=tuple(builder.materials), meshes=(mesh,), lights=lights, path=path)
 
 
-def _load_toml(path: str) -> Scene:
-    doc = _read_toml(path)
+def _load_toml(path: str, doc: dict | None = None, cache: MeshCache | None = None) -> Scene:
+    doc = _read_toml(path) if doc is None else doc
     top = Where(path, "top level")
     check_keys(doc, TOP_KEYS, top)
-    builder = _Builder(path)
+    builder = _Builder(path, cache)
 
     materials_table = doc.get("materials", {})
     if not isinstance(materials_table, dict):
@@ -424,4 +450,4 @@ def _transformed_light(kw: dict, matrix: np.ndarray) -> dict:
     return out
 
 
-__all__ = ["load_scene", "schema"]
+__all__ = ["MeshCache", "load_scene", "schema"]
