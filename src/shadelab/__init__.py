@@ -78,4 +78,14 @@ def save_image(path, image, **kw):
     return _save(path, image, **kw)
 
 
-__all__ = ["load_scene", "render", "save_image", "__version__"]
+def __getattr__(name: str):
+    """``shadelab.sweep``, imported on first use: the package :mod:`shadelab.sweep`, which is callable,
+    ``shadelab.sweep(sweep_file, out_dir, ...)`` (see :func:`shadelab.sweep.run.sweep`)."""
+    if name == "sweep":
+        from . import sweep
+
+        return sweep
+    raise AttributeError(f"module 'shadelab' has no attribute {name!r}")
+
+
+__all__ = ["load_scene", "render", "save_image", "sweep", "__version__"]

@@ -1,4 +1,4 @@
-"""The ``shadelab`` command: ``render``, ``compare`` and ``brdf``.
+"""The ``shadelab`` command: ``render``, ``compare``, ``brdf`` and ``sweep``.
 
 Bad input (a :class:`~shadelab.errors.ShadelabError`, a missing file, an unwritable output) prints one
 line ``shadelab: error: ...`` to stderr and exits with code 2, without a traceback.
@@ -15,12 +15,14 @@ from .errors import ShadelabError
 def build_parser() -> argparse.ArgumentParser:
     from . import commands
     from .analysis import command as brdf_command
+    from .sweep import command as sweep_command
 
     parser = argparse.ArgumentParser(prog="shadelab", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     commands.add_render_parser(sub)
     commands.add_compare_parser(sub)
     brdf_command.add_parser(sub)
+    sweep_command.add_parser(sub)
     return parser
 
 

@@ -48,6 +48,9 @@ def add_render_parser(sub) -> None:
         help="also write OUT's auxiliary buffers to STEM.aux.exr: depth, normal, face id (raster); "
         "variance, albedo, normal (tracers)",
     )
+    from .sweep.split import add_split_arguments
+
+    add_split_arguments(p)
     p.set_defaults(func=run_render)
 
 
@@ -142,6 +145,10 @@ def run_render(args) -> int:
         _common_overrides(args), shading=args.shading, integrator=args.integrator, brdf=_brdf_value(args.brdf)
     )
     final = with_overrides(scene, **overrides)
+    if args.split or args.workers or args.scheduler:
+        from .sweep.split import run_split_render
+
+        return run_split_render(args, overrides)
     width, height = final.camera.resolution
     triangles = sum(len(m.faces) for m in final.meshes)
     settings = final.render
