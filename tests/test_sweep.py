@@ -189,6 +189,54 @@ def test_resume_renders_only_what_is_missing(tmp_path):
     assert Counting.calls == [2, 3]
 
 
+def test_ctrl_c_keeps_the_finished_images_and_resume_renders_the_rest(tmp_path):
+    body = """
+[set]
+"camera.resolution" = [64, 64]
+"render.spp" = 64
+"render.integrator" = "path"
+[axes]
+"render.seed" = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16]
+"""
+    path = _sweep_file(tmp_path, body)
+    out = tmp_path / "out"
+    command = [str(BIN / "shadelab"), "sweep", str(path), "-o", str(out)]
+    sweeper = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and sweeper.poll() is None:
+            images = list((out / "images").iterdir()) if (out / "images").is_dir() else []
+            if any(p.suffix == ".png" and not p.name.startswith(".") for p in images):
+                break
+            time.sleep(0.02)
+        sweeper.send_signal(signal.SIGINT)
+        _, err = sweeper.communicate(timeout=60)
+    finally:
+        if sweeper.poll() is None:
+            sweeper.kill()
+            sweeper.wait()
+    assert sweeper.returncode == 130 and "interrupted" in err, err
+    manifest = json.loads((out / "manifest.json").read_text())
+    done = [e for e in manifest["images"] if e["status"] == "done"]
+    pending = [e for e in manifest["images"] if e["status"] == "pending"]
+    assert done and pending and len(done) + len(pending) == 16
+    names = {p.name for p in (out / "images").iterdir()}
+    assert not [n for n in names if n.startswith(".")]  # no temporary (partial) file is left
+    assert names >= {Path(e[f]).name for e in done for f in ("file", "linear")}
+    assert not names & {Path(e["file"]).name for e in pending}
+
+    class Counting(InProcessExecutor):
+        calls: list = []
+
+        def submit(self, fn, /, *args, **kwargs):
+            self.calls.append(args[0].index)
+            return super().submit(fn, *args, **kwargs)
+
+    again = shadelab.sweep(path, out, executor=Counting(), resume=True)
+    assert sorted(Counting.calls) == sorted(e["index"] for e in pending)
+    assert all(e["status"] == "done" for e in again["images"])
+
+
 def test_sweep_command_and_the_shipped_example_parse(tmp_path, capsys):
     path = _sweep_file(tmp_path, SMALL.replace('"render.integrator" = ["raster", "path"]', ""))
     assert main(["sweep", str(path), "-o", str(tmp_path / "out")]) == 0

@@ -165,6 +165,8 @@ def run_split_render(args, overrides: dict) -> int:
     from ..image import save_image
     from .executors import dask_client, dask_executor, local_processes
 
+    if not args.split:
+        raise ShadelabError("--workers and --scheduler go with --split TILESxSAMPLES")
     tiles, sample_ranges = parse_split(args.split)
     client, executor, owned = None, None, None
     if args.scheduler:
