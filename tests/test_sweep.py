@@ -341,6 +341,39 @@ def test_a_worker_killed_mid_sweep_loses_no_image(tmp_path):
         _stop(processes)
 
 
+def test_a_local_worker_killed_mid_sweep_loses_no_image(tmp_path):
+    import multiprocessing
+
+    path = _sweep_file(tmp_path, SMALL.replace("[10.0, 80.0]", "[10.0, 20.0, 40.0, 80.0]"))
+    out = tmp_path / "out"
+    before = set(multiprocessing.active_children())
+    outcome: dict = {}
+
+    def run():
+        try:
+            outcome["manifest"] = shadelab.sweep(path, out, workers=2)
+        except BaseException as e:  # noqa: BLE001 - reported by the assertion below
+            outcome["error"] = e
+
+    sweeper = threading.Thread(target=run)
+    sweeper.start()
+    killed = None
+    deadline = time.monotonic() + 120
+    while killed is None and time.monotonic() < deadline and sweeper.is_alive():
+        started = (out / "manifest.json").is_file()
+        pool = [p for p in multiprocessing.active_children() if p not in before and p.pid]
+        if started and len(pool) == 2:
+            killed = pool[0].pid
+            os.kill(killed, signal.SIGKILL)
+        time.sleep(0.01)
+    sweeper.join(timeout=180)
+    assert killed is not None, "no worker process was seen"
+    assert not sweeper.is_alive() and "error" not in outcome, outcome
+    manifest = outcome["manifest"]
+    assert all(e["status"] == "done" for e in manifest["images"]) and len(manifest["images"]) == 8
+    assert all(not e["worker"].endswith(f":{killed}") for e in manifest["images"])
+
+
 # ---- the split render --------------------------------------------------------------------------------
 def test_split_plan_covers_rows_and_samples_once():
     parts = plan_parts(32, 10, 7, 3, 2)

@@ -148,7 +148,7 @@ def run_render(args) -> int:
     if args.split or args.workers or args.scheduler:
         from .sweep.split import run_split_render
 
-        return run_split_render(args, overrides)
+        return run_split_render(args, overrides, final.render.tonemap)
     width, height = final.camera.resolution
     triangles = sum(len(m.faces) for m in final.meshes)
     settings = final.render

@@ -160,7 +160,7 @@ def add_split_arguments(p) -> None:
     where.add_argument("--scheduler", help="with --split: run the tasks on this Dask scheduler (tcp://...)")
 
 
-def run_split_render(args, overrides: dict) -> int:
+def run_split_render(args, overrides: dict, tonemap: str) -> int:
     """``shadelab render --split``: render the tasks where asked and write the merged image."""
     from ..image import save_image
     from .executors import dask_client, dask_executor, local_processes
@@ -182,10 +182,6 @@ def run_split_render(args, overrides: dict) -> int:
             owned.shutdown(cancel_futures=True)
         if client is not None:
             client.close()
-    from .. import load_scene
-    from ..api import with_overrides
-
-    tonemap = with_overrides(load_scene(args.scene), **overrides).render.tonemap
     save_image(args.output, image, tonemap=tonemap)
     tasks = tiles * sample_ranges
     print(f"rendered in {tasks} tasks in {time.perf_counter() - start:.2f} s -> {args.output}")
