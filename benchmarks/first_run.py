@@ -62,9 +62,7 @@ def main() -> None:
         )
         if not args.skip_cold:
             warm = tmp / "warmup-cache"
-            rows.append(
-                ("shadelab warmup, empty cache", timed([python, "-m", "shadelab", "warmup"], warm))
-            )
+            rows.append(("shadelab warmup, empty cache", timed([python, "-m", "shadelab", "warmup"], warm)))
             rows.append(("render after warmup", timed([*render, str(tmp / "d.png")], warm)))
     print(f"{'what':<56} {'seconds':>8}")
     for name, seconds in rows:

@@ -6,10 +6,11 @@ path-traced image split into tasks against its single-process render.
 
 Per executor it prints images per second and the per-task overhead beyond the render itself,
 (workers x wall time - sum of the renders' own times) / images: scene building, sending the job and
-the image, the client's writing of PNG + EXR and the manifest, and idle workers at the end. Each
-executor first runs the sweep once untimed (process start, kernels loaded from the cache). It also
-prints the client's cost per image written, and the rate of empty tasks through each executor (the
-scheduler's own limit): the inputs of the scaling model in docs/sweep.md.
+the image, encoding PNG + EXR, the client's writing of them and of the manifest, and idle workers
+at the end (worker ms: the part on the worker, scene build and encoding). Each executor first runs
+the sweep once untimed (process start, kernels loaded from the cache). It also prints a worker's cost
+to encode an image and the client's to write it, and the rate of empty tasks through each executor
+(the scheduler's own limit): the inputs of the scaling model in docs/sweep.md.
 """
 
 from __future__ import annotations
@@ -81,15 +82,25 @@ def empty_task_rate(executor: cf.Executor, count: int = 500) -> float:
     return count / (time.perf_counter() - start)
 
 
-def write_cost(size: int) -> float:
-    image = np.random.default_rng(1).random((size, size, 3), dtype=np.float32)
+def write_costs(size: int) -> tuple[float, float]:
+    """Seconds a worker takes to encode one rendered image (PNG + EXR), and the client to write the
+    two files' bytes atomically."""
+    from shadelab.sweep.run import _write_bytes
+    from shadelab.sweep.task import _encoded
+
+    scene = shadelab.load_scene(SCENE)
+    image = shadelab.render(scene, width=size, height=size)
     folder = tempfile.mkdtemp(prefix="sweep-bench-")
     try:
         start = time.perf_counter()
+        for _ in range(10):
+            png, exr = _encoded(image, "clamp", "exr")
+        encode = (time.perf_counter() - start) / 10
+        start = time.perf_counter()
         for k in range(10):
-            shadelab.save_image(os.path.join(folder, f"{k}.exr"), image)
-            shadelab.save_image(os.path.join(folder, f"{k}.png"), image)
-        return (time.perf_counter() - start) / 10
+            _write_bytes(os.path.join(folder, f"{k}.exr"), exr)
+            _write_bytes(os.path.join(folder, f"{k}.png"), png)
+        return encode, (time.perf_counter() - start) / 10
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
@@ -129,7 +140,7 @@ def main() -> int:
     path = sweep_file(folder, args.images, args.size, args.spp)
     print(
         f"{args.images} images {args.size} x {args.size} (half raster, half path at {args.spp} spp), "
-        f"{os.cpu_count()} cores"
+        f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}"
     )
     pool = local_processes(2)
     cluster = LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None)
@@ -152,12 +163,16 @@ def main() -> int:
                 f"{r['overhead_ms']:12.1f} {r['worker_ms']:10.1f} {rate:14.0f}",
                 flush=True,
             )
-        write_ms = 1e3 * write_cost(args.size)
-        print(f"client writes one {args.size} x {args.size} image (EXR + PNG) in {write_ms:.1f} ms")
+        encode, write = write_costs(args.size)
+        print(
+            f"one {args.size} x {args.size} image: a worker encodes PNG + EXR in {1e3 * encode:.1f} ms, "
+            f"the client writes them in {1e3 * write:.1f} ms"
+        )
         split_executors = {name: ex for name, (ex, _) in executors.items()}
         print(f"Cornell box {args.size} x {args.size}, {args.split_spp} spp, path:")
         for name, seconds in split_times(split_executors, args.split, args.size, args.split_spp).items():
             print(f"  {name:44s} {seconds:7.3f} s")
+        print(f"load average at the end {os.getloadavg()[0]:.1f}")
     finally:
         pool.shutdown()
         client.close()

@@ -3,9 +3,9 @@
 The order of work: parse the sweep file, plan the jobs and build every job's scene (any bad key or
 value stops here, before a render and before DIR is made); skip, with ``resume``, the jobs whose
 image files are already in DIR (their names are their content keys); submit the others; write each
-result (linear file, then PNG, each atomically) and the manifest as results arrive; then the contact
-sheet. A job is done exactly when both its files exist, so an interrupted sweep loses only the images
-in flight, and ``resume`` renders just those that are missing.
+result (the worker's encoded linear file, then its PNG, each atomically) and the manifest as results
+arrive; then the contact sheet. A job is done exactly when both its files exist, so an interrupted
+sweep loses only the images in flight, and ``resume`` renders just those that are missing.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import os
 import time
 from concurrent.futures.process import BrokenProcessPool
 
+from ..atomic import write_atomically
 from ..errors import ShadelabError
 from .executors import InProcessExecutor, dask_client, dask_executor, local_processes
 from .jobs import Job, check_jobs, plan_jobs
@@ -45,6 +46,14 @@ def _prepare_folder(out_dir: str) -> None:
         raise ShadelabError(f"-o {out_dir!r}: not writable")
 
 
+def _write_bytes(path: str, data: bytes) -> None:
+    def write(temp: str) -> None:
+        with open(temp, "wb") as f:
+            f.write(data)
+
+    write_atomically(path, write)
+
+
 class _Writer:
     """Writes results into DIR and keeps the manifest up to date."""
 
@@ -61,11 +70,9 @@ class _Writer:
             self.written = time.monotonic()
 
     def done(self, job: Job, result: JobResult) -> None:
-        from ..image import save_image
-
         png, linear = job.files
-        save_image(os.path.join(self.out_dir, linear), result.image)
-        save_image(os.path.join(self.out_dir, png), result.image, tonemap=result.tonemap)
+        _write_bytes(os.path.join(self.out_dir, linear), result.linear)
+        _write_bytes(os.path.join(self.out_dir, png), result.png)
         self.entry(job).update(
             status=DONE,
             render_seconds=round(result.render_seconds, 6),

@@ -4,13 +4,17 @@ The function is a plain module-level one, so that any ``concurrent.futures.Execu
 a Dask client's executor) can send it by name. A worker keeps the meshes of the last scene it built
 (:class:`shadelab.scene.loader.MeshCache`), so the jobs of one sweep read and build them once per
 worker process. A worker needs the scene's files at the same path as the client (one machine or a
-shared file system); it writes nothing: the client writes every image.
+shared file system). It encodes the image's PNG and linear file (through ``shadelab.save_image``, in a
+folder of its own that it then deletes) and hands back their bytes: the encoding runs in parallel on
+the workers, and the client only writes the bytes into DIR.
 """
 
 from __future__ import annotations
 
 import os
+import shutil
 import socket
+import tempfile
 import time
 from dataclasses import dataclass
 
@@ -23,13 +27,14 @@ _CACHES: dict = {}  # scene path -> MeshCache of this worker process; only the l
 
 @dataclass(frozen=True)
 class JobResult:
-    """A rendered job: image (H, W, 3) float32 linear radiance, the tone map its PNG uses, the render's
-    wall-clock seconds (scene build excluded), the seconds of the whole task on the worker, and where it
-    ran (``host:pid``)."""
+    """A rendered job: the bytes of its PNG (sRGB, tone mapped with ``tonemap``) and of its linear file
+    (EXR or NPY of the (H, W, 3) float32 radiance), the render's wall-clock seconds (scene build and
+    encoding excluded), the seconds of the whole task on the worker, and where it ran (``host:pid``)."""
 
     index: int
     key: str
-    image: np.ndarray
+    png: bytes
+    linear: bytes
     tonemap: str
     render_seconds: float
     task_seconds: float
@@ -45,6 +50,23 @@ def _mesh_cache(scene_path: str):
     return _CACHES[scene_path]
 
 
+def _encoded(image: np.ndarray, tonemap: str, linear: str) -> tuple[bytes, bytes]:
+    from .. import save_image
+
+    folder = tempfile.mkdtemp(prefix="shadelab-job-")
+    try:
+        files = os.path.join(folder, "image.png"), os.path.join(folder, f"image.{linear}")
+        save_image(files[0], image, tonemap=tonemap)
+        save_image(files[1], image)
+        data = []
+        for path in files:
+            with open(path, "rb") as f:
+                data.append(f.read())
+        return data[0], data[1]
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def render_job(job: Job) -> JobResult:
     """Render one job through the public API. A render stopped by Ctrl-C raises KeyboardInterrupt
     rather than returning a partial image."""
@@ -58,11 +80,12 @@ def render_job(job: Job) -> JobResult:
     render_seconds = time.perf_counter() - t0
     if getattr(result, "interrupted", False):
         raise KeyboardInterrupt
-    image = np.ascontiguousarray(result.image, dtype=np.float32)
+    png, linear = _encoded(np.asarray(result.image, np.float32), scene.render.tonemap, job.linear)
     return JobResult(
         job.index,
         job.key,
-        image,
+        png,
+        linear,
         scene.render.tonemap,
         render_seconds,
         time.perf_counter() - started,
