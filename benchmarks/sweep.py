@@ -7,7 +7,8 @@ path-traced image split into tasks against its single-process render.
 Per executor it prints images per second and the per-task overhead beyond the render itself,
 (workers x wall time - sum of the renders' own times) / images: scene building, sending the job and
 the image, encoding PNG + EXR, the client's writing of them and of the manifest, and idle workers
-at the end (worker ms: the part on the worker, scene build and encoding). Each executor first runs
+at the end (worker ms: the part on the worker, scene build and encoding; worker CPU ms: its CPU time,
+which the machine's load does not inflate). Each executor first runs
 the sweep once untimed (process start, kernels loaded from the cache). It also prints a worker's cost
 to encode an image and the client's to write it, and the rate of empty tasks through each executor
 (the scheduler's own limit): the inputs of the scaling model in docs/sweep.md.
@@ -66,6 +67,7 @@ def timed_sweep(path: str, executor: cf.Executor, workers: int) -> dict:
         "overhead_ms": 1e3 * (workers * wall - renders) / n,
         "worker_ms": 1e3 * (tasks - renders) / n,
         "render_ms": 1e3 * renders / n,
+        "worker_cpu_ms": 1e3 * sum(e["overhead_cpu_seconds"] for e in images) / n,
     }
 
 
@@ -153,14 +155,14 @@ def main() -> int:
         }
         print(
             f"{'executor':32s} {'images/s':>9s} {'wall s':>8s} {'render ms':>10s} "
-            f"{'overhead ms':>12s} {'worker ms':>10s} {'empty tasks/s':>14s}"
+            f"{'overhead ms':>12s} {'worker ms':>10s} {'worker CPU ms':>14s} {'empty tasks/s':>14s}"
         )
         for name, (executor, workers) in executors.items():
             r = timed_sweep(path, executor, workers)
             rate = empty_task_rate(executor) if workers > 1 else float("nan")
             print(
                 f"{name:32s} {r['images/s']:9.2f} {r['wall']:8.2f} {r['render_ms']:10.1f} "
-                f"{r['overhead_ms']:12.1f} {r['worker_ms']:10.1f} {rate:14.0f}",
+                f"{r['overhead_ms']:12.1f} {r['worker_ms']:10.1f} {r['worker_cpu_ms']:14.1f} {rate:14.0f}",
                 flush=True,
             )
         encode, write = write_costs(args.size)

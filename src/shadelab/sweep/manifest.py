@@ -5,7 +5,7 @@
     {"sweep": "...", "scene": "...", "shadelab": "0.1.0", "axes": [...], "set": {...},
      "images": [{"index": 0, "params": {...}, "file": "images/KEY.png", "linear": "images/KEY.exr",
                  "status": "done", "seed": 0, "key": "KEY", "render_seconds": 0.21,
-                 "task_seconds": 0.23, "worker": "host:pid"}, ...],
+                 "task_seconds": 0.23, "overhead_cpu_seconds": 0.02, "worker": "host:pid"}, ...],
      "sheet": "sheet.png"}
 
 ``file`` and ``linear`` are relative to DIR; ``status`` is "done", "pending" (not rendered yet) or

@@ -77,6 +77,7 @@ class _Writer:
             status=DONE,
             render_seconds=round(result.render_seconds, 6),
             task_seconds=round(result.task_seconds, 6),
+            overhead_cpu_seconds=round(result.overhead_cpu_seconds, 6),
             worker=result.worker,
             tonemap=result.tonemap,
         )

@@ -29,7 +29,9 @@ _CACHES: dict = {}  # scene path -> MeshCache of this worker process; only the l
 class JobResult:
     """A rendered job: the bytes of its PNG (sRGB, tone mapped with ``tonemap``) and of its linear file
     (EXR or NPY of the (H, W, 3) float32 radiance), the render's wall-clock seconds (scene build and
-    encoding excluded), the seconds of the whole task on the worker, and where it ran (``host:pid``)."""
+    encoding excluded), the seconds of the whole task on the worker, the CPU seconds of the task beyond
+    the render (scene build and encoding: a figure the machine's load does not inflate), and where it ran
+    (``host:pid``)."""
 
     index: int
     key: str
@@ -38,6 +40,7 @@ class JobResult:
     tonemap: str
     render_seconds: float
     task_seconds: float
+    overhead_cpu_seconds: float
     worker: str
 
 
@@ -73,11 +76,11 @@ def render_job(job: Job) -> JobResult:
     from .. import load_scene
     from ..api import render_outputs
 
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     scene = load_scene(job.scene_path, document=job.document, cache=_mesh_cache(job.scene_path))
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     result = render_outputs(scene)
-    render_seconds = time.perf_counter() - t0
+    render_seconds, render_cpu = time.perf_counter() - t0, time.process_time() - cpu0
     if getattr(result, "interrupted", False):
         raise KeyboardInterrupt
     png, linear = _encoded(np.asarray(result.image, np.float32), scene.render.tonemap, job.linear)
@@ -89,5 +92,6 @@ def render_job(job: Job) -> JobResult:
         scene.render.tonemap,
         render_seconds,
         time.perf_counter() - started,
+        time.process_time() - cpu_started - render_cpu,
         f"{socket.gethostname()}:{os.getpid()}",
     )
