@@ -101,6 +101,11 @@ def test_camera_orbit_turns_the_position_about_look_at(tmp_path):
     assert np.allclose(b.document["camera"]["position"], [4.0, 0.0, 0.0])
 
 
+def test_shadelab_sweep_is_callable_in_a_fresh_process():
+    code = "import shadelab, sys; sys.exit(0 if callable(shadelab.sweep) and shadelab.sweep.run else 1)"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True).returncode == 0
+
+
 def test_content_key_names_scene_values_and_seed():
     base = content_key(b"scene", {"render.spp": 4}, 0)
     assert base == content_key(b"scene", {"render.spp": 4}, 0) and len(base) == 16

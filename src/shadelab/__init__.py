@@ -28,9 +28,9 @@ def __getattr__(name: str):
     """``shadelab.sweep``, imported on first use: the package :mod:`shadelab.sweep`, which is callable,
     ``shadelab.sweep(sweep_file, out_dir, ...)`` (see :func:`shadelab.sweep.run.sweep`)."""
     if name == "sweep":
-        from . import sweep
+        import importlib
 
-        return sweep
+        return importlib.import_module(".sweep", __name__)
     raise AttributeError(f"module 'shadelab' has no attribute {name!r}")
 
 

@@ -203,7 +203,6 @@ def sweep(
         if client is not None:
             client.close()
     done = {e["index"] for e in manifest["images"] if e["status"] == DONE}
-    tonemaps = [e.get("tonemap") for e in manifest["images"] if e.get("tonemap")]
-    manifest["sheet"] = write_sheet(out_dir, spec, jobs, done, tonemaps[0] if tonemaps else "clamp")
+    manifest["sheet"] = write_sheet(out_dir, spec, jobs, done)
     writer.save(force=True)
     return manifest

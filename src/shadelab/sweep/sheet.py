@@ -28,11 +28,20 @@ def sheet_layout(spec: SweepSpec) -> tuple[list[tuple[int, ...]], list[str], lis
     return rows, row_labels, col_labels
 
 
-def write_sheet(folder: str, spec: SweepSpec, jobs: list[Job], done: set[int], tonemap: str) -> str:
-    """Compose the done images (read back from their linear files) into DIR/sheet.png, atomically;
-    returns the sheet's path relative to DIR."""
-    from ..image import labelled_grid, load_image, save_image
-    from ..image.srgb import srgb_decode
+def _png_pixels(path: str) -> np.ndarray:
+    from PIL import Image
+
+    with Image.open(path) as image:
+        return np.asarray(image.convert("RGB"), dtype=np.uint8)
+
+
+def write_sheet(folder: str, spec: SweepSpec, jobs: list[Job], done: set[int]) -> str:
+    """Compose the done images (their PNGs, already tone mapped and sRGB-encoded, read back) into
+    DIR/sheet.png, written atomically; returns the sheet's path relative to DIR."""
+    from PIL import Image
+
+    from ..atomic import write_atomically
+    from ..image import labelled_grid
 
     rows, row_labels, col_labels = sheet_layout(spec)
     by_steps = {job.steps: job for job in jobs}
@@ -41,11 +50,11 @@ def write_sheet(folder: str, spec: SweepSpec, jobs: list[Job], done: set[int], t
         cells.append([])
         for col in range(len(col_labels)):
             job = by_steps[row + (col,)] if spec.axes else jobs[0]
-            image = load_image(os.path.join(folder, job.files[1])) if job.index in done else None
+            image = _png_pixels(os.path.join(folder, job.files[0])) if job.index in done else None
             cells[-1].append(image)
     if all(c is None for r in cells for c in r):
-        cells[0][0] = np.zeros((1, 1, 3), np.float32)
+        cells[0][0] = np.zeros((1, 1, 3), np.uint8)
     labels = row_labels if any(row_labels) else None
-    grid = labelled_grid(cells, row_labels=labels, col_labels=col_labels, tonemap=tonemap)
-    save_image(os.path.join(folder, SHEET), srgb_decode(grid / 255.0))
+    sheet = Image.fromarray(labelled_grid(cells, row_labels=labels, col_labels=col_labels), "RGB")
+    write_atomically(os.path.join(folder, SHEET), lambda temp: sheet.save(temp, format="PNG"))
     return SHEET
