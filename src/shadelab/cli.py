@@ -1,4 +1,4 @@
-"""The ``shadelab`` command: ``render``, ``compare``, ``brdf``, ``warmup`` and ``lab``.
+"""The ``shadelab`` command: ``render``, ``compare``, ``brdf``, ``warmup``, ``lab`` and ``sweep``.
 
 Bad input (a :class:`~shadelab.errors.ShadelabError`, a missing file, an unwritable output) prints one
 line ``shadelab: error: ...`` to stderr and exits with code 2, without a traceback. Ctrl-C at any
@@ -19,6 +19,7 @@ def build_parser() -> argparse.ArgumentParser:
     from . import commands, warmup
     from .analysis import command as brdf_command
     from .lab import command as lab_command
+    from .sweep import command as sweep_command
 
     parser = argparse.ArgumentParser(prog="shadelab", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -27,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     brdf_command.add_parser(sub)
     warmup.add_parser(sub)
     lab_command.add_parser(sub)
+    sweep_command.add_parser(sub)
     return parser
 
 

@@ -50,6 +50,9 @@ def add_render_parser(sub) -> None:
         help="also write OUT's auxiliary buffers to STEM.aux.exr: depth, normal, face id (raster); "
         "variance, albedo, normal (tracers)",
     )
+    from .sweep.split import add_split_arguments
+
+    add_split_arguments(p)
     p.set_defaults(func=run_render)
 
 
@@ -151,6 +154,10 @@ def run_render(args) -> int:
     final = with_overrides(scene, **overrides)
     validate.scene_contents(final)
     validate.render_budget(final, aux=bool(args.aux))
+    if args.split or args.workers or args.scheduler:
+        from .sweep.split import run_split_render
+
+        return run_split_render(args, overrides, final.render.tonemap)
     width, height = final.camera.resolution
     triangles = sum(len(m.faces) for m in final.meshes)
     settings = final.render

@@ -1,0 +1,97 @@
+"""What a worker runs for one job: build its scene, render it, hand back the image.
+
+The function is a plain module-level one, so that any ``concurrent.futures.Executor`` (a process pool,
+a Dask client's executor) can send it by name. A worker keeps the meshes of the last scene it built
+(:class:`shadelab.scene.loader.MeshCache`), so the jobs of one sweep read and build them once per
+worker process. A worker needs the scene's files at the same path as the client (one machine or a
+shared file system). It encodes the image's PNG and linear file (through ``shadelab.save_image``, in a
+folder of its own that it then deletes) and hands back their bytes: the encoding runs in parallel on
+the workers, and the client only writes the bytes into DIR.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import tempfile
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .jobs import Job
+
+_CACHES: dict = {}  # scene path -> MeshCache of this worker process; only the last scene's is kept
+
+
+@dataclass(frozen=True)
+class JobResult:
+    """A rendered job: the bytes of its PNG (sRGB, tone mapped with ``tonemap``) and of its linear file
+    (EXR or NPY of the (H, W, 3) float32 radiance), the render's wall-clock seconds (scene build and
+    encoding excluded), the seconds of the whole task on the worker, the CPU seconds of the task beyond
+    the render (scene build and encoding: a figure the machine's load does not inflate), and where it ran
+    (``host:pid``)."""
+
+    index: int
+    key: str
+    png: bytes
+    linear: bytes
+    tonemap: str
+    render_seconds: float
+    task_seconds: float
+    overhead_cpu_seconds: float
+    worker: str
+
+
+def _mesh_cache(scene_path: str):
+    from ..scene.loader import MeshCache
+
+    if scene_path not in _CACHES:
+        _CACHES.clear()
+        _CACHES[scene_path] = MeshCache()
+    return _CACHES[scene_path]
+
+
+def _encoded(image: np.ndarray, tonemap: str, linear: str) -> tuple[bytes, bytes]:
+    from .. import save_image
+
+    folder = tempfile.mkdtemp(prefix="shadelab-job-")
+    try:
+        files = os.path.join(folder, "image.png"), os.path.join(folder, f"image.{linear}")
+        save_image(files[0], image, tonemap=tonemap)
+        save_image(files[1], image)
+        data = []
+        for path in files:
+            with open(path, "rb") as f:
+                data.append(f.read())
+        return data[0], data[1]
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def render_job(job: Job) -> JobResult:
+    """Render one job through the public API. A render stopped by Ctrl-C raises KeyboardInterrupt
+    rather than returning a partial image."""
+    from .. import load_scene
+    from ..api import render_outputs
+
+    started, cpu_started = time.perf_counter(), time.process_time()
+    scene = load_scene(job.scene_path, document=job.document, cache=_mesh_cache(job.scene_path))
+    t0, cpu0 = time.perf_counter(), time.process_time()
+    result = render_outputs(scene)
+    render_seconds, render_cpu = time.perf_counter() - t0, time.process_time() - cpu0
+    if getattr(result, "interrupted", False):
+        raise KeyboardInterrupt
+    png, linear = _encoded(np.asarray(result.image, np.float32), scene.render.tonemap, job.linear)
+    return JobResult(
+        job.index,
+        job.key,
+        png,
+        linear,
+        scene.render.tonemap,
+        render_seconds,
+        time.perf_counter() - started,
+        time.process_time() - cpu_started - render_cpu,
+        f"{socket.gethostname()}:{os.getpid()}",
+    )
