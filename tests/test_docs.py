@@ -91,6 +91,16 @@ def test_toml_blocks_load(tmp_path, where, text):
     from shadelab.scene import load_scene
 
     doc = tomllib.loads(text)
+    if "scene" in doc and "axes" in doc:  # a sweep file, placed where its scene path points: examples/sweeps
+        from shadelab.sweep.spec import read_sweep
+
+        folder = tmp_path / "examples" / "sweeps"
+        folder.mkdir(parents=True)
+        (tmp_path / "examples" / "scenes").symlink_to(REPO / "examples" / "scenes")
+        (tmp_path / "examples" / "data").symlink_to(REPO / "examples" / "data")
+        (folder / "doc.toml").write_text(text)
+        assert read_sweep(folder / "doc.toml")
+        return
     if "objects" in doc:  # a whole scene, placed where its mesh paths point: a folder of examples/scenes
         folder = tmp_path / "scenes" / "doc"
         folder.mkdir(parents=True)

@@ -116,8 +116,8 @@ def test_warmup_runs_its_jobs_in_processes_and_refuses_a_bad_job_count():
     from shadelab.warmup import JOBS, warmup
 
     assert "path tracer" in JOBS and "rasterizer" in JOBS
-    seconds = warmup(jobs=1, names=["BRDF evaluation"], progress=False)
-    assert list(seconds) == ["BRDF evaluation"] and seconds["BRDF evaluation"] > 0.0
+    seconds = warmup(jobs=1, names=["BRDF evaluation and analysis"], progress=False)
+    assert list(seconds) == ["BRDF evaluation and analysis"] and seconds["BRDF evaluation and analysis"] > 0.0
     assert main(["warmup", "--jobs", "0"]) == 2
 
 

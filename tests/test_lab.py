@@ -179,7 +179,8 @@ def choose(page, selector, option):
 def test_page_loads_without_console_errors(page):
     assert page.locator(".lab-view img").is_visible()
     assert state(page, "frame_spp") == 1 and "raster" in state(page, "frame_text")
-    assert page.locator(".lab-chart-lobe svg polyline").count() == 3
+    charts = "() => document.querySelectorAll('.lab-chart-lobe svg polyline').length == 3"
+    page.wait_for_function(charts, timeout=FRAME_TIMEOUT_S * 1000)  # computed beside the first frame
     assert "reciprocity" in page.inner_text(".lab-verdict-reciprocity")
     assert page.console_errors == []
 

@@ -63,10 +63,34 @@ def warmup_scene(spec=None):
     return Scene(camera, materials, meshes, (light,), RenderSettings())
 
 
-def _render(integrator: str, **overrides) -> None:
+def _render(integrator: str, convex: bool = False, **overrides) -> None:
     from .api import render
 
-    render(warmup_scene(overrides.pop("spec", None)), integrator=integrator, **overrides)
+    scene = warmup_scene(overrides.pop("spec", None))
+    if convex:
+        scene = with_convex_mesh(scene)
+    render(scene, integrator=integrator, **overrides)
+
+
+def with_convex_mesh(scene):
+    """``scene`` with a 5120-face icosphere on its floor: a large convex mesh, whose rays skip it
+    (:func:`shadelab.trace.occluders.convex_parts`), which the tracers compile a kernel of their own for."""
+    import dataclasses
+
+    import trimesh
+
+    from .scene.types import Mesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=4, radius=0.3)
+    unit = np.asarray(sphere.vertices, np.float64) / 0.3
+    mesh = Mesh(
+        "sphere",
+        unit * 0.3 + [0.5, -0.7, 0.5],
+        unit,
+        np.asarray(sphere.faces, np.int64),
+        np.zeros(len(sphere.faces), np.int32),
+    )
+    return dataclasses.replace(scene, meshes=(*scene.meshes, mesh))
 
 
 def _brdf_analysis() -> None:
@@ -79,10 +103,20 @@ def _brdf_analysis() -> None:
         wi, _, _ = brdf.sample(wo, rng.random((1, 2)))
         brdf.eval(wi, wo)
         brdf.pdf(wo, wi)
+    from .analysis import directional_albedo, reciprocity_error
+    from .analysis.fresnel_curves import fresnel_curves
+    from .analysis.plots import lobe_in_plane
+
+    brdf = from_spec(FIXED_MODEL_SPECS["microfacet"])
+    directional_albedo(brdf, n_samples=256)
+    reciprocity_error(brdf, n_pairs=256)
+    fresnel_curves(brdf)
+    lobe_in_plane(brdf, 45.0)
 
 
 JOBS = {
     "path tracer": lambda: _render("path", spp=16),  # both samplers share the kernel
+    "path tracer, large convex mesh": lambda: _render("path", convex=True, spp=2),
     "Whitted tracer": lambda: _render("whitted", spp=2),  # no frustum table: the path job compiles it
     "rasterizer": lambda: [_render("raster", shading=s, shadows=True) for s in ("flat", "gouraud", "phong")],
     **{
@@ -91,7 +125,7 @@ JOBS = {
         )
         for name, spec in FIXED_MODEL_SPECS.items()
     },
-    "BRDF evaluation": _brdf_analysis,
+    "BRDF evaluation and analysis": _brdf_analysis,
 }
 """Job name -> what it runs; longest first (the pool starts them in this order)."""
 

@@ -222,6 +222,9 @@ def _camera(table: dict | None, where: Where, framing: dict, positions: np.ndarr
         for key in ("position", "look_at", "up"):
             if key in table:
                 kw[key] = as_vector(table[key], where, key)
+                if np.abs(kw[key]).max() > validate.MAX_COORDINATE:  # before the clip planes use it
+                    limit = validate.MAX_COORDINATE
+                    raise where.error(f"{table[key]!r}: expected 3 finite numbers within +-{limit:g} m", key)
         if "fov_y" in table:
             kw["fov_y"] = as_float(table["fov_y"], where, "fov_y", 0.0, 179.0, strict_min=True)
         if "resolution" in table:
