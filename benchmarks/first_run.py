@@ -37,7 +37,9 @@ def timed(command: list[str], cache: Path, cwd: Path = ROOT, pythonpath: Path | 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--skip-cold", action="store_true", help="skip the two empty-cache figures")
+    parser.add_argument(
+        "--skip-cold", action="store_true", help="skip the empty-cache figures; use the user's cache"
+    )
     args = parser.parse_args()
     python = sys.executable
     render = [python, "-m", "shadelab", "render", str(SCENE), "-o"]
@@ -47,8 +49,10 @@ def main() -> None:
         rows = []
         if not args.skip_cold:
             rows.append(("render, empty cache", timed([*render, str(tmp / "a.png")], cache)))
-        else:
-            timed([python, "-m", "shadelab", "warmup"], cache)
+        else:  # the user's own cache, as `shadelab warmup` left it
+            from shadelab.kernel_cache import cache_root
+
+            cache = cache_root()
         rows.append(("render again, the cache it left", timed([*render, str(tmp / "b.png")], cache)))
         clone = tmp / "clone" / "src"
         shutil.copytree(
