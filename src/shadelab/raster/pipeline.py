@@ -9,7 +9,6 @@ Each stage is one function taking and returning explicit data (see :mod:`shadela
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,18 +53,6 @@ BYTES_PER_PIXEL = 60  # the resolved image, depth, normal, face id + filter temp
 SHADOW_OFFSET = 1e-4  # shadow rays start this fraction of the scene's size off the surface
 
 
-def available_memory() -> int:
-    """Bytes of memory the system can still give us (MemAvailable, else the physical size)."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-
-
 def check_settings(scene: Scene) -> tuple[int, int, int, int, int]:
     """Validate resolution, spp and shading before anything is allocated.
 
@@ -86,7 +73,7 @@ def check_settings(scene: Scene) -> tuple[int, int, int, int, int]:
         validate.render_budget(scene)
     sx, sy = sample_grid(spp)
     need = width * height * (spp * BYTES_PER_SAMPLE + BYTES_PER_PIXEL)
-    avail = available_memory()
+    avail = validate.available_memory()
     if need > avail or width * sx > MAX_GRID_SIDE or height * sy > MAX_GRID_SIDE:
         raise ShadelabError(
             f"resolution {width}x{height} with spp={spp} needs {need} bytes ({need / 2**30:.1f} GiB) of "
