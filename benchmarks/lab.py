@@ -21,19 +21,11 @@ import sys
 import time
 from pathlib import Path
 
+from shadelab.lab import HEADLESS_CHROMIUM, HEADLESS_CHROMIUM_FLAGS
+
 ROOT = Path(__file__).resolve().parents[1]
 BUNNY = ROOT / "examples" / "scenes" / "bunny" / "scene.toml"
 CORNELL = ROOT / "examples" / "scenes" / "cornell-box" / "scene.toml"
-CHROMIUM_FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 # Every change of the displayed image is stamped with the page's clock and the image's type.
 OBSERVER = """() => {
     window.labFrames = [];
@@ -158,7 +150,7 @@ def main(argv=None) -> int:
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_FLAGS)
+        browser = p.chromium.launch(executable_path=HEADLESS_CHROMIUM, args=list(HEADLESS_CHROMIUM_FLAGS))
         try:
             with Lab(BUNNY, 512, 512) as lab:
                 page = open_lab(browser, lab.url)

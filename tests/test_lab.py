@@ -16,27 +16,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from shadelab.lab import HEADLESS_CHROMIUM, HEADLESS_CHROMIUM_FLAGS
+
 ROOT = Path(__file__).resolve().parents[1]
 BUNNY = ROOT / "examples" / "scenes" / "bunny" / "scene.toml"
-CHROMIUM = "/usr/bin/chromium"
 SIZE = 64
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 START_TIMEOUT_S = 900.0  # the first start compiles the rasterizer's kernels on a cold cache
 FRAME_TIMEOUT_S = 300.0  # a tracer frame waits for its kernel when `shadelab warmup` did not run
-CHROMIUM_FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 
-if not os.path.exists(CHROMIUM):
+if not os.path.exists(HEADLESS_CHROMIUM):
     pytest.skip(
-        f"{CHROMIUM} is missing (apt-get install chromium; .ci/run installs it)", allow_module_level=True
+        f"{HEADLESS_CHROMIUM} is missing (apt-get install chromium; .ci/run installs it)",
+        allow_module_level=True,
     )
 playwright_api = pytest.importorskip("playwright.sync_api", reason="pip install 'shadelab[test]'")
 pytest.importorskip("trame_rca", reason="pip install 'shadelab[lab]'")
@@ -77,7 +69,8 @@ def lab_url():
 @pytest.fixture(scope="module")
 def browser():
     with playwright_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)  # a fresh profile each launch
+        # a fresh profile each launch
+        b = p.chromium.launch(executable_path=HEADLESS_CHROMIUM, args=list(HEADLESS_CHROMIUM_FLAGS))
         try:
             yield b
         finally:

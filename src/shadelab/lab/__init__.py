@@ -6,6 +6,19 @@ input. No BRDF or lighting formula runs in the page.
 """
 
 LAB_PACKAGES = ("trame", "trame_rca", "trame_vuetify")
+HEADLESS_CHROMIUM = "/usr/bin/chromium"
+HEADLESS_CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+)
+"""Debian's chromium, as the lab's browser tests and benchmark drive it (through playwright): headless,
+and without the background connections that a machine with no network refuses."""
 INSTALL_HINT = "the lab needs trame, trame-rca and trame-vuetify: pip install 'shadelab[lab]'"
 
 
