@@ -87,7 +87,7 @@ def empty_task_rate(executor: cf.Executor, count: int = 500) -> float:
 def write_costs(size: int) -> tuple[float, float]:
     """Seconds a worker takes to encode one rendered image (PNG + EXR), and the client to write the
     two files' bytes atomically."""
-    from shadelab.sweep.run import _write_bytes
+    from shadelab.atomic import write_bytes_atomically
     from shadelab.sweep.task import _encoded
 
     scene = shadelab.load_scene(SCENE)
@@ -100,8 +100,8 @@ def write_costs(size: int) -> tuple[float, float]:
         encode = (time.perf_counter() - start) / 10
         start = time.perf_counter()
         for k in range(10):
-            _write_bytes(os.path.join(folder, f"{k}.exr"), exr)
-            _write_bytes(os.path.join(folder, f"{k}.png"), png)
+            write_bytes_atomically(os.path.join(folder, f"{k}.exr"), exr)
+            write_bytes_atomically(os.path.join(folder, f"{k}.png"), png)
         return encode, (time.perf_counter() - start) / 10
     finally:
         shutil.rmtree(folder, ignore_errors=True)

@@ -216,32 +216,30 @@ def test_unwritable_folder(tmp_path):
 
 @pytest.mark.parametrize("ext", [".png", ".exr", ".npy"])
 def test_failed_write_leaves_no_file(tmp_path, monkeypatch, ext):
-    import shadelab.image.io as io_module
+    import shadelab.atomic as atomic
 
     def explode(*args, **kwargs):
         with open(args[0], "wb") as f:  # a partial file first, then the failure
             f.write(b"partial")
         raise OSError(28, "No space left on device")
 
-    for name in ("_write_exr", "_write_npy", "_write_bytes"):
-        monkeypatch.setattr(io_module, name, explode)
-    monkeypatch.setattr("PIL.Image.Image.save", lambda self, fp, **kw: explode(fp))
+    monkeypatch.setattr(atomic, "_write_all", explode)  # every format's encoded bytes go through it
     with pytest.raises(ShadelabError, match="No space left"):
         save_image(tmp_path / f"out{ext}", _test_image())
     assert os.listdir(tmp_path) == []
 
 
 def test_failed_write_keeps_old_file(tmp_path, monkeypatch):
-    import shadelab.image.io as io_module
+    import shadelab.atomic as atomic
 
     target = tmp_path / "out.npy"
     save_image(target, _test_image())
     before = target.read_bytes()
 
-    def explode(path, array):
+    def explode(path, data):
         raise OSError(5, "Input/output error")
 
-    monkeypatch.setattr(io_module, "_write_npy", explode)
+    monkeypatch.setattr(atomic, "_write_all", explode)
     with pytest.raises(ShadelabError):
         save_image(target, _test_image(seed=2))
     assert target.read_bytes() == before
@@ -281,3 +279,38 @@ def test_written_files_get_the_usual_permissions(tmp_path):
         assert path.stat().st_mode & 0o777 == 0o644
     finally:
         os.umask(mask)
+
+
+def test_srgb_8bit_codes_match_the_formula_at_every_step():
+    """The table encoder gives round(255 srgb_encode(x)) exactly: at random values, on both sides of
+    each of the 255 steps, at the bucket edges and for out-of-range and NaN input."""
+    from shadelab.image.srgb import STEPS_8BIT, srgb_encode, srgb_encode_8bit
+
+    rng = np.random.default_rng(3)
+    x = np.concatenate(
+        [
+            rng.random(200_000),
+            rng.random(100_000) * 0.01,
+            np.nextafter(STEPS_8BIT, 0.0),
+            STEPS_8BIT,
+            np.nextafter(STEPS_8BIT, 2.0),
+            np.arange((1 << 16) + 1) / (1 << 16),
+            [-1.0, 0.0, 1.0, 2.0, np.inf, -np.inf],
+        ]
+    )
+    expected = np.round(srgb_encode(x) * 255.0).astype(np.uint8)
+    assert np.array_equal(srgb_encode_8bit(x), expected)
+    assert srgb_encode_8bit(np.array([np.nan])).tolist() == [0]
+    assert srgb_encode_8bit(np.float32(0.5)).shape == ()
+
+
+def test_encode_image_bytes_are_the_file(tmp_path):
+    from shadelab.image import encode_image
+
+    img = _test_image()
+    for ext in (".png", ".exr", ".npy"):
+        save_image(tmp_path / f"a{ext}", img)
+        assert (tmp_path / f"a{ext}").read_bytes() == encode_image(img, ext)
+    assert np.array_equal(load_image(tmp_path / "a.exr"), img.astype(np.float32))
+    with pytest.raises(ShadelabError, match=r"unknown image extension '\.tif'"):
+        encode_image(img, ".tif")

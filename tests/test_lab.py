@@ -147,7 +147,7 @@ def render_reference(spec: dict, **fields) -> np.ndarray:
 
     import shadelab
     from shadelab.api import with_overrides
-    from shadelab.lab.frames import to_display8
+    from shadelab.image import to_display8
     from shadelab.lab.state import initial_state, scene_for
 
     scene = with_overrides(shadelab.load_scene(BUNNY), width=SIZE, height=SIZE)
@@ -246,8 +246,7 @@ def test_exported_toml_renders_the_same_image_through_the_cli(page, tmp_path):
     with page.expect_download() as info:
         page.click(".lab-save-png")
     assert relative_mean_error(shown, pixels(Path(info.value.path()).read_bytes())) < 1e-3
-    from shadelab.image import load_image
-    from shadelab.lab.frames import to_display8
+    from shadelab.image import load_image, to_display8
 
     with page.expect_download() as info:
         page.click(".lab-save-exr")

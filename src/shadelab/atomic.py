@@ -66,3 +66,13 @@ def write_atomically(path, write: Callable[[str], None]) -> None:
     finally:
         if os.path.exists(temp):
             os.remove(temp)
+
+
+def _write_all(path: str, data: bytes) -> None:
+    with open(path, "wb") as f:
+        f.write(data)
+
+
+def write_bytes_atomically(path, data: bytes) -> None:
+    """Write ``data`` as the whole content of the file at ``path``, atomically (:func:`write_atomically`)."""
+    write_atomically(path, lambda temp: _write_all(temp, data))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ShadelabError
-from .io import to_display
+from .io import to_display8
 
 BACKGROUND = (255, 255, 255)
 TEXT = (0, 0, 0)
@@ -29,7 +29,7 @@ def _as_uint8(image, tonemap: str, exposure: float) -> np.ndarray:
     a = np.broadcast_to(a, a.shape[:2] + (3,))
     if a.dtype == np.uint8:
         return np.ascontiguousarray(a)
-    return np.round(to_display(a, tonemap, exposure) * 255.0).astype(np.uint8)
+    return to_display8(a, tonemap, exposure)
 
 
 def labelled_grid(

@@ -12,15 +12,16 @@ By extension:
 
 from __future__ import annotations
 
+import io
 import os
 import warnings
 
 import numpy as np
 
-from ..atomic import write_atomically
+from ..atomic import write_atomically, write_bytes_atomically
 from ..errors import ShadelabError
 from . import png16
-from .srgb import srgb_decode, srgb_encode
+from .srgb import srgb_decode, srgb_encode, srgb_encode_8bit
 from .tonemap import tonemap as apply_tonemap
 
 WRITE_EXTENSIONS = (".png", ".exr", ".npy")
@@ -42,50 +43,77 @@ def _as_rgb(image, path) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(a, a.shape[:2] + (3,)), dtype=np.float32)
 
 
-def to_display(image, tonemap: str = "clamp", exposure: float = 1.0) -> np.ndarray:
-    """Linear (H, W, 3) -> sRGB-encoded display values (H, W, 3) float64 in [0, 1].
-
-    Non-finite pixels (NaN, inf) are written as 0 and reported by one warning."""
+def _finite(image, stacklevel: int) -> np.ndarray:
+    """float64 copy of ``image`` with non-finite pixels (NaN, inf) set to 0, reported by one warning."""
     a = np.asarray(image, dtype=np.float64)
     bad = ~np.isfinite(a)
     if bad.any():
         warnings.warn(
-            f"image has {int(bad.any(axis=-1).sum())} non-finite pixels; written as 0", stacklevel=3
+            f"image has {int(bad.any(axis=-1).sum())} non-finite pixels; written as 0", stacklevel=stacklevel
         )
         a = np.where(bad, 0.0, a)
-    return srgb_encode(apply_tonemap(a, tonemap, exposure))
+    return a
+
+
+def to_display(image, tonemap: str = "clamp", exposure: float = 1.0) -> np.ndarray:
+    """Linear (H, W, 3) -> sRGB-encoded display values (H, W, 3) float64 in [0, 1].
+
+    Non-finite pixels (NaN, inf) are written as 0 and reported by one warning."""
+    return srgb_encode(apply_tonemap(_finite(image, 4), tonemap, exposure))
+
+
+def to_display8(image, tonemap: str = "clamp", exposure: float = 1.0) -> np.ndarray:
+    """Linear (H, W, 3) -> 8-bit sRGB codes (H, W, 3) uint8: exactly ``round(255 to_display(...))``,
+    the pixels of an 8-bit PNG (:func:`~shadelab.image.srgb.srgb_encode_8bit`)."""
+    return srgb_encode_8bit(apply_tonemap(_finite(image, 4), tonemap, exposure))
+
+
+def encode_image(
+    image, extension: str, tonemap: str = "clamp", exposure: float = 1.0, bit_depth: int = 8
+) -> bytes:
+    """The bytes of the file :func:`save_image` writes for ``extension`` (".png", ".exr" or ".npy").
+
+    image : (H, W, 3) or (H, W) linear RGB radiance, row 0 = top. ``tonemap``, ``exposure`` and
+    ``bit_depth`` (8 or 16) apply to PNG only. Raises ShadelabError for an unknown extension or shape.
+    """
+    return _encoded(image, extension.lower(), tonemap, exposure, bit_depth, f"{extension} image")
+
+
+def _encoded(image, ext: str, tonemap: str, exposure: float, bit_depth: int, label: str) -> bytes:
+    if ext not in WRITE_EXTENSIONS:
+        raise ShadelabError(
+            f"cannot write {label!r}: unknown image extension {ext!r}; "
+            f"expected one of {', '.join(WRITE_EXTENSIONS)}"
+        )
+    rgb = _as_rgb(image, label)
+    buffer = io.BytesIO()
+    if ext == ".png":
+        if bit_depth not in (8, 16):
+            raise ShadelabError(f"bit_depth = {bit_depth!r}: expected 8 or 16")
+        if bit_depth == 8:
+            from PIL import Image
+
+            Image.fromarray(to_display8(rgb, tonemap, exposure), "RGB").save(buffer, format="PNG")
+        else:
+            display = to_display(rgb, tonemap, exposure)
+            buffer.write(png16.encode_png16(np.round(display * 65535.0).astype(np.uint16)))
+    elif ext == ".exr":
+        _write_exr(buffer, {"RGB": rgb})
+    else:
+        np.save(buffer, rgb)
+    return buffer.getvalue()
 
 
 def save_image(path, image, tonemap: str = "clamp", exposure: float = 1.0, bit_depth: int = 8) -> None:
     """Write ``image`` ((H, W, 3) or (H, W) linear RGB radiance, row 0 = top) to ``path``.
 
     The extension picks the format (.png, .exr, .npy); ``tonemap``, ``exposure`` and ``bit_depth``
-    (8 or 16) apply to PNG only. Raises ShadelabError naming the path for an unknown extension, a
-    missing folder or an unwritable file.
+    (8 or 16) apply to PNG only. The file holds :func:`encode_image`'s bytes, written atomically.
+    Raises ShadelabError naming the path for an unknown extension, a missing folder or an unwritable
+    file.
     """
-    ext = _extension(path)
-    if ext not in WRITE_EXTENSIONS:
-        raise ShadelabError(
-            f"cannot write {os.fspath(path)!r}: unknown image extension {ext!r}; "
-            f"expected one of {', '.join(WRITE_EXTENSIONS)}"
-        )
-    rgb = _as_rgb(image, path)
-    if ext == ".png":
-        if bit_depth not in (8, 16):
-            raise ShadelabError(f"bit_depth = {bit_depth!r}: expected 8 or 16")
-        display = to_display(rgb, tonemap, exposure)
-        if bit_depth == 8:
-            from PIL import Image
-
-            pixels = Image.fromarray(np.round(display * 255.0).astype(np.uint8), "RGB")
-            write_atomically(path, lambda temp: pixels.save(temp, format="PNG"))
-        else:
-            data = png16.encode_png16(np.round(display * 65535.0).astype(np.uint16))
-            write_atomically(path, lambda temp: _write_bytes(temp, data))
-    elif ext == ".exr":
-        write_atomically(path, lambda temp: _write_exr(temp, {"RGB": rgb}))
-    else:
-        write_atomically(path, lambda temp: _write_npy(temp, rgb))
+    data = _encoded(image, _extension(path), tonemap, exposure, bit_depth, os.fspath(path))
+    write_bytes_atomically(path, data)
 
 
 def save_channels(path, channels: dict) -> None:
@@ -117,22 +145,13 @@ def save_channels(path, channels: dict) -> None:
     write_atomically(path, lambda temp: _write_exr(temp, layers))
 
 
-def _write_bytes(path: str, data: bytes) -> None:
-    with open(path, "wb") as f:
-        f.write(data)
-
-
-def _write_npy(path: str, array: np.ndarray) -> None:
-    with open(path, "wb") as f:
-        np.save(f, array)
-
-
-def _write_exr(path: str, layers: dict) -> None:
+def _write_exr(target, layers: dict) -> None:
+    """Write ``layers`` as a ZIP-compressed scanline EXR to a path or a binary stream."""
     import OpenEXR
 
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     try:
-        OpenEXR.File(header, layers).write(path)
+        OpenEXR.File(header, layers).write(target)
     except OSError:
         raise
     except Exception as e:  # OpenEXR reports I/O problems as RuntimeError
@@ -186,8 +205,6 @@ def _read_encoded(path: str) -> np.ndarray:
         samples = png16.decode_png16(data)
         scale = 65535.0
     else:
-        import io
-
         from PIL import Image
 
         with Image.open(io.BytesIO(data)) as im:

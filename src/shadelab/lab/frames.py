@@ -29,6 +29,7 @@ import numpy as np
 
 from ..compilation import KernelsCompiling
 from ..errors import ShadelabError
+from ..image.io import to_display8
 from .state import LabState, scene_for
 
 MOVING_SCALE = 0.5  # the largest; a moving frame that takes longer than MOVING_FRAME_S shrinks the next
@@ -58,13 +59,6 @@ class Frame:
     version: int
     seconds: float
     integrator: str
-
-
-def to_display8(image: np.ndarray, tonemap: str = "clamp") -> np.ndarray:
-    """(H, W, 3) linear -> (H, W, 3) uint8 sRGB, the rounding :func:`shadelab.save_image` uses for PNG."""
-    from ..image.io import to_display
-
-    return np.round(to_display(image, tonemap) * 255.0).astype(np.uint8)
 
 
 def encode(pixels: np.ndarray, lossless: bool) -> tuple[bytes, str]:

@@ -15,7 +15,7 @@ import os
 import time
 from concurrent.futures.process import BrokenProcessPool
 
-from ..atomic import write_atomically
+from ..atomic import write_bytes_atomically
 from ..errors import ShadelabError
 from .executors import InProcessExecutor, dask_client, dask_executor, local_processes
 from .jobs import Job, check_jobs, plan_jobs
@@ -46,14 +46,6 @@ def _prepare_folder(out_dir: str) -> None:
         raise ShadelabError(f"-o {out_dir!r}: not writable")
 
 
-def _write_bytes(path: str, data: bytes) -> None:
-    def write(temp: str) -> None:
-        with open(temp, "wb") as f:
-            f.write(data)
-
-    write_atomically(path, write)
-
-
 class _Writer:
     """Writes results into DIR and keeps the manifest up to date."""
 
@@ -71,8 +63,8 @@ class _Writer:
 
     def done(self, job: Job, result: JobResult) -> None:
         png, linear = job.files
-        _write_bytes(os.path.join(self.out_dir, linear), result.linear)
-        _write_bytes(os.path.join(self.out_dir, png), result.png)
+        write_bytes_atomically(os.path.join(self.out_dir, linear), result.linear)
+        write_bytes_atomically(os.path.join(self.out_dir, png), result.png)
         self.entry(job).update(
             status=DONE,
             render_seconds=round(result.render_seconds, 6),

@@ -12,9 +12,7 @@ the workers, and the client only writes the bytes into DIR.
 from __future__ import annotations
 
 import os
-import shutil
 import socket
-import tempfile
 import time
 from dataclasses import dataclass
 
@@ -54,20 +52,10 @@ def _mesh_cache(scene_path: str):
 
 
 def _encoded(image: np.ndarray, tonemap: str, linear: str) -> tuple[bytes, bytes]:
-    from .. import save_image
+    """The PNG bytes (tone mapped with ``tonemap``) and the linear file's (``linear``: "exr" or "npy")."""
+    from ..image.io import encode_image
 
-    folder = tempfile.mkdtemp(prefix="shadelab-job-")
-    try:
-        files = os.path.join(folder, "image.png"), os.path.join(folder, f"image.{linear}")
-        save_image(files[0], image, tonemap=tonemap)
-        save_image(files[1], image)
-        data = []
-        for path in files:
-            with open(path, "rb") as f:
-                data.append(f.read())
-        return data[0], data[1]
-    finally:
-        shutil.rmtree(folder, ignore_errors=True)
+    return encode_image(image, ".png", tonemap=tonemap), encode_image(image, f".{linear}")
 
 
 def render_job(job: Job) -> JobResult:
