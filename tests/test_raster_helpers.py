@@ -72,3 +72,16 @@ def scene(meshes, materials, lights=(), camera=None, **render) -> Scene:
 
 
 COS45 = math.cos(math.radians(45.0))
+
+
+def test_box_filter_is_the_mean_of_each_pixels_samples():
+    from shadelab.raster.resolve import box_filter
+
+    rng = np.random.default_rng(5)
+    for sx, sy, channels in [(4, 4, (3,)), (3, 2, (3,)), (2, 1, ())]:
+        samples = rng.random((7 * sy, 5 * sx, *channels), dtype=np.float32)
+        blocks = samples.reshape(7, sy, 5, sx, *channels)
+        reference = blocks.mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
+        result = box_filter(samples, sx, sy)
+        assert result.dtype == np.float32 and result.shape == (7, 5, *channels)
+        assert np.array_equal(result, reference)

@@ -13,10 +13,17 @@ def sample_grid(spp: int) -> tuple[int, int]:
 
 
 def box_filter(samples: np.ndarray, sx: int, sy: int) -> np.ndarray:
-    """(H * sy, W * sx, ...) samples -> (H, W, ...) float32 per-pixel means."""
+    """(H * sy, W * sx, ...) samples -> (H, W, ...) float32 per-pixel means.
+
+    The sums are taken in float64, one sample position of the sub-grid at a time over the whole image
+    (whole-array additions rather than a reduction over strided axes)."""
     hs, ws = samples.shape[:2]
     blocks = samples.reshape(hs // sy, sy, ws // sx, sx, *samples.shape[2:])
-    return blocks.mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
+    total = np.zeros((hs // sy, ws // sx, *samples.shape[2:]), np.float64)
+    for j in range(sy):
+        for i in range(sx):
+            total += blocks[:, j, :, i]
+    return (total / (sx * sy)).astype(np.float32)
 
 
 def centre_samples(samples: np.ndarray, sx: int, sy: int) -> np.ndarray:

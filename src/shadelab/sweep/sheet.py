@@ -56,5 +56,8 @@ def write_sheet(folder: str, spec: SweepSpec, jobs: list[Job], done: set[int]) -
         cells[0][0] = np.zeros((1, 1, 3), np.uint8)
     labels = row_labels if any(row_labels) else None
     sheet = Image.fromarray(labelled_grid(cells, row_labels=labels, col_labels=col_labels), "RGB")
-    write_atomically(os.path.join(folder, SHEET), lambda temp: sheet.save(temp, format="PNG"))
+    # zlib level 1: the sheet is large and rewritten per sweep; a third of level 6's time, ~10% larger
+    write_atomically(
+        os.path.join(folder, SHEET), lambda temp: sheet.save(temp, format="PNG", compress_level=1)
+    )
     return SHEET
