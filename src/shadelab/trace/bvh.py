@@ -30,7 +30,9 @@ as many visits as in the binary tree. A visit tests the four boxes with SIMD ins
 component by component, padded with triangles nothing hits), and one SIMD sequence tests a group.
 The nearest interior child the ray enters is visited next and the others are pushed on a small
 explicit stack, so :func:`closest_hit` and :func:`any_hit` can be called from inside other njit
-kernels.
+kernels. The two traversals, :func:`closest_hit_from` and :func:`any_hit_from`, are compiled once as
+functions of their own (``UNCOUNTED_JIT``, not inlined by Numba): the tracers query the scene from
+several places, and a Numba-inlined traversal is typed and lowered again at every one of them.
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ from functools import cached_property
 import numba as nb
 import numpy as np
 
-from ..brdf.jit import JIT, PARALLEL_JIT
+from ..brdf.jit import JIT, PARALLEL_JIT, UNCOUNTED_JIT
 from .simd import LANES, TRIANGLE_COMPONENTS, any_triangle_hit, box_entries, nearest_triangle_hit
 
 N_BINS = 16
@@ -689,7 +691,7 @@ def closest_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
     return closest_hit_from(nodes, links, groups, 0, stack, ox, oy, oz, dx, dy, dz, t_max)
 
 
-@nb.njit(**JIT, inline="always")
+@nb.njit(**UNCOUNTED_JIT)
 def closest_hit_from(nodes, links, groups, root, stack, ox, oy, oz, dx, dy, dz, t_max):
     """:func:`closest_hit` from traversal row ``root`` (see :func:`any_hit_from`)."""
     i = (safe_inverse(dx), safe_inverse(dy), safe_inverse(dz))
@@ -758,7 +760,7 @@ def any_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
     return any_hit_from(nodes, links, groups, 0, stack, ox, oy, oz, dx, dy, dz, t_max)
 
 
-@nb.njit(**JIT, inline="always")
+@nb.njit(**UNCOUNTED_JIT)
 def any_hit_from(nodes, links, groups, root, stack, ox, oy, oz, dx, dy, dz, t_max):
     """:func:`any_hit` from traversal row ``root`` (the root of a tree whose rows follow another's in
     the same arrays: :func:`shadelab.trace.occluders.shadow_rows`)."""
