@@ -447,14 +447,15 @@ def test_span_start_agrees_with_testing_every_sample():
 @pytest.mark.parametrize("mode", ["gouraud", "phong"])
 def test_normals_facing_away_from_the_viewer_are_still_lit(mode):
     """Near a silhouette an interpolated normal can face away from the viewer while its face faces it.
-    The local model L = kd E cos still lights it (a BRDF alone would give 0: black notches)."""
+    The local model L = kd E cos still lights it from a light on the face's side (a BRDF alone would
+    give 0: black notches)."""
     n = np.array([0.0, 0.6, -0.8])  # tilted away from the camera on +z, toward the light
     q = quad(uvs=False)
     q = dataclasses.replace(q, normals=np.tile(n, (4, 1)))
-    toward_light = np.array([0.0, 0.6, -0.8])
+    toward_light = np.array([0.0, 0.96, 0.28])  # in front of the face (z > 0), n . wi = 0.352
     sc = scene([q], [lambert(0.5)], [directional(-toward_light, irradiance=2.0)], shading=mode)
     image = render_raster(sc).image
-    np.testing.assert_allclose(image[16, 16], 0.5 / np.pi * 2.0 * 1.0, rtol=1e-5)
+    np.testing.assert_allclose(image[16, 16], 0.5 / np.pi * 2.0 * 0.352, rtol=1e-5)
 
 
 def test_the_shading_kernel_compiled_for_the_model_matches_the_generic_one(monkeypatch):

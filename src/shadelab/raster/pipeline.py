@@ -50,7 +50,6 @@ from .viewport import corners_to_screen, viewport_stage
 MAX_GRID_SIDE = 16384  # samples per side; keeps the snapped edge functions exact
 BYTES_PER_SAMPLE = 60  # face id, barycentrics, depth (8 bytes each) + colour, depth, normal (float32)
 BYTES_PER_PIXEL = 60  # the resolved image, depth, normal, face id + filter temporaries
-SHADOW_OFFSET = 1e-4  # shadow rays start this fraction of the scene's size off the surface
 
 
 def check_settings(scene: Scene) -> tuple[int, int, int, int, int]:
@@ -231,7 +230,6 @@ def lighting_inputs(inputs: RasterInputs, scene: Scene, occ) -> LightingInputs:
         inputs.lights,
         inputs.ambient,
         bool(scene.render.shadows),
-        float(SHADOW_OFFSET * _extent(geom)),
         occ.bounds,
         occ.links,
         occ.triangles,
@@ -243,13 +241,6 @@ def lighting_inputs(inputs: RasterInputs, scene: Scene, occ) -> LightingInputs:
 def view_axes(camera) -> np.ndarray:
     """(6,) the camera position (world, metres), then its unit view axis (forward)."""
     return np.concatenate([np.asarray(camera.position, float), -camera.basis()[2]])
-
-
-def _extent(geom: MergedGeometry) -> float:
-    """The scene's size, metres: the longest side of its bounding box (computed once per geometry)."""
-    return per_geometry(
-        geom, "extent", lambda: float(np.ptp(geom.positions, axis=0).max()) if len(geom.positions) else 1.0
-    )
 
 
 def shade_stage(inputs: RasterInputs, fragments: Fragments, scene: Scene) -> ShadedSamples:

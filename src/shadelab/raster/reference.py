@@ -110,8 +110,9 @@ def reference_fragments(scene: Scene) -> Fragments:
     return Fragments(face_id=face_id, bary=bary, depth=depth)
 
 
-def _reference_light(brdf, lights, ambient, p, n, v) -> np.ndarray:
-    """L = ka La + sum_j f_r E_j cos(theta_j) at point p, unit normal n, unit view direction v (world)."""
+def _reference_light(brdf, lights, ambient, p, n, v, g) -> np.ndarray:
+    """L = ka La + sum_j f_r E_j cos(theta_j) at point p, unit normal n, unit view direction v (world),
+    over the lights on the viewer's side of the geometric normal g."""
     from ..brdf.frame import orthonormal_basis, to_local
     from ..brdf.kernels import brdf_ambient
     from ..scene.lights import light_incidence
@@ -122,11 +123,11 @@ def _reference_light(brdf, lights, ambient, p, n, v) -> np.ndarray:
     if wo[2] < 1e-4 and not brdf.is_delta:  # view below an interpolated normal: onto the horizon
         wo = np.array([*(wo[:2] * np.sqrt((1 - 1e-8) / np.dot(wo[:2], wo[:2]))), 1e-4])
     blob = brdf.blob if brdf.blob.size else np.zeros(1)
-    total = np.array(brdf_ambient(brdf.record, blob, wo[2])) * ambient
+    total = np.array(brdf_ambient(brdf.record, blob, abs(wo[2]))) * ambient
     for rec in lights:
         wx, wy, wz, er, eg, eb, _ = light_incidence(rec, *p)
         cos_i = float(np.dot(n, (wx, wy, wz)))
-        if cos_i > 0:
+        if cos_i > 0 and np.dot(g, (wx, wy, wz)) > 0:
             wi = np.array(to_local(*frame, (wx, wy, wz)))
             total += brdf.eval(wi, wo) * np.array([er, eg, eb]) * cos_i
     return total
@@ -168,15 +169,19 @@ def reference_shade(scene: Scene, fragments: Fragments) -> np.ndarray:
         sign = 1.0 if front or brdf.name == "dielectric" else -1.0
         if mode == "flat":
             c = corners.mean(axis=0)
-            colour = _reference_light(brdf, lights, ambient, c, sign * ng, view(c))
+            colour = _reference_light(brdf, lights, ambient, c, sign * ng, view(c), sign * ng)
         elif mode == "gouraud":
             colour = sum(
                 w[k]
-                * _reference_light(brdf, lights, ambient, corners[k], sign * normals[k], view(corners[k]))
+                * _reference_light(
+                    brdf, lights, ambient, corners[k], sign * normals[k], view(corners[k]), sign * normals[k]
+                )
                 for k in range(3)
             )
         else:
             n = w @ normals
-            colour = _reference_light(brdf, lights, ambient, p, sign * n / np.linalg.norm(n), view(p))
+            colour = _reference_light(
+                brdf, lights, ambient, p, sign * n / np.linalg.norm(n), view(p), sign * ng
+            )
         out[i, j] = colour + geom.emission[m]
     return out

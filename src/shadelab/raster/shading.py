@@ -1,6 +1,7 @@
 """Shading: the local illumination model, evaluated where the shading mode says.
 
-One lighting function (:func:`local_illumination`) serves all three modes,
+One lighting function (:func:`shadelab.scene.illumination.local_illumination`, the tracers' too)
+serves all three modes,
 
     L = ka La + sum_j f_r(wi_j, wo) E_j cos(theta_j) (+ Le from the front of emissive faces),
 
@@ -12,7 +13,8 @@ where it is evaluated:
   shared by faces of different materials gets each material's colour -- with the vertex normal, for the
   points of visible faces; the samples blend their face's three point colours with the
   perspective-correct barycentrics;
-* PHONG: normal and position interpolated, the normal renormalised, lighting at every sample.
+* PHONG: normal and position interpolated, the normal renormalised, lighting at every sample
+  (untextured samples in runs, :func:`light_run`: the same sum, one step per loop).
 
 A texture modulates every sample in every mode (see :func:`_light_point`).
 
@@ -35,6 +37,7 @@ from ..brdf.frame import orthonormal_basis, to_local
 from ..brdf.jit import JIT, PARALLEL_JIT, UNCOUNTED_JIT
 from ..brdf.kernels import brdf_ambient, brdf_eval
 from ..brdf.specialize import record_tuple
+from ..scene.illumination import light_cosine, local_illumination, offset_origin
 from ..scene.lights import light_incidence
 from ..scene.texturing import is_textured, mapped_normal, sample_texture, textured_record
 from .shadows import STACK_SIZE, occluded
@@ -80,8 +83,9 @@ class LightingInputs(NamedTuple):
 
     blob : (B,) float64 measured-BRDF tables of the records; lights : (N, LIGHT_RECORD_SIZE) float64
     (see :mod:`shadelab.scene.lights`); ambient : (3,) float64 La, W/(sr m^2);
-    shadows : trace shadow rays toward the lights; offset : metres a shadow ray starts off the surface;
-    bvh_bounds, bvh_links, bvh_triangles : the occluder of the shadow rays (see :mod:`.shadows`);
+    shadows : trace shadow rays toward the lights (from
+    :func:`~shadelab.scene.illumination.offset_origin`); bvh_bounds, bvh_links, bvh_triangles : the
+    occluder of the shadow rays (see :mod:`.shadows`);
     camera : (6,) float64 the eye (world, metres) and the unit view axis; orthographic : parallel view.
 
     The hot loops take blob, lights and ambient out of the bundle once per thread (see
@@ -92,7 +96,6 @@ class LightingInputs(NamedTuple):
     lights: np.ndarray
     ambient: np.ndarray
     shadows: bool
-    offset: float
     bvh_bounds: np.ndarray
     bvh_links: np.ndarray
     bvh_triangles: np.ndarray
@@ -124,39 +127,34 @@ def onto_horizon(w):
     return (w[0] * k, w[1] * k, MIN_VIEW_COS)
 
 
+@nb.njit(inline="always", **JIT)
+def shadow_blocked(env, stack, o, d, t_max):
+    """The rasterizer's shadow query for :func:`~shadelab.scene.illumination.local_illumination`: with
+    ``env.shadows`` (env : :class:`LightingInputs`), True when a triangle of the occluder lies on
+    o + t d for 0 < t < t_max (world, metres); stack : (STACK_SIZE,) int64."""
+    if not env.shadows:
+        return False
+    bvh = env.bvh_bounds, env.bvh_links, env.bvh_triangles
+    return occluded(*bvh, stack, o[0], o[1], o[2], d[0], d[1], d[2], t_max)
+
+
 @nb.njit(inline="always", **JIT)  # inlined into the shading loops (measurably faster)
-def local_illumination(rec, blob, lights, ambient, env, p, n, g, v, stack):
-    """Reflected radiance (r, g, b), W/(sr m^2), at point p (world, metres) toward the viewer.
+def reflected_radiance(rec, blob, lights, ambient, env, p, n, g, v, stack):
+    """Reflected radiance (r, g, b), W/(sr m^2), at point p (world, metres) toward the viewer: the
+    local model (:func:`shadelab.scene.illumination.local_illumination`) in the shading frame of n,
+    with the view moved onto its horizon where it is below it (:func:`onto_horizon`, smooth glass
+    excepted).
 
     n : unit shading normal; g : unit geometric normal (both on the viewer's side); v : unit direction
     toward the viewer (3-tuples, world space). rec, blob : the BRDF record and tables; lights, ambient :
     the thread's (see :func:`thread_arrays`); env : the :class:`LightingInputs`, read for the shadow
-    rays (with ``env.shadows`` a ray toward each light, started ``env.offset`` metres off the surface,
-    must reach it unblocked); stack : (STACK_SIZE,) int64 work space of those rays.
+    rays (:func:`shadow_blocked`); stack : (STACK_SIZE,) int64 work space of those rays.
     """
     t, b = orthonormal_basis(n[0], n[1], n[2])
     wo = to_local(t, b, n, v)
     if wo[2] < MIN_VIEW_COS and rec[R.MODEL] != R.DIELECTRIC:
         wo = onto_horizon(wo)
-    ka_r, ka_g, ka_b = brdf_ambient(rec, blob, wo[2])
-    r, gr, bl = ka_r * ambient[0], ka_g * ambient[1], ka_b * ambient[2]
-    for j in range(lights.shape[0]):
-        wx, wy, wz, er, eg, eb, dist = light_incidence(lights[j], p[0], p[1], p[2])
-        cos_i = n[0] * wx + n[1] * wy + n[2] * wz
-        if cos_i <= 0.0 or er + eg + eb <= 0.0:
-            continue
-        if env.shadows:
-            offset = env.offset
-            side = offset if g[0] * wx + g[1] * wy + g[2] * wz >= 0.0 else -offset
-            ox, oy, oz = p[0] + side * g[0], p[1] + side * g[1], p[2] + side * g[2]
-            bvh = env.bvh_bounds, env.bvh_links, env.bvh_triangles
-            if occluded(*bvh, stack, ox, oy, oz, wx, wy, wz, dist - offset):
-                continue
-        fr, fg, fb = brdf_eval(rec, blob, to_local(t, b, n, (wx, wy, wz)), wo)
-        r += fr * er * cos_i
-        gr += fg * eg * cos_i
-        bl += fb * eb * cos_i
-    return r, gr, bl
+    return local_illumination(rec, blob, lights, ambient, p, g, (t, b, n), wo, shadow_blocked, env, stack)
 
 
 # A run: up to RUN_SAMPLES consecutive samples of a row on faces of one material, which PHONG shading
@@ -235,10 +233,11 @@ def gather_run(i, cols, fids, count, bary, surf_arrays, camera, run):
 
 @nb.njit(**UNCOUNTED_JIT)
 def light_run(rec, blob, lights, ambient, env, back, run, count, stack):
-    """:func:`local_illumination` at the ``count`` samples of a run (rows RUN_P, RUN_N, RUN_G filled by
+    """:func:`reflected_radiance` at the ``count`` samples of a run (rows RUN_P, RUN_N, RUN_G filled by
     :func:`gather_run`): writes RUN_SIGN (the side seen: 1 the front, else ``back``: 0 a one-sided
     material, black, -1 two-sided, +1 smooth glass), RUN_N (the unit shading normal on that side) and
-    RUN_L (radiance r, g, b, W/(sr m^2)). The same arithmetic, sample for sample, one step per loop.
+    RUN_L (radiance r, g, b, W/(sr m^2)). The same arithmetic, sample for sample, one step per loop
+    (the same :func:`~shadelab.scene.illumination.light_cosine` and shadow rays).
 
     rec, blob : the material's BRDF record and tables; lights, ambient : the thread's (see
     :func:`thread_arrays`); env : :class:`LightingInputs`; stack : (STACK_SIZE,) int64 for the shadow
@@ -267,30 +266,27 @@ def light_run(rec, blob, lights, ambient, env, back, run, count, stack):
         run_set(run, RUN_WO, k, wo)
     params = record_tuple(rec)  # the record's values in registers: no store in the loops may alias them
     for k in range(count):
-        ka = brdf_ambient(params, blob, run[(RUN_WO + 2) * RUN_SAMPLES + k])
+        ka = brdf_ambient(params, blob, abs(run[(RUN_WO + 2) * RUN_SAMPLES + k]))
         run_set(run, RUN_L, k, (ka[0] * ambient[0], ka[1] * ambient[1], ka[2] * ambient[2]))
     for j in range(lights.shape[0]):
         light = lights[j]
         for k in range(count):
             n, p = run_get(run, RUN_N, k), run_get(run, RUN_P, k)
             wx, wy, wz, er, eg, eb, dist = light_incidence(light, p[0], p[1], p[2])
-            cos_i = n[0] * wx + n[1] * wy + n[2] * wz
-            if cos_i <= 0.0 or er + eg + eb <= 0.0:
+            wi = to_local(run_get(run, RUN_T, k), run_get(run, RUN_B, k), n, (wx, wy, wz))
+            cos_i = light_cosine(wi[2], run_get(run, RUN_G, k), (wx, wy, wz))
+            if er + eg + eb <= 0.0:
                 cos_i = 0.0
             run_set(run, RUN_W, k, (wx, wy, wz))
-            run_set(run, RUN_WI, k, to_local(run_get(run, RUN_T, k), run_get(run, RUN_B, k), n, (wx, wy, wz)))
+            run_set(run, RUN_WI, k, wi)
             run_set(run, RUN_E, k, (er, eg, eb))
             run[RUN_COS * RUN_SAMPLES + k], run[RUN_DIST * RUN_SAMPLES + k] = cos_i, dist
         if env.shadows:
-            offset = env.offset
-            bvh = env.bvh_bounds, env.bvh_links, env.bvh_triangles
             for k in range(count):
                 if run[RUN_COS * RUN_SAMPLES + k] <= 0.0:
                     continue
                 w, g, p = run_get(run, RUN_W, k), run_get(run, RUN_G, k), run_get(run, RUN_P, k)
-                side = offset if g[0] * w[0] + g[1] * w[1] + g[2] * w[2] >= 0.0 else -offset
-                o = (p[0] + side * g[0], p[1] + side * g[1], p[2] + side * g[2])
-                if occluded(*bvh, stack, *o, *w, run[RUN_DIST * RUN_SAMPLES + k] - offset):
+                if shadow_blocked(env, stack, offset_origin(p, g, w), w, run[RUN_DIST * RUN_SAMPLES + k]):
                     run[RUN_COS * RUN_SAMPLES + k] = 0.0
         for k in range(count):
             cos_i = run[RUN_COS * RUN_SAMPLES + k]
@@ -366,14 +362,14 @@ def _light_point(rec, rec0, textured, blob, lights, ambient, env, p, n, g, out, 
     of every sample. L0 (from rec0: the record with a zero base colour) is only evaluated when
     ``textured``, else stored as 0. p, n, g : point, shading and geometric normal (world, unit normals);
     blob, lights, ambient : the thread's (see :func:`thread_arrays`); env : the rest of
-    :class:`LightingInputs`; stack : the shadow rays' (see :func:`local_illumination`).
+    :class:`LightingInputs`; stack : the shadow rays' (see :func:`reflected_radiance`).
     """
     v = view_direction(p[0], p[1], p[2], env.camera, env.orthographic)
-    r, gr, b = local_illumination(rec, blob, lights, ambient, env, p, n, g, v, stack)
+    r, gr, b = reflected_radiance(rec, blob, lights, ambient, env, p, n, g, v, stack)
     out[row, 0], out[row, 1], out[row, 2] = r, gr, b
     r, gr, b = (0.0, 0.0, 0.0)
     if textured:
-        r, gr, b = local_illumination(rec0, blob, lights, ambient, env, p, n, g, v, stack)
+        r, gr, b = reflected_radiance(rec0, blob, lights, ambient, env, p, n, g, v, stack)
     out[row, 3], out[row, 4], out[row, 5] = r, gr, b
     return 1
 
@@ -688,7 +684,7 @@ def shade_row(i, mode, face_id, bary, surf, env, background, lighting, frame, wo
             )
             nx, ny, nz = sign * fx, sign * fy, sign * fz
             p, n, g = (px, py, pz), (nx, ny, nz), (gx, gy, gz)
-            r, g, b = local_illumination(tex_rec, blob, lights, ambient, env, p, n, g, (vx, vy, vz), stack)
+            r, g, b = reflected_radiance(tex_rec, blob, lights, ambient, env, p, n, g, (vx, vy, vz), stack)
         if front or two_sided[m]:
             r += emission[m, 0]
             g += emission[m, 1]

@@ -143,7 +143,7 @@ def path_radiance(ks, stack, scratch, key, o, d, hit, max_depth, rr_depth, strat
         weight, pdf, is_delta, o, d = next_segment(ks, rec, p, ng, frame, wo_local, us[3], us[4])
         if rec[R.IS_DELTA] == 0.0:
             if ks.lights.shape[0] > 0:
-                dr, dg, db = point_lights(ks, stack, rec, p, ng, frame, wo_local)
+                dr, dg, db = point_lights(ks, stack, rec, p, ng, frame, wo_local, (0.0, 0.0, 0.0))
                 lr += tr * dr
                 lg += tg * dg
                 lb += tb * db
@@ -215,17 +215,16 @@ def whitted_radiance(ks, stack, scratch, key, o, d, hit, max_depth, aux):
             break
         us = vertex_samples(key, depth)
         if rec[R.IS_DELTA] == 0.0:
-            dr, dg, db = point_lights(ks, stack, rec, p, ng, frame, wo_local)
+            dr, dg, db = point_lights(ks, stack, rec, p, ng, frame, wo_local, ks.ambient)
             if has_emitters:
                 light_u = (us[0], us[1], us[2])
                 c, pdf_light, pdf_brdf = area_light_sample(ks, stack, f, rec, p, ng, frame, wo_local, light_u)
                 dr += c[0]
                 dg += c[1]
                 db += c[2]
-            ka = brdf_ambient(rec, ks.blob, abs(wo_local[2]))
-            lr += tr * (dr + ka[0] * ks.ambient[0])
-            lg += tg * (dg + ka[1] * ks.ambient[1])
-            lb += tb * (db + ka[2] * ks.ambient[2])
+            lr += tr * dr
+            lg += tg * dg
+            lb += tb * db
             break
         weight, pdf, is_delta, o, d = next_segment(ks, rec, p, ng, frame, wo_local, us[3], us[4])
         if not pdf > 0.0:

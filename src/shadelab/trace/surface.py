@@ -6,7 +6,8 @@ the :class:`~shadelab.trace.prepare.KernelScene` named tuple of arrays; directio
 
 Self-intersection: a ray leaving a surface starts at the hit point moved along the *geometric*
 normal, to the side the ray leaves by, by ``OFFSET_EPS x (1 + max |p_i|)`` (the scale of the
-floating-point error of p, as in pbrt and Mitsuba). Shadow rays are offset at both ends.
+floating-point error of p, as in pbrt and Mitsuba; :func:`shadelab.scene.illumination.offset_origin`,
+the rasterizer's too). Shadow rays are offset at both ends.
 """
 
 from __future__ import annotations
@@ -21,11 +22,10 @@ from numba.extending import overload
 from ..brdf.frame import normalize, orthonormal_basis, to_local
 from ..brdf.jit import JIT
 from ..brdf.kernels import brdf_eval, brdf_pdf
-from ..scene.lights import light_incidence
+from ..scene.illumination import local_illumination, offset_origin
 from ..scene.texturing import is_textured, textured_record
 from .bvh import BIG, any_hit, any_hit_from, closest_hit, closest_hit_from
 
-OFFSET_EPS = 1e-7
 # light samples seen at a smaller cosine from the emitter are dropped (their share of the light is as
 # small): a point in the emitter's own plane has a cosine of rounding noise, and the shadow ray's
 # offsets, whose side that noise picks, could put its ends on both sides of the plane
@@ -82,15 +82,6 @@ def camera_ray(cam, width, height, x, y, jx, jy):
         )
     )
     return (px, py, pz), d
-
-
-@nb.njit(**JIT, inline="always")
-def offset_origin(p, n, w):
-    """p moved off its surface along geometric normal n, to the side direction w points to."""
-    scale = OFFSET_EPS * (1.0 + max(abs(p[0]), max(abs(p[1]), abs(p[2]))))
-    if n[0] * w[0] + n[1] * w[1] + n[2] * w[2] < 0.0:
-        scale = -scale
-    return (p[0] + scale * n[0], p[1] + scale * n[1], p[2] + scale * n[2])
 
 
 @nb.njit(**JIT, inline="always")
@@ -233,32 +224,20 @@ def material_record(ks, m, f, u, v, scratch):
 
 
 @nb.njit(**JIT, inline="always")
-def point_lights(ks, stack, rec, p, ng, frame, wo_local):
-    """Radiance reflected toward wo from the point, spot and directional lights, with shadow rays.
+def blocked(ks, stack, o, d, t_max):
+    """The tracer's shadow query for :func:`~shadelab.scene.illumination.local_illumination`: True when
+    something lies on o + t d for 0 < t < t_max (inf: a directional light)."""
+    return not unoccluded(ks, stack, o, d, min(t_max, BIG))
 
-    frame : (t, b, n) the shading frame (see :func:`shading_frame`); wo_local : wo in that frame.
+
+@nb.njit(**JIT, inline="always")
+def point_lights(ks, stack, rec, p, ng, frame, wo_local, ambient):
+    """ka La plus the radiance reflected toward wo from the point, spot and directional lights, with
+    shadow rays: :func:`shadelab.scene.illumination.local_illumination` (ambient : La (3,), zeros
+    for none). ng : the geometric normal on the viewer's side; frame : (t, b, n) the shading frame (see
+    :func:`shading_frame`); wo_local : wo in that frame.
     """
-    t, b, ns = frame
-    r = 0.0
-    g = 0.0
-    bl = 0.0
-    for j in range(ks.lights.shape[0]):
-        wx, wy, wz, er, eg, eb, dist = light_incidence(ks.lights[j], p[0], p[1], p[2])
-        if er == 0.0 and eg == 0.0 and eb == 0.0:
-            continue
-        wi = (wx, wy, wz)
-        wi_local = to_local(t, b, ns, wi)
-        f = brdf_eval(rec, ks.blob, wi_local, wo_local)
-        cos_i = abs(wi_local[2])
-        if f[0] == 0.0 and f[1] == 0.0 and f[2] == 0.0:
-            continue
-        o = offset_origin(p, ng, wi)
-        if not unoccluded(ks, stack, o, wi, min(dist, BIG)):
-            continue
-        r += f[0] * er * cos_i
-        g += f[1] * eg * cos_i
-        bl += f[2] * eb * cos_i
-    return r, g, bl
+    return local_illumination(rec, ks.blob, ks.lights, ambient, p, ng, frame, wo_local, blocked, ks, stack)
 
 
 @nb.njit(**JIT, inline="always")
