@@ -230,9 +230,10 @@ def lighting_inputs(inputs: RasterInputs, scene: Scene, occ) -> LightingInputs:
         inputs.lights,
         inputs.ambient,
         bool(scene.render.shadows),
-        occ.bounds,
+        occ.nodes,
         occ.links,
-        occ.triangles,
+        occ.groups,
+        occ.stack_size,
         view_axes(scene.camera),
         scene.camera.projection == "orthographic",
     )

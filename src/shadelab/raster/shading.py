@@ -40,7 +40,7 @@ from ..brdf.specialize import record_tuple
 from ..scene.illumination import light_cosine, local_illumination, offset_origin
 from ..scene.lights import light_incidence
 from ..scene.texturing import is_textured, mapped_normal, sample_texture, textured_record
-from .shadows import STACK_SIZE, occluded
+from .shadows import occluded
 
 FLAT = 0
 GOURAUD = 1
@@ -84,8 +84,8 @@ class LightingInputs(NamedTuple):
     blob : (B,) float64 measured-BRDF tables of the records; lights : (N, LIGHT_RECORD_SIZE) float64
     (see :mod:`shadelab.scene.lights`); ambient : (3,) float64 La, W/(sr m^2);
     shadows : trace shadow rays toward the lights (from
-    :func:`~shadelab.scene.illumination.offset_origin`); bvh_bounds, bvh_links, bvh_triangles : the
-    occluder of the shadow rays (see :mod:`.shadows`);
+    :func:`~shadelab.scene.illumination.offset_origin`); shadow_nodes, shadow_links, shadow_groups,
+    shadow_stack : the occluder of the shadow rays (:class:`.shadows.Occluder`);
     camera : (6,) float64 the eye (world, metres) and the unit view axis; orthographic : parallel view.
 
     The hot loops take blob, lights and ambient out of the bundle once per thread (see
@@ -96,9 +96,10 @@ class LightingInputs(NamedTuple):
     lights: np.ndarray
     ambient: np.ndarray
     shadows: bool
-    bvh_bounds: np.ndarray
-    bvh_links: np.ndarray
-    bvh_triangles: np.ndarray
+    shadow_nodes: np.ndarray
+    shadow_links: np.ndarray
+    shadow_groups: np.ndarray
+    shadow_stack: int
     camera: np.ndarray
     orthographic: bool
 
@@ -131,11 +132,11 @@ def onto_horizon(w):
 def shadow_blocked(env, stack, o, d, t_max):
     """The rasterizer's shadow query for :func:`~shadelab.scene.illumination.local_illumination`: with
     ``env.shadows`` (env : :class:`LightingInputs`), True when a triangle of the occluder lies on
-    o + t d for 0 < t < t_max (world, metres); stack : (STACK_SIZE,) int64."""
+    o + t d for 0 < t < t_max (world, metres); stack : (env.shadow_stack,) float64."""
     if not env.shadows:
         return False
-    bvh = env.bvh_bounds, env.bvh_links, env.bvh_triangles
-    return occluded(*bvh, stack, o[0], o[1], o[2], d[0], d[1], d[2], t_max)
+    nodes, links, groups = env.shadow_nodes, env.shadow_links, env.shadow_groups
+    return occluded(nodes, links, groups, stack, o[0], o[1], o[2], d[0], d[1], d[2], t_max)
 
 
 @nb.njit(inline="always", **JIT)  # inlined into the shading loops (measurably faster)
@@ -148,7 +149,7 @@ def reflected_radiance(rec, blob, lights, ambient, env, p, n, g, v, stack):
     n : unit shading normal; g : unit geometric normal (both on the viewer's side); v : unit direction
     toward the viewer (3-tuples, world space). rec, blob : the BRDF record and tables; lights, ambient :
     the thread's (see :func:`thread_arrays`); env : the :class:`LightingInputs`, read for the shadow
-    rays (:func:`shadow_blocked`); stack : (STACK_SIZE,) int64 work space of those rays.
+    rays (:func:`shadow_blocked`); stack : (env.shadow_stack,) float64 work space of those rays.
     """
     t, b = orthonormal_basis(n[0], n[1], n[2])
     wo = to_local(t, b, n, v)
@@ -240,8 +241,8 @@ def light_run(rec, blob, lights, ambient, env, back, run, count, stack):
     (the same :func:`~shadelab.scene.illumination.light_cosine` and shadow rays).
 
     rec, blob : the material's BRDF record and tables; lights, ambient : the thread's (see
-    :func:`thread_arrays`); env : :class:`LightingInputs`; stack : (STACK_SIZE,) int64 for the shadow
-    rays. LLVM vectorises the loops of the frames, the ambient term and the light directions; the
+    :func:`thread_arrays`); env : :class:`LightingInputs`; stack : (env.shadow_stack,) float64 for the
+    shadow rays. LLVM vectorises the loops of the frames, the ambient term and the light directions; the
     BRDF loop calls the generic brdf_eval, except in the variants compiled for one model (FIXED_MODEL,
     see :func:`shade_kernel`), where it is one straight piece of code that LLVM vectorises too.
     """
@@ -412,7 +413,7 @@ def shade_faces(mode, visible, surf, env, corner_point, face_side, face_light, p
     for c in nb.prange(ROW_GROUPS):
         blob, lights, ambient = thread_arrays(env)
         local_records, local_records0 = surf.records.copy(), surf.records0.copy()
-        stack = np.empty(STACK_SIZE, dtype=np.int64)
+        stack = np.empty(env.shadow_stack)
         count = 0
         for f in range(c * n_faces // ROW_GROUPS, (c + 1) * n_faces // ROW_GROUPS):
             if visible[f] == 0:
@@ -461,7 +462,7 @@ def shade_points(point_needed, point_vertex, point_material, surf, env, front_li
     for c in nb.prange(ROW_GROUPS):
         blob, lights, ambient = thread_arrays(env)
         local_records, local_records0 = surf.records.copy(), surf.records0.copy()
-        stack = np.empty(STACK_SIZE, dtype=np.int64)
+        stack = np.empty(env.shadow_stack)
         count = 0
         for s in range(c * n_points // ROW_GROUPS, (c + 1) * n_points // ROW_GROUPS):
             if point_needed[s] == 0:
@@ -562,14 +563,14 @@ def thread_work(env, records, width):
     """One thread's arrays for :func:`shade_row`: (blob, lights, ambient) (:func:`thread_arrays`), its
     copy of the records (M, RECORD_SIZE), the record of the run and that of a textured sample
     (RECORD_SIZE,) each, a run's scratch (RUN_ROWS * RUN_SAMPLES,), its columns and faces (RUN_SAMPLES,)
-    int64 and a shadow ray's stack (STACK_SIZE,) int64. Views into thread-local arrays keep the threads
-    off each other's reference counts."""
+    int64 and a shadow ray's stack (env.shadow_stack,) float64. Views into thread-local arrays keep the
+    threads off each other's reference counts."""
     blob, lights, ambient = thread_arrays(env)
     local_records = records.copy()
     rec, tex_rec = local_records[0].copy(), local_records[0].copy()
     run = np.empty(RUN_ROWS * RUN_SAMPLES)
     cols, fids = np.empty(RUN_SAMPLES, dtype=np.int64), np.empty(RUN_SAMPLES, dtype=np.int64)
-    return blob, lights, ambient, local_records, rec, tex_rec, run, cols, fids, np.empty(STACK_SIZE, np.int64)
+    return blob, lights, ambient, local_records, rec, tex_rec, run, cols, fids, np.empty(env.shadow_stack)
 
 
 @nb.njit(**UNCOUNTED_JIT)
