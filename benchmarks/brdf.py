@@ -12,7 +12,7 @@ LLVM variant works in, with a preallocated output. Then the time a fresh Python 
 to import ``shadelab.brdf`` and evaluate a BRDF once (the Numba cache being warm), and, when Mitsuba 3 is
 importable, Mitsuba's ``bsdf.eval`` on the same pairs (LLVM variant, else scalar_rgb) side by side.
 
-Goal (from the issue): Mitsuba 3's LLVM backend does about 358 million GGX-conductor and 1.5 billion
+Goal: Mitsuba 3's LLVM backend does about 358 million GGX-conductor and 1.5 billion
 diffuse evaluations per second on the 2-core reference machine; a second process evaluates within 2 s.
 
 Usage: python benchmarks/brdf.py [--pairs N] [--runs R] [--no-mitsuba]
@@ -198,7 +198,7 @@ def main(argv: list[str] | None = None) -> None:
         print(line)
     if theirs is None and not args.no_mitsuba:
         print("mitsuba: not importable (pip install mitsuba), comparison skipped")
-    print("goal (issue): Mitsuba 3 LLVM ~358 M/s GGX conductor, ~1500 M/s diffuse on the 2-core machine")
+    print("goal: Mitsuba 3 LLVM ~358 M/s GGX conductor, ~1500 M/s diffuse on the 2-core machine")
     seconds = bench_second_process(3)
     verdict = "ok" if seconds < 2.0 else "SLOWER than the 2 s goal"
     print(f"second process: import shadelab.brdf + from_spec('lambert').eval in {seconds:.2f} s ({verdict})")

@@ -15,7 +15,6 @@ reach the noise of Mitsuba LLVM's independent render (equal-noise time); then th
 1.3M-triangle icosphere (subdivisions 8) over the plain box, with Mitsuba's own ratio for the same
 icosphere in its box when it is installed.
 Mitsuba runs with a box pixel filter so that both estimate the same image.
-Peer figures (Mitsuba 3.9 LLVM): ~1.06 s, scalar ~3.1 s, RMSE 0.025 against its own 8192-spp image.
 """
 
 from __future__ import annotations
@@ -376,7 +375,7 @@ def main(argv=None) -> int:
         print("mitsuba: not installed (pip install mitsuba)")
 
     # equal noise: the fewest stratified samples per pixel (of a few counts) whose RMSE is at most the
-    # independent render's at args.spp (Mitsuba LLVM's, the issue's peer figure, when it ran)
+    # independent render's at args.spp (Mitsuba LLVM's, the peer figure, when it ran)
     name, goal, goal_seconds = target
     for spp in (8, 12, 16, 20, 24, 32, 48, 64, 96, 128):
         if spp > args.spp:

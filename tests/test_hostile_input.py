@@ -43,7 +43,7 @@ CASES: list = []
 
 
 def case(item: int):
-    """Register a corpus case of the issue's item ``item`` (1-7)."""
+    """Register a corpus case of category ``item`` (1-7: the numbered sections of this file)."""
 
     def register(fn):
         CASES.append(pytest.param(fn, id=f"{item}-{fn.__name__}"))

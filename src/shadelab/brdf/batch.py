@@ -126,8 +126,9 @@ def fixed_ids(rec: np.ndarray) -> dict[str, int]:
 
 
 FIXED_MIN_PAIRS = 1 << 16
-"""Batches from this many pairs on run the kernel compiled for their model: compiling one takes 3-5 s
-(once per combination of ids; it is cached on disk), the generic kernel evaluates 65536 pairs in ~2 ms."""
+"""Batches from this many pairs on run the kernel compiled for their model (once per combination of
+ids, then loaded from the disk cache); smaller ones run the generic kernel, which takes less time for
+them than a first compilation would."""
 
 
 def rows_kernel(kernel, rec: np.ndarray, precision: type = np.float64, pairs: int = FIXED_MIN_PAIRS):

@@ -20,16 +20,16 @@ PARALLEL_JIT = {**JIT, "parallel": True}
 UNCOUNTED_JIT = {**JIT, "_nrt": False}
 """For a kernel that allocates nothing and is called in a hot loop: Numba's runtime off, so that the
 arrays it takes and passes on are not reference-counted (two atomic updates per array and call, which
-LLVM cannot remove once the callees are inlined: 2/3 of a generic BRDF evaluation's time, 14% of the
-path tracer's). Its callees are compiled the same way where it compiles them first; it may not create
+LLVM cannot remove once the callees are inlined, and which would cost more than a generic BRDF
+evaluation itself). Its callees are compiled the same way where it compiles them first; it may not create
 arrays (Numba says so when it is compiled)."""
 
 
 def prefer_512_bit_vectors() -> bool:
     """Let LLVM's loop vectoriser use 512-bit registers on a CPU with AVX-512 (16 float32 lanes).
 
-    LLVM's tuning for these CPUs prefers 256-bit vectors; the float32 BRDF loops run 1.15x faster
-    per thread with 512 (measured; the scalar rasterizer and tracer kernels are unchanged). Numba reads
+    LLVM's tuning for these CPUs prefers 256-bit vectors; the float32 BRDF loops run faster per thread
+    with 512 (the scalar rasterizer and tracer kernels compile the same either way). Numba reads
     the feature string when it creates its code generator, so this acts only before the first
     compilation of the process, and not at all when NUMBA_CPU_FEATURES is set (then that is used).
     Returns whether it took effect. The features are part of the key of Numba's cache."""

@@ -31,7 +31,7 @@ MAX_SQUARING_EXPONENT); -1 (read the exponent) here."""
 @nb.njit(**JIT)
 def cosine_power(c, e):
     """c^e for c in (0, 1]. A whole exponent up to MAX_SQUARING_EXPONENT (the usual Phong exponents) is
-    done by repeated squaring, about 3x faster than pow, with a relative error below e 2^-52 (2e-13 at
+    done by repeated squaring, cheaper than pow, with a relative error below e 2^-52 (2e-13 at
     e = 1000); any other exponent by pow.
 
     The squaring takes SQUARING_STEPS steps whatever the exponent and has no branch (a step past the

@@ -18,13 +18,13 @@ _COS_TERMS = tuple((-1.0) ** k / math.factorial(2 * k) for k in range(9))
 
 
 # compiled without fast-math flags, which stay on its instructions when it is inlined: every caller then
-# rounds the same way (reassociated or fused, a 1-ulp change of the azimuth moved the pdf of a sharp
-# lobe by 2e-10 between the batch and the scalar kernels)
+# rounds the same way (reassociated or fused differently per caller, a 1-ulp change of the azimuth
+# would move the pdf of a sharp lobe between the batch and the scalar kernels)
 @nb.njit(**{**JIT, "fastmath": False})
 def unit_circle(u):
     """(cos 2 pi u, sin 2 pi u) for u in [0, 1): the azimuth of every warp here.
 
-    Branch-free arithmetic instead of libm's sincos, which was 7% of the path tracer's time: the
+    Branch-free arithmetic, cheaper than a call to libm's sincos, on every sample of the tracers: the
     quarter turn of u is found exactly (4 u - floor(4 u)), the angle folded into [0, pi/4], and the
     Taylor series of sin and cos evaluated there in Estrin's scheme (short dependency chains); within
     3e-16 of the exact values (tested).

@@ -46,7 +46,7 @@ _modules: dict[tuple, types.ModuleType] = {}
 def record_tuple(typingctx, rec):
     """A contiguous 1-d record array (RECORD_SIZE values) as a tuple, one load per value. The model code
     reads its parameters from the tuple: no array (and no reference count) reaches the loop body.
-    Numba's own to_fixed_tuple takes ~4 us for 128 values; this is a few ns."""
+    Numba's own to_fixed_tuple builds the tuple through a loop at every call; this is RECORD_SIZE loads."""
     if not (isinstance(rec, nbtypes.Array) and rec.ndim == 1 and rec.layout == "C"):
         return None
     result = nbtypes.UniTuple(rec.dtype, RECORD_SIZE)
@@ -164,8 +164,8 @@ def _compiled(kernel: CPUDispatcher, precision, constants: dict[str, int], inlin
         options["cache"] = True
     compiled = _variants[key] = nb.njit(**options)(clone)
     # With constants, the kernels that branch on ids are inlined into their callers (the rest LLVM
-    # inlines: inlining everything in Numba copies each callee's IR per call and took 15-30 s per
-    # kernel). Callees of a parallel kernel keep their call (Numba's parfor analysis fails on inlined
+    # inlines: inlining everything in Numba copies each callee's IR per call, which multiplies the
+    # compile time). Callees of a parallel kernel keep their call (Numba's parfor analysis fails on inlined
     # float32 tuple constants).
     inline_branching = bool(constants) and not kernel.targetoptions.get("parallel")
     for name in names:  # after registering this variant: kernels may call each other in a cycle
@@ -181,8 +181,8 @@ def _compiled(kernel: CPUDispatcher, precision, constants: dict[str, int], inlin
 def _reads_constants(kernel: CPUDispatcher, precision, constants: dict[str, int], seen: set) -> bool:
     """Whether ``kernel`` needs a variant of its own: in float32 always; in float64 when it or a kernel
     it calls reads one of ``constants`` or branches on ids (which the constants fold only where it is
-    inlined). The others are called as they are, not compiled again (that was half of a variant's
-    compilation: 22 -> 11 s for the rasterizer's shading kernel)."""
+    inlined). The others are called as they are, not compiled again, which keeps a variant's compile
+    time to the kernels the constants change."""
     if precision is not np.float64:
         return True
     func = kernel.py_func

@@ -30,8 +30,8 @@ def directional_albedo_rgb(rec, blob, mu, strata):
 
     Every lobe here is mirror-symmetric about both tangent axes (an anisotropic distribution depends on
     m_x^2 and m_y^2), so the average over a quarter turn is the average over the whole: 4 azimuths at
-    the midpoints of [0, pi/2]. (Four angles spread over the whole turn, as before, fell on the four
-    mirror images of 45 degrees: the table held E at 45 degrees only.)
+    the midpoints of [0, pi/2]. (Four angles spread evenly over the whole turn from 45 degrees would be
+    the four mirror images of 45 degrees: E at one azimuth only.)
     """
     sin_o = np.sqrt(max(0.0, 1.0 - mu * mu))
     total = np.zeros(3)

@@ -16,8 +16,8 @@ import numpy as np
 from ..brdf.jit import PARALLEL_JIT
 from .buffers import frame_buffer, growable_buffer
 
-# samples per tile side: fewer (triangle, tile) pairs than 32 (raster stage 7.2 -> 5.9 ms on the 20k
-# sphere, 38 -> 36 ms on the 1.3M one, 2 threads), and a tile's buffers (0.5 MB) still fit the L2 cache
+# samples per tile side: fewer (triangle, tile) pairs than 32, and a tile's buffers (0.5 MB) still fit
+# the L2 cache
 TILE = 128
 CHUNKS = 64
 
@@ -73,7 +73,7 @@ def bin_stage(alive, bounds, width: int, height: int) -> TileBins:
     tiles_x, tiles_y = -(-width // TILE), -(-height // TILE)
     n_tiles = tiles_x * tiles_y
     # CHUNKS chunks of triangle ids share the work among threads; on one thread a single chunk does (the
-    # prefix sums over 64 x n_tiles counts took half of the stage's 1.2 ms on the 20k sphere)
+    # prefix sums over CHUNKS x n_tiles counts would cost as much as the binning itself)
     chunks = CHUNKS if nb.get_num_threads() > 1 else 1
     counts = frame_buffer("bin_counts", (chunks, n_tiles), np.int64)
     counts[:] = 0

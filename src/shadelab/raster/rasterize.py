@@ -62,7 +62,7 @@ def span_start(e, step, bias, n_max):
     return min(n, n_max + 1)
 
 
-@nb.njit(inline="always", **JIT)  # inlined into the tile loop: about 30% faster on tiny triangles
+@nb.njit(inline="always", **JIT)  # inlined into the tile loop: no call per triangle
 def _raster_triangle(
     t,
     n_faces,
@@ -168,10 +168,10 @@ def _raster_tiles(
         for k in range(group, n_tiles, TILE_GROUPS):
             tj0, ti0 = (k % tiles_x) * TILE, (k // tiles_x) * TILE
             tj1, ti1 = min(tj0 + TILE, width) - 1, min(ti0 + TILE, height) - 1
-            # bary is left as it is where no triangle lands: clearing it took 60 % of the clear's time
+            # bary is left as it is where no triangle lands (face_id -1 there: nothing reads it)
             for i in range(ti0, ti1 + 1):
                 # slices, not a loop over signed j: that one compiles to scatter stores (the negative
-                # index wrap-around), which took a quarter of the rasterization
+                # index wrap-around)
                 depth[i, tj0 : tj1 + 1] = np.inf
                 face_id[i, tj0 : tj1 + 1] = -1
             for s in range(start[k], start[k + 1]):

@@ -124,7 +124,7 @@ def onto_horizon(w):
     return (w[0] * k, w[1] * k, MIN_VIEW_COS)
 
 
-@nb.njit(inline="always", **JIT)  # inlined into the shading loops (measurably faster)
+@nb.njit(inline="always", **JIT)  # inlined into the shading loops: no call per sample
 def local_illumination(rec, blob, lights, ambient, env, p, n, g, v, stack):
     """Reflected radiance (r, g, b), W/(sr m^2), at point p (world, metres) toward the viewer.
 
@@ -487,9 +487,8 @@ def shade_points(point_needed, point_vertex, point_material, surf, env, front_li
 
 FIXED_MIN_SAMPLES = 1 << 20
 """Frames with at least this many samples (1024 x 1024 at one sample per pixel) shade with a kernel
-compiled for their model: it saves ~2.5 ms a frame there (measured on the 20k-triangle sphere, 2 cores)
-and costs 11-20 s to compile once per model (then it is loaded from the disk cache in ~0.1 s); see
-:func:`shade_kernel`."""
+compiled for their model (:func:`shade_kernel`): it is compiled once per model and then loaded from the
+disk cache, which pays off only on frames this large."""
 
 
 def shade_kernel(mode: int, records: np.ndarray, samples: int):
@@ -582,7 +581,7 @@ def shade_row(i, mode, face_id, bary, surf, env, background, lighting, frame, wo
     lighting and frame bundled in tuples); work : the thread's arrays (:func:`thread_work`).
 
     Compiled without Numba's runtime: nothing it reads out of the bundles or passes on is
-    reference-counted (slicing a record per sample used to cost two atomic updates). PHONG collects
+    reference-counted (a record sliced per sample would cost two atomic updates). PHONG collects
     consecutive untextured samples of one material into a run (columns ``cols``, record ``rec``) and
     lights them together (gather_run, light_run, store_run) when the material changes, the run is full
     or the row ends; the other modes and textured samples are lit one by one (``tex_rec``: the record

@@ -10,14 +10,12 @@ The build is top-down: at each node the triangle centroids are dropped into ``N_
 each axis, and the split between bins with the lowest surface-area-heuristic cost is taken (or a
 leaf, when that is cheaper). Where the triangles of a node differ in size by a large factor (box areas
 2^SIZE_SPLIT_MIN_LOG2 apart or more), their size is binned as a fourth axis: centroids cannot part the
-walls of a room from a fine mesh inside it (the walls' centroids lie all around the mesh's), so
-without it the walls' triangles ended in leaves deep inside the mesh's subtrees, every box above them
-stretched to the whole room, and a ray had to descend into the mesh to reach a wall (the Cornell box
-with a 1.3M-triangle icosphere: 4.6 row visits per random ray inside the box, 2.5 with size splits).
-Below that factor the size axis is left out: on the plain Cornell box (areas 2^4.5 apart) its SAH-cheaper
-tree rendered 5% slower. A leaf's intersection cost is counted in SIMD groups of LANES triangles
-(one group test costs about one triangle test), so leaves fill their groups: the Cornell box plus a
-1.3M-triangle icosphere has 94% of its lanes filled, against 42% with the cost counted per triangle.
+walls of a room from a fine mesh inside it (the walls' centroids lie all around the mesh's): without
+it the walls' triangles end in leaves deep inside the mesh's subtrees, every box above them stretches
+to the whole room, and a ray descends into the mesh to reach a wall. Below that factor the size axis
+is left out: among triangles of like sizes its SAH-cheaper trees traverse slower. A leaf's
+intersection cost is counted in SIMD groups of LANES triangles (one group test costs about one
+triangle test), so leaves fill their groups.
 
 Traversal reads a second layout of the same tree, made for it (:func:`pack_nodes`): a 4-wide tree.
 Each binary interior node whose children are not already grouped into a row becomes one 128-byte

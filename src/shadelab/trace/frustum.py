@@ -6,8 +6,7 @@ camera): the pixel's frustum, bounded by four side planes. This is the rasterize
 the view frustum, done per pixel. A traversal of the BVH with those planes (:func:`frustum_groups`)
 finds the SIMD triangle groups with a triangle not wholly outside one of them; when there are at
 most CANDIDATE_GROUPS, each sample of the pixel tests just those groups (:func:`camera_hit`) instead
-of traversing the BVH from its root. On the Cornell box a camera ray's traversal took half the time
-of a max_depth 1 render (0.22 s against 0.11 s with the first hit given, 256 x 256 at 64 spp).
+of traversing the BVH from its root.
 
 A render finds every pixel's groups once, before its first pass (:func:`candidate_table`: 4 bytes
 per group and pixel); a pixel with more groups (a fine mesh behind it) is traced through the BVH. The

@@ -92,7 +92,7 @@ def path_radiance(ks, stack, scratch, key, o, d, hit, max_depth, rr_depth, strat
 
     Returns (L rgb, albedo rgb, normal xyz) for the camera ray o + t d (d unit, world space), whose
     nearest hit (lane, t, u, v) the caller traced (``hit``, see :func:`shadelab.trace.frustum.camera_hit`);
-    albedo and normal are zeros unless ``aux`` (the albedo's brdf_ambient costs about 1 % of a render).
+    albedo and normal are zeros unless ``aux`` (only then is brdf_ambient evaluated for the albedo).
     """
     lr, lg, lb = 0.0, 0.0, 0.0
     tr, tg, tb = 1.0, 1.0, 1.0

@@ -20,8 +20,9 @@ triangle can never lie strictly between such ends, and the shadow rays skip them
 "On a plane" allows PLANE_EPS x (1 + the largest coordinate), a hundredth of the offsets. Point,
 spot and directional lights' shadow rays test every triangle: their light may lie outside the hull.
 
-On the Cornell box this leaves 24 of 36 triangles (the floor stays, since the large box reaches
-below it), and the path-traced render took 1.02 s against 1.09 s, with the same image bit for bit.
+Dropping a face that cannot occlude changes no shadow ray's answer, so the image is the same bit for
+bit (on the Cornell box 24 of 36 triangles remain: the floor stays, since the large box reaches below
+it).
 """
 
 from __future__ import annotations
@@ -185,13 +186,12 @@ def shadow_rows(bvh: BVH, positions: np.ndarray, faces: np.ndarray, occluders: n
     :func:`emitter_occluders`) of the BVH built over ``positions``, ``faces`` (F, 3).
 
     - With every face an occluder, the BVH itself.
-    - Up to OWN_TREE_MAX occluding faces get a BVH of their own: on the Cornell box 24
-      of 36 triangles, and the render took 1.02 s against 1.09 s.
+    - Up to OWN_TREE_MAX occluding faces get a BVH of their own.
     - More share the BVH's triangle groups and most of its rows (pruned rows): the rows with a face
       left out below them get a copy after the BVH's rows, with each box shrunk to its occluders (a
       child with none is never entered), linked to the copies of their pruned children and to the
-      BVH's own rows elsewhere. A second tree over a million triangles would double the memory the
-      traversals read: with one, the box with a 1.3M-triangle icosphere rendered 5 % slower.
+      BVH's own rows elsewhere: a second tree over a million triangles would double the memory the
+      traversals read.
     """
     occluders = np.asarray(occluders, dtype=bool)
     if occluders.all():
@@ -290,8 +290,7 @@ def convex_parts(positions, faces, face_normals, face_mesh, occluders, groups, l
 
     With both bounds at 4096 a scene has one part at most (two only when each mesh has exactly
     4096 faces and nothing else is there); the trees are kept per part all the same, so that the
-    bounds can change. The 1.31M-triangle icosphere in the Cornell box: Qhull over its 655K points
-    takes 0.7 s.
+    bounds can change. The hull is Qhull's, over the mesh's vertices.
     """
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     face_part = np.full(len(faces), -1, np.int32)

@@ -247,16 +247,14 @@ def render_pass(
     ks, cam, settings: PassSettings, sampler, cands, s_begin: int, s_end: int, sums: Accumulators, done
 ) -> None:
     """One pass of the integrator ``settings.integrator`` names. Two compiled passes, not one that
-    branches on the integrator, so that a render compiles only the integrator it uses (the first path
-    render of the Cornell box on a fresh cache: 76 -> 43 s)."""
+    branches on the integrator, so that a render compiles only the integrator it uses."""
     kernel = whitted_pass if settings.integrator == WHITTED else path_pass
     kernel(ks, cam, settings, sampler, cands, s_begin, s_end, sums, done)
 
 
 def _written_zeros(shape: tuple[int, ...]) -> np.ndarray:
     """A float64 array of zeros whose memory is already written. ``np.zeros`` leaves the pages to be
-    mapped at their first write; when that write came from the first pass's threads, the 256 x 256
-    Cornell box's first pass took 33 ms longer (four 1.5 MB sums; the Python fill takes 3.6 ms)."""
+    mapped at their first write; writing them here keeps that cost out of the first pass's threads."""
     return np.full(shape, 0.0)
 
 
@@ -269,11 +267,9 @@ def next_pass_size(samples: int, seconds: float, remaining: int) -> int:
     at the speed of the last pass (``samples`` per pixel in ``seconds``), at most MAX_PASS_SPP, and all
     ``remaining`` ones when a last pass would get less than half as many.
 
-    Each pass derives every pixel's sampler table anew and waits for its slowest thread, so fewer
-    passes are faster: the passes of the Cornell box at 64 spp took 1.146 s when they doubled from
-    one sample (1, 2, ..., 32, 1), 1.129 s as 1, 26, 37 and 1.121 s as one pass (minima of eight;
-    stratified sampler). The first pass is one sample; the next ones follow from its speed (that
-    render now runs 1, 24, 39 or 1, 23, 27, 13)."""
+    Each pass derives every pixel's sampler table anew and waits for its slowest thread, so the passes
+    are as few as the progress bar's granularity allows: the first pass is one sample, the next ones
+    follow from the speed of the last."""
     size = int(min(max(1.0, samples * PASS_SECONDS / max(seconds, 1e-6)), MAX_PASS_SPP))
     if remaining - size < size // 2:
         size = remaining
@@ -303,8 +299,8 @@ def render_trace(
         internal switch for testing that all three converge to the same image).
     prepared : ``prepare_scene(scene)`` when the caller already has it (skips the BVH build).
     aux : also return the per-pixel variance and the first-hit albedo and normal (TraceResult's
-        ``variance``, ``albedo``, ``normal``; None otherwise). Keeping them costs about 1.5 % of the
-        Cornell box render (the albedo's BRDF evaluation and three more sums per sample).
+        ``variance``, ``albedo``, ``normal``; None otherwise): one more BRDF evaluation and three
+        more sums per sample.
     window : (x0, y0, x1, y1), pixels: trace only columns x0 .. x1 - 1 and rows y0 .. y1 - 1
         (default the whole image); the result's arrays are the window's, (y1 - y0, x1 - x0, 3).
     samples : (s_begin, s_end): take only samples s_begin .. s_end - 1 of each pixel's ``spp``

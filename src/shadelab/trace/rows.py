@@ -1,8 +1,8 @@
 """Rows handed to threads one at a time, from a shared counter.
 
 Numba's parallel loops split their range into one contiguous block per thread, even with
-``numba.set_parallel_chunksize`` (measured with the OpenMP and workqueue layers: a loop whose first
-half holds all the work took 0.44 s against 0.23 s for the same work spread evenly). A thread on a
+``numba.set_parallel_chunksize`` (with the OpenMP and the workqueue layers alike), so a loop whose
+work is uneven waits for the thread with the most of it. A thread on a
 core that another process slows down then holds up the whole pass. In a render pass each thread
 instead takes the next row from a counter with an atomic add (:func:`fetch_add`) until none is
 left, so a slowed thread just renders fewer rows. Which thread renders a row never changes the image.

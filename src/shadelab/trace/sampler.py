@@ -15,18 +15,14 @@ first coordinate, one point per interval of length 1/N. Each group of each pixel
   N and any prefix of the samples (a render stopped early).
 
 Only the first STRATIFIED_VERTICES vertices are stratified; deeper ones take :func:`rng.uniform`, as
-``sampler = "independent"`` does everywhere. On the Cornell box (256 x 256, 64 spp) the RMSE against
-an 8192-spp reference is 0.0100 with two stratified vertices (0.0100 with all of them, in a first
-version with Owen scrambling), against 0.0240 independent (Mitsuba 3's ``ldsampler``, the same
-construction: 0.0101 - 0.0104).
+``sampler = "independent"`` does everywhere: past the second vertex, stratifying more dimensions
+does not lower the error measurably (the noise of both samplers is in docs/performance.md).
 
 The points are a table made once per render (:func:`net_points`), the per-pixel hashes and the keys of
 every round of the permutations once per pixel and pass (:func:`pixel_table`). A sample permutes its
 index for all groups at once, in 8-lane vectors of uint32 (:func:`shuffle_indices`), then takes a load
-and an xor per group. On the Cornell box the stratified render took 1.30 - 1.36 s when each group was
-permuted on its own, with scalar 64-bit keys derived per sample, against 1.19 - 1.22 s independent;
-now it takes 1.25 s against 1.20 s. At sample counts that are not powers of two the indices are also
-walked (:func:`shuffled_index`), and the sampler costs more: 20 spp, 0.44 s against 0.37 s.
+and an xor per group. At sample counts that are not powers of two the permuted indices are walked
+until they land below the count (:func:`shuffled_index`), which costs more per sample.
 """
 
 from __future__ import annotations
@@ -178,8 +174,8 @@ def permute_bits(x, table, group, mask, half):
     :func:`shuffle_indices`.
 
     Their low bits are close to linear in the input's, so few rounds leave two groups' permutations
-    related: the correlation of two groups' coordinates over 64 samples was 1.62x (2 rounds), 1.15x (3)
-    and 1.02x (5) that of independent permutations (tests/test_sampler.py)."""
+    related; with PERMUTATION_ROUNDS rounds the correlation of two groups' coordinates is within 10 %
+    of that of independent permutations (tests/test_sampler.py)."""
     for r in range(PERMUTATION_ROUNDS):
         x = ((x ^ table[XOR_ROW + r, group]) * table[MULTIPLIER_ROW + r, group]) & mask
         x ^= x >> half
@@ -206,9 +202,8 @@ def _permute_all_groups(typingctx, table, index, mask, half):
     32 bits of each product are all the 64-bit reference keeps, since mask < 2^32).
 
     LLVM does not vectorise the same loop written in Python (it cannot tell the rows read from the
-    row written). With 512-bit vectors (one <16 x i32> sequence) the Cornell box took 1.37 - 1.54 s
-    against 1.25 s with two 256-bit ones, though it has half the instructions: 512-bit integer
-    multiplies most likely lower the core's clock for the rest of the render."""
+    row written). The vectors are 256-bit, not 512-bit: 512-bit integer multiplies lower the core's
+    clock for the rest of the render."""
 
     def codegen(context, builder, sig, args):
         ary = context.make_array(sig.args[0])(context, builder, args[0])
