@@ -232,3 +232,23 @@ def test_compare_labels_no_shading_column_on_tracer_rows(tmp_path, monkeypatch, 
     rows, kw = grids[-1]
     assert kw["col_labels"] == ["shaded per hit point"] and len(rows[0]) == 1
     assert "applies to the rasterizer only" in capsys.readouterr().err
+
+
+def test_python_dash_m_shadelab_is_the_shadelab_command():
+    result = subprocess.run(
+        [sys.executable, "-m", "shadelab", "render", "--help"], capture_output=True, text=True
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith("usage: shadelab render")
+
+
+def test_the_subcommand_modules_do_not_import_the_cli_back():
+    # cli builds its parser from the subcommand modules; none of them may import cli (an import cycle)
+    import ast
+
+    package = Path(__file__).resolve().parents[1] / "src" / "shadelab"
+    for path in [package / "commands.py", package / "warmup.py", *package.glob("*/command.py")]:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                names = {node.module or ""} | {a.name for a in node.names}
+                assert not ({"cli", "shadelab.cli"} & names), f"{path.name} imports the cli"

@@ -20,8 +20,8 @@ from . import interrupts, validate
 from .errors import ShadelabError
 from .interrupts import Interrupted
 
-SHADINGS = ("flat", "gouraud", "phong")
-INTEGRATORS = ("raster", "whitted", "path")
+SHADINGS = validate.RENDER_CHOICES["shading"]
+INTEGRATORS = validate.RENDER_CHOICES["integrator"]
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
@@ -316,9 +316,3 @@ def run_compare(args) -> int:
     cells = sum(c is not None for r in rows for c in r)
     print(f"compared {cells} images of {args.scene} in {time.perf_counter() - start:.2f} s -> {args.output}")
     return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    from .cli import main
-
-    sys.exit(main())
