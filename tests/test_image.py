@@ -41,6 +41,13 @@ def test_srgb_round_trip_and_continuity():
     assert np.all(np.diff(srgb_encode(x)) > 0)
 
 
+def test_srgb_encode_matches_the_colour_library():
+    colour = pytest.importorskip("colour")
+    x = np.linspace(0.0, 1.0, 1001)
+    np.testing.assert_allclose(srgb_encode(x), colour.cctf_encoding(x, function="sRGB"), atol=1e-12)
+    assert srgb_encode(0.5) == pytest.approx(0.735357, abs=1e-6)
+
+
 @pytest.mark.parametrize("op", [clamp, reinhard, aces])
 def test_tonemaps_monotonic_bounded_zero(op):
     x = np.concatenate([np.linspace(0, 2, 2001), np.geomspace(2, 1e6, 200)])

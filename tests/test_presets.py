@@ -109,15 +109,6 @@ def test_material_specs_build_brdfs():
             assert b.record[R.ETA] == pytest.approx(P.fresnel_spec(name)["eta"])
 
 
-def test_srgb_encode_exact_piecewise():
-    colour = pytest.importorskip("colour")
-    x = np.linspace(0.0, 1.0, 1001)
-    np.testing.assert_allclose(P.srgb_encode(x), colour.cctf_encoding(x, function="sRGB"), atol=1e-12)
-    assert P.srgb_encode(0.0) == 0.0 and P.srgb_encode(1.0) == pytest.approx(1.0, abs=1e-12)
-    assert P.srgb_encode(0.0031308) == pytest.approx(0.0031308 * 12.92, rel=1e-4)  # branches meet
-    assert P.srgb_encode(0.5) == pytest.approx(0.735357, abs=1e-6)
-
-
 def test_srgb_check_finds_the_one_disagreeing_row():
     rows = P.srgb_check()
     assert [r["name"] for r in rows] == list(TABLE_LINEAR)

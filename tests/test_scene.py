@@ -670,3 +670,15 @@ def test_a_camera_inside_the_scene_gets_clip_planes_of_its_own(tmp_path):
     assert cam.near < 0.01 and cam.far > np.linalg.norm(positions - cam.position, axis=1).max()
     (box / "near.toml").write_text(text.replace("[camera]", "[camera]\nnear = 0.25"))
     assert load_scene(box / "near.toml").camera.near == 0.25  # an explicit near is honoured
+
+
+def test_the_render_choice_names_are_one_list():
+    from shadelab import api, commands
+    from shadelab.image import TONEMAPS
+    from shadelab.lab import state
+    from shadelab.raster.shading import SHADING_MODES
+    from shadelab.validate import RENDER_CHOICES
+
+    assert tuple(SHADING_MODES) == RENDER_CHOICES["shading"] == commands.SHADINGS == state.SHADINGS
+    assert tuple(TONEMAPS) == RENDER_CHOICES["tonemap"]
+    assert api.INTEGRATORS == commands.INTEGRATORS == state.INTEGRATORS == RENDER_CHOICES["integrator"]

@@ -8,12 +8,12 @@ import numpy as np
 
 from . import validate
 from .errors import ShadelabError
-from .scene.loader import RENDER_CHOICES
 from .scene.types import Camera, RenderSettings, Scene
+from .validate import RENDER_CHOICES
 
 _RENDER_KEYS = {f.name for f in dataclasses.fields(RenderSettings)}
 _CAMERA_KEYS = {f.name for f in dataclasses.fields(Camera)}
-INTEGRATORS = ("raster", "whitted", "path")
+INTEGRATORS = RENDER_CHOICES["integrator"]
 SAMPLERS = RENDER_CHOICES["sampler"]  # shadelab.trace.sampler.SAMPLERS, without importing the tracer
 
 

@@ -33,6 +33,9 @@ RENDER_CHOICES = {
     "tonemap": ("clamp", "reinhard", "aces"),
     "sampler": ("stratified", "independent"),
 }
+"""The names each ``[render]`` choice takes: the one list that the scene loader, ``shadelab.render``, the
+command line and the lab check against (the tracer's samplers and the rasterizer's shading modes are
+tested to match)."""
 TRACE_BYTES_PER_PIXEL = 72  # radiance sums (float64 RGB), their mean and the float32 image
 TRACE_AUX_BYTES_PER_PIXEL = 3 * 24 + 36  # three more sums and three float32 buffers
 TRACE_CANDIDATE_BYTES_PER_PIXEL = 64  # frustum candidate table (renders of MIN_SAMPLES spp or more)

@@ -195,7 +195,7 @@ def plot_fresnel(curves: Sequence[tuple[str, FresnelCurves]], path: Path) -> Pat
 
 def to_srgb8(radiance: np.ndarray, exposure: float = 1.0) -> np.ndarray:
     """Linear radiance (H, W, 3) times ``exposure``, clipped to [0, 1] -> sRGB uint8 (H, W, 3)."""
-    from ..brdf.presets import srgb_encode
+    from ..image.srgb import srgb_encode
 
     x = np.nan_to_num(radiance * exposure, nan=0.0)
     return np.round(srgb_encode(x) * 255.0).astype(np.uint8)

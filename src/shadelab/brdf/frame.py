@@ -49,12 +49,6 @@ def to_world(t, b, n, v):
 
 
 @nb.njit(**JIT)
-def reflect_z(v):
-    """Mirror v about the local normal +z."""
-    return (-v[0], -v[1], v[2])
-
-
-@nb.njit(**JIT)
 def normalize(v):
     """Unit vector along v (v unchanged if it is zero)."""
     n2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
@@ -62,8 +56,3 @@ def normalize(v):
         return v
     inv = 1.0 / math.sqrt(n2)
     return (v[0] * inv, v[1] * inv, v[2] * inv)
-
-
-@nb.njit(**JIT)
-def dot(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]

@@ -128,19 +128,16 @@ def material_spec(name: str) -> dict:
     return {"brdf": "plastic", "albedo": [0.5, 0.5, 0.5], "alpha": 0.1, "eta": fresnel_spec(p.name)["eta"]}
 
 
-def srgb_encode(linear) -> np.ndarray:
-    """The exact sRGB transfer function (IEC 61966-2-1), elementwise: linear (...) -> encoded (...)."""
-    x = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
-
-
 def srgb_check() -> list[dict]:
     """Compare each preset's printed sRGB column with the exact sRGB encoding of its linear F0.
 
     Returns one dict per preset (aliases not repeated) with keys name, kind, f0_linear (3,),
     srgb_table (3,), srgb_encoded (3,), max_abs_diff (float) and agrees (bool: max_abs_diff <=
-    SRGB_TABLE_ROUNDING, the table's two-decimal rounding).
+    SRGB_TABLE_ROUNDING, the table's two-decimal rounding). The encoding is
+    :func:`shadelab.image.srgb.srgb_encode`.
     """
+    from ..image.srgb import srgb_encode
+
     rows = []
     for p in _TABLE:
         encoded = srgb_encode(p.f0_linear)

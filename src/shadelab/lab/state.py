@@ -19,9 +19,10 @@ import numpy as np
 
 from ..errors import ShadelabError
 from ..scene.types import Camera, Scene
+from ..validate import RENDER_CHOICES
 
-SHADINGS = ("flat", "gouraud", "phong")
-INTEGRATORS = ("raster", "whitted", "path")
+SHADINGS = RENDER_CHOICES["shading"]
+INTEGRATORS = RENDER_CHOICES["integrator"]
 TERMS = ("ambient", "diffuse", "specular")
 PITCH_LIMIT = math.radians(89.0)
 MATERIALS_KEPT = 8

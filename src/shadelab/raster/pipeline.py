@@ -61,13 +61,8 @@ def check_settings(scene: Scene) -> tuple[int, int, int, int, int]:
     width, height = scene.camera.resolution
     if int(width) != width or int(height) != height or width < 1 or height < 1:
         raise ShadelabError(f"[camera] resolution = {width}x{height}: expected two positive integers")
+    validate.render_settings(scene.render)
     spp = scene.render.spp
-    if int(spp) != spp or spp < 1:
-        raise ShadelabError(f"[render] spp = {spp!r}: expected a positive integer")
-    if scene.render.shading not in SHADING_MODES:
-        raise ShadelabError(
-            f"[render] shading = {scene.render.shading!r}: expected one of flat, gouraud, phong"
-        )
     width, height, spp = int(width), int(height), int(spp)
     if width * height * spp > MAX_GRID_SIDE**2:  # before sample_grid, whose divisor loop is O(sqrt(spp))
         validate.render_budget(scene)

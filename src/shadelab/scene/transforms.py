@@ -84,11 +84,6 @@ def transform_points(m: np.ndarray, points: np.ndarray) -> np.ndarray:
     return points @ m[:3, :3].T + m[:3, 3]
 
 
-def transform_directions(m: np.ndarray, directions: np.ndarray) -> np.ndarray:
-    """(N, 3) directions d -> (3x3 part of M) d, not renormalised."""
-    return directions @ m[:3, :3].T
-
-
 def transform_normals(m: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """(N, 3) unit normals -> unit normals (M^-1)^T n: they stay perpendicular to transformed surfaces."""
     n = normals @ np.linalg.inv(m[:3, :3])  # row-vector form of (M^-1)^T n
