@@ -433,6 +433,36 @@ def test_ambient_is_the_directional_albedo(spec):
     assert kernels.brdf_ambient(phong.record, phong._blob(), 0.4) == (0.1, 0.1, 0.1)
 
 
+def test_albedo_is_the_directional_albedo_also_where_ambient_is_ka():
+    """brdf_albedo is E(mu) for every model, Phong with its own ka included (where brdf_ambient is ka)."""
+    phong = from_spec({"brdf": "blinn-phong", "kd": 0.5, "ks": 0.3, "exponent": 20.0, "ka": 0.05})
+    for mu in (0.9, 0.4):
+        e, se = albedo_by_sampling(phong, mu, 100000, 7)
+        albedo = np.array(kernels.brdf_albedo(phong.record, phong._blob(), mu))
+        np.testing.assert_allclose(albedo, e, rtol=0.03, atol=5 * se.max() + 2e-3)
+        assert kernels.brdf_ambient(phong.record, phong._blob(), mu) == (0.05, 0.05, 0.05)
+    plastic = from_spec({"brdf": "plastic", "albedo": [0.7, 0.2, 0.1]})
+    assert kernels.brdf_albedo(plastic.record, plastic._blob(), 0.3) == kernels.brdf_ambient(
+        plastic.record, plastic._blob(), 0.3
+    )
+
+
+@pytest.mark.parametrize(
+    "name", ["lambert", "phong", "microfacet", "plastic", "metallic-roughness", "mirror", "dielectric"]
+)
+def test_only_models_flagged_transmits_sample_through_the_surface(name):
+    """A model's TRANSMITS flag says what its sampling does: directions below the surface for wo above it."""
+    brdf = from_spec({"brdf": name})
+    rng = np.random.default_rng(3)
+    wo = random_directions(rng, 4000)
+    wo[:, 2] = np.abs(wo[:, 2]) + 0.05
+    wi, weight, pdf = brdf.sample(wo / np.linalg.norm(wo, axis=1, keepdims=True), rng.random((4000, 2)))
+    through = (wi[:, 2] < 0.0) & (weight.max(axis=1) > 0.0)
+    model = int(brdf.record[R.MODEL])
+    assert through.any() == kernels.transmits(model) == bool(R.MODEL_FLAGS[model] & R.TRANSMITS)
+    assert len(R.MODEL_FLAGS) == len(R.MODEL_NAMES)
+
+
 def test_parallel_batch_equals_the_scalar_kernels(merl_grey_file):
     """eval_batch / pdf_batch / sample_batch (prange) give what the scalar kernels give pair by pair."""
     rng = np.random.default_rng(9)

@@ -183,3 +183,23 @@ def test_constants_are_cast_into_the_single_precision_range():
     assert specialize.cast_constant((0.0, (1.0, 2)), f32) == (f32(0.0), (f32(1.0), 2))
     assert specialize.cast_constant(3, f32) == 3 and type(specialize.cast_constant(3, f32)) is int
     assert type(specialize.cast_constant(0.5, np.float64)) is float
+
+
+def test_variant_refuses_constants_it_could_not_fix():
+    """A constant not declared, one no kernel reads, or one read as a module attribute (which a variant
+    cannot replace) is an error, not a silently generic kernel."""
+    import numba as nb
+
+    from shadelab.brdf import lambert
+
+    with pytest.raises(ValueError, match="FIXED_NOTHING: not declared"):
+        specialize.variant(batch.rows, np.float64, {"FIXED_NOTHING": 1})
+    with pytest.raises(ValueError, match="reads FIXED_MODEL by name"):
+        specialize.variant(lambert.lambert_eval, np.float64, {"FIXED_MODEL": 0})
+
+    @nb.njit
+    def reads_an_attribute(x):
+        return x + batch.FIXED_MODEL
+
+    with pytest.raises(ValueError, match="reads FIXED_MODEL other than as the module global"):
+        specialize.variant(reads_an_attribute, np.float64, {"FIXED_MODEL": 0})

@@ -23,14 +23,18 @@ from .specialize import record_tuple
 CHUNK = 16384  # pairs per parallel task: long enough for a vector loop, short enough to share the threads
 
 
-ANY = -1  # a FIXED_* constant that reads its id from the record
-FIXED_MODEL = ANY
-FIXED_DIST = ANY
-FIXED_SHADOW = ANY
-FIXED_FRESNEL = ANY
-FIXED_MULTISCATTER = ANY
-"""The ids :func:`fixed_eval` evaluates: ANY in the kernels compiled here; fixed in the variants that
-:func:`rows_kernel` compiles for one model (see :mod:`shadelab.brdf.specialize`)."""
+ANY = specialize.GENERIC  # the value of a FIXED_* constant as compiled from this source
+FIXED_MODEL = specialize.constant("FIXED_MODEL")
+FIXED_DIST = specialize.constant("FIXED_DIST")
+FIXED_SHADOW = specialize.constant("FIXED_SHADOW")
+FIXED_FRESNEL = specialize.constant("FIXED_FRESNEL")
+FIXED_MULTISCATTER = specialize.constant("FIXED_MULTISCATTER")
+"""The ids :func:`fixed_eval` evaluates. As compiled from this source they are ANY, and every kernel
+that tests ``FIXED_MODEL == ANY`` takes its generic branch (brdf_eval on the record: the reference
+path); :func:`rows_kernel` (and ``raster.shading.shade_kernel``) compile variants with them fixed to
+one model's ids (:func:`fixed_ids`, :func:`shadelab.brdf.specialize.variant`), where only the other
+branch is left. A kernel reads them under these names (``from ..brdf.batch import FIXED_MODEL``):
+the variant replaces the globals a function names, and refuses a kernel that reads one otherwise."""
 
 
 @nb.njit(inline="always", **JIT)

@@ -1,5 +1,5 @@
-"""The compiled BRDF interface every consumer calls: ``brdf_eval``, ``brdf_pdf``, ``brdf_sample`` and
-``brdf_ambient`` on a parameter record (see :mod:`shadelab.brdf.record`).
+"""The compiled BRDF interface every consumer calls: ``brdf_eval``, ``brdf_pdf``, ``brdf_sample``,
+``brdf_ambient``, ``brdf_albedo`` and ``transmits`` on a parameter record (see :mod:`shadelab.brdf.record`).
 
 Directions are 3-tuples in the local shading frame (normal +z), both pointing away from the surface:
 ``wi`` toward the light, ``wo`` toward the viewer. Each model's math lives in its own module; this one
@@ -15,15 +15,28 @@ import math
 import numba as nb
 
 from . import record as R
-from .fresnel import schlick
 from .jit import JIT, UNCOUNTED_JIT
 from .lambert import lambert_eval
 from .merl import merl_eval
-from .microfacet import MIN_COS, half_vector, reflect, reflected_pdf, sample_normal
-from .multiscatter import compensation_probability, energy_lookup
-from .phong import phong_eval
-from .rough import metallic_roughness_eval, microfacet_eval, plastic_eval
-from .sampling import cosine_hemisphere, cosine_power_around, cosine_power_pdf, luminance, unit_circle
+from .phong import (
+    blinn_phong_lobe_pdf,
+    blinn_phong_lobe_sample,
+    phong_eval,
+    phong_lobe_pdf,
+    phong_lobe_probability,
+    phong_lobe_sample,
+)
+from .rough import (
+    metallic_roughness_eval,
+    metallic_roughness_lobe_probability,
+    microfacet_eval,
+    microfacet_lobe_probability,
+    plastic_eval,
+    plastic_lobe_probability,
+    rough_lobe_pdf,
+    rough_lobe_sample,
+)
+from .sampling import cosine_hemisphere
 from .specular import glass_sample, mirror_sample
 
 INV_PI = 1.0 / math.pi
@@ -51,59 +64,38 @@ def brdf_eval(rec, blob, wi, wo):
 
 @nb.njit(**JIT)
 def _lobe_probability(rec, mu_o):
-    """Probability of sampling the specular (or, for microfacet, the single-scattering) lobe."""
+    """Probability of sampling the model's specular (microfacet: single-scattering) lobe rather than its
+    cosine-sampled one at view cosine mu_o: each model's own (its module's ``*_lobe_probability``)."""
     model = int(rec[R.MODEL])
     if model == R.PHONG or model == R.BLINN_PHONG:
-        return rec[R.SPEC_WEIGHT]
+        return phong_lobe_probability(rec)
     if model == R.MICROFACET:
-        if rec[R.MULTISCATTER] != 0.0:
-            return 1.0 - compensation_probability(rec, mu_o)
-        return 1.0
+        return microfacet_lobe_probability(rec, mu_o)
     if model == R.PLASTIC:
-        e = energy_lookup(rec, mu_o)
-        a = R.COLOR_A
-        d = luminance(rec[a], rec[a + 1], rec[a + 2]) * (1.0 - e)
-        return min(max(e / max(e + d, 1e-12), 0.05), 0.95) if d > 0.0 else 1.0
+        return plastic_lobe_probability(rec, mu_o)
     if model == R.METALLIC_ROUGHNESS:
-        f = R.FRESNEL_A
-        fl = luminance(schlick(rec[f], mu_o), schlick(rec[f + 1], mu_o), schlick(rec[f + 2], mu_o))
-        a = R.COLOR_A
-        d = (1.0 - rec[R.METALLIC]) * luminance(rec[a], rec[a + 1], rec[a + 2]) * (1.0 - fl)
-        return min(max(fl / max(fl + d, 1e-12), 0.05), 0.95) if d > 0.0 else 1.0
+        return metallic_roughness_lobe_probability(rec, mu_o)
     return 0.0
 
 
 @nb.njit(**JIT)
 def _specular_lobe_pdf(rec, wo, wi):
     model = int(rec[R.MODEL])
-    e = rec[R.EXPONENT]
     if model == R.PHONG:
-        return cosine_power_pdf(-wo[0] * wi[0] - wo[1] * wi[1] + wo[2] * wi[2], e)
+        return phong_lobe_pdf(rec, wo, wi)
     if model == R.BLINN_PHONG:
-        h = half_vector(wi, wo)
-        c = wo[0] * h[0] + wo[1] * h[1] + wo[2] * h[2]
-        if c <= 0.0:
-            return 0.0
-        return cosine_power_pdf(h[2], e) / (4.0 * max(c, MIN_COS))  # finite for subnormal wo.h
-    if model == R.METALLIC_ROUGHNESS:
-        return reflected_pdf(R.DIST_GGX, wo, wi, rec[R.ALPHA_U], rec[R.ALPHA_V])
-    return reflected_pdf(int(rec[R.DIST]), wo, wi, rec[R.ALPHA_U], rec[R.ALPHA_V])
+        return blinn_phong_lobe_pdf(rec, wo, wi)
+    return rough_lobe_pdf(rec, wo, wi)
 
 
 @nb.njit(**JIT)
 def _specular_lobe_sample(rec, wo, u1, u2):
     model = int(rec[R.MODEL])
     if model == R.PHONG:
-        return cosine_power_around((-wo[0], -wo[1], wo[2]), rec[R.EXPONENT], u1, u2)
+        return phong_lobe_sample(rec, wo, u1, u2)
     if model == R.BLINN_PHONG:
-        e = rec[R.EXPONENT]
-        cos_t = u1 ** (1.0 / (e + 1.0))
-        sin_t = math.sqrt(max(0.0, 1.0 - cos_t * cos_t))
-        c, s = unit_circle(u2)
-        return reflect(wo, (sin_t * c, sin_t * s, cos_t))
-    dist = R.DIST_GGX if model == R.METALLIC_ROUGHNESS else int(rec[R.DIST])
-    m = sample_normal(dist, wo, rec[R.ALPHA_U], rec[R.ALPHA_V], u1, u2)
-    return reflect(wo, m)
+        return blinn_phong_lobe_sample(rec, wo, u1, u2)
+    return rough_lobe_sample(rec, wo, u1, u2)
 
 
 @nb.njit(**UNCOUNTED_JIT)
@@ -158,11 +150,19 @@ def brdf_sample(rec, blob, wo, u1, u2):
 def brdf_ambient(rec, blob, mu_o):
     """Ambient reflectance for the local model's ka La term, RGB.
 
-    Phong / Blinn-Phong (and any record with HAS_KA): ka. Otherwise the directional albedo E(mu_o), so
-    that ambient La lights a surface as a uniform unoccluded surround of radiance La would.
+    Phong / Blinn-Phong (and any record with HAS_KA): ka. Otherwise the directional albedo E(mu_o)
+    (:func:`brdf_albedo`), so that ambient La lights a surface as a uniform unoccluded surround of
+    radiance La would.
     """
     if rec[R.HAS_KA] != 0.0:
         return rec[R.KA], rec[R.KA + 1], rec[R.KA + 2]
+    return brdf_albedo(rec, blob, mu_o)
+
+
+@nb.njit(inline="always", **JIT)
+def brdf_albedo(rec, blob, mu_o):
+    """Directional albedo E(mu_o) = int f_r cos(theta_i) dwi, RGB, for a view at cosine mu_o: the record's
+    ALBEDO_TABLE (see :mod:`shadelab.brdf.tables`), interpolated linearly."""
     x = min(max(mu_o, 0.0), 1.0) * R.N_ALBEDO - 0.5
     i = min(max(int(math.floor(x)), 0), R.N_ALBEDO - 2)
     t = min(max(x - i, 0.0), 1.0)
@@ -174,4 +174,12 @@ def brdf_ambient(rec, blob, mu_o):
     )
 
 
-__all__ = ["brdf_eval", "brdf_pdf", "brdf_sample", "brdf_ambient"]
+@nb.njit(inline="always", **JIT)
+def transmits(model):
+    """Whether model id ``model`` (a record's ``int(rec[MODEL])``) scatters light through the surface (its
+    MODEL_FLAGS has TRANSMITS): then wo.z < 0 means the viewer is inside, and a renderer keeps the
+    outward normal."""
+    return (R.MODEL_FLAGS[model] & R.TRANSMITS) != 0
+
+
+__all__ = ["brdf_eval", "brdf_pdf", "brdf_sample", "brdf_ambient", "brdf_albedo", "transmits"]

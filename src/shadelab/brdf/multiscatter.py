@@ -35,6 +35,15 @@ def energy_lookup(rec, mu):
     return (1.0 - t) * rec[R.E_TABLE + i] + t * rec[R.E_TABLE + i + 1]
 
 
+@nb.njit(inline="always", **JIT)  # compiled as part of each caller, as if written there
+def energy_weight(rec, mu_i, mu_o):
+    """(1 - E(mu_i)) (1 - E(mu_o)) / (1 - E_avg): the share of light the single-scattering lobe leaves,
+    reciprocal in mu_i and mu_o, whose cosine-weighted integral over both is 1 (1 - E_avg clamped to
+    1e-9). It weights the compensation lobe here and the base under a microfacet coat
+    (:mod:`shadelab.brdf.rough`)."""
+    return (1.0 - energy_lookup(rec, mu_i)) * (1.0 - energy_lookup(rec, mu_o)) / max(1.0 - rec[R.EAVG], 1e-9)
+
+
 @nb.njit(**JIT)
 def compensation_eval(rec, wi, wo):
     """f_ms(wi, wo), RGB (0 below the horizon)."""
@@ -43,7 +52,7 @@ def compensation_eval(rec, wi, wo):
     e_avg = rec[R.EAVG]
     if e_avg >= 1.0 - 1e-9:
         return 0.0, 0.0, 0.0
-    base = (1.0 - energy_lookup(rec, wi[2])) * (1.0 - energy_lookup(rec, wo[2])) * INV_PI / (1.0 - e_avg)
+    base = energy_weight(rec, wi[2], wo[2]) * INV_PI
     out0 = _fms(rec[R.FAVG], e_avg) * base
     out1 = _fms(rec[R.FAVG + 1], e_avg) * base
     out2 = _fms(rec[R.FAVG + 2], e_avg) * base

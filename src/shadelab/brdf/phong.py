@@ -7,6 +7,12 @@ Blinn-Phong replaces (r.v) by (n.h). Its normalised form is often quoted with (k
 (Real-Time Rendering), an approximation that reflects up to 7.5 % more than it receives (ke = 10,
 measured); shadelab uses the exact factor (ke + 2)(ke + 4) / (8 pi (2^(-ke/2) + ke)), which makes the
 albedo at normal incidence exactly ks and tends to (ke + 8) / (8 pi) for large ke.
+
+Sampling (for :func:`shadelab.brdf.kernels.brdf_sample`): the highlight lobe with probability
+SPEC_WEIGHT, else the cosine-weighted diffuse lobe. Phong's lobe is a cosine power about the mirror
+direction of wo; Blinn-Phong's samples the half vector with density (ke + 1) / (2 pi) (n.h)^ke and
+reflects wo about it. The sampling functions are inlined into the dispatch of
+:mod:`shadelab.brdf.kernels`, which compiles them as code written there.
 """
 
 from __future__ import annotations
@@ -16,16 +22,20 @@ import math
 import numba as nb
 
 from . import record as R
+from . import specialize
 from .jit import JIT
-from .microfacet import half_vector
+from .microfacet import MIN_COS as MIN_HALF_COS
+from .microfacet import half_vector, reflect
+from .sampling import cosine_power_around, cosine_power_pdf, unit_circle
 
 INV_PI = 1.0 / math.pi
 MIN_COS = 1e-9
 MAX_SQUARING_EXPONENT = 1024
 SQUARING_STEPS = 11  # bits of MAX_SQUARING_EXPONENT
-FIXED_WHOLE_EXPONENT = -1
-"""1 in the variants compiled for a record whose exponent cosine_power squares (a whole number up to
-MAX_SQUARING_EXPONENT); -1 (read the exponent) here."""
+FIXED_WHOLE_EXPONENT = specialize.constant("FIXED_WHOLE_EXPONENT")
+"""GENERIC (-1: test the exponent) as compiled from this source; 1 in the variants compiled for a record
+whose exponent cosine_power squares (a whole number up to MAX_SQUARING_EXPONENT), 0 for the others
+(see :func:`shadelab.brdf.batch.fixed_ids` and :mod:`shadelab.brdf.specialize`)."""
 
 
 @nb.njit(**JIT)
@@ -88,3 +98,43 @@ def phong_eval(rec, wi, wo):
         )
     s = h / max(wi[2], MIN_COS)
     return rec[a] + rec[b] * s, rec[a + 1] + rec[b + 1] * s, rec[a + 2] + rec[b + 2] * s
+
+
+@nb.njit(inline="always", **JIT)
+def phong_lobe_probability(rec):
+    """Probability that a sample takes the highlight lobe (the diffuse lobe otherwise)."""
+    return rec[R.SPEC_WEIGHT]
+
+
+@nb.njit(inline="always", **JIT)
+def phong_lobe_pdf(rec, wo, wi):
+    """Solid-angle density (1/sr) with which :func:`phong_lobe_sample` returns wi for wo (local frame)."""
+    return cosine_power_pdf(-wo[0] * wi[0] - wo[1] * wi[1] + wo[2] * wi[2], rec[R.EXPONENT])
+
+
+@nb.njit(inline="always", **JIT)
+def phong_lobe_sample(rec, wo, u1, u2):
+    """A direction wi (local frame, unit) from Phong's highlight lobe, a cosine power about the mirror
+    direction of wo, with uniform numbers u1, u2."""
+    return cosine_power_around((-wo[0], -wo[1], wo[2]), rec[R.EXPONENT], u1, u2)
+
+
+@nb.njit(inline="always", **JIT)
+def blinn_phong_lobe_pdf(rec, wo, wi):
+    """Solid-angle density (1/sr) with which :func:`blinn_phong_lobe_sample` returns wi for wo."""
+    h = half_vector(wi, wo)
+    c = wo[0] * h[0] + wo[1] * h[1] + wo[2] * h[2]
+    if c <= 0.0:
+        return 0.0
+    return cosine_power_pdf(h[2], rec[R.EXPONENT]) / (4.0 * max(c, MIN_HALF_COS))  # finite for subnormal wo.h
+
+
+@nb.njit(inline="always", **JIT)
+def blinn_phong_lobe_sample(rec, wo, u1, u2):
+    """A direction wi (local frame, unit) from Blinn-Phong's highlight lobe: wo reflected about a half
+    vector of density (ke + 1) / (2 pi) (n.h)^ke, with uniform numbers u1, u2."""
+    e = rec[R.EXPONENT]
+    cos_t = u1 ** (1.0 / (e + 1.0))
+    sin_t = math.sqrt(max(0.0, 1.0 - cos_t * cos_t))
+    c, s = unit_circle(u2)
+    return reflect(wo, (sin_t * c, sin_t * s, cos_t))

@@ -29,6 +29,25 @@ METALLIC_ROUGHNESS = 6
 MEASURED = 7
 DIELECTRIC = 8  # smooth glass: delta reflection + delta refraction (a BSDF; used by the tracers)
 
+# what a model's lobes do (pbrt's BxDF flags), one bit each
+REFLECTS = 1  # scatters light back to the side it came from
+TRANSMITS = 2  # scatters light through the surface: wo.z < 0 means the viewer is inside, and a
+# renderer keeps the outward normal (no two-sided flip, no clamp of wo to the horizon)
+
+MODEL_FLAGS = (
+    REFLECTS,  # LAMBERT
+    REFLECTS,  # PHONG
+    REFLECTS,  # BLINN_PHONG
+    REFLECTS,  # MIRROR
+    REFLECTS,  # MICROFACET
+    REFLECTS,  # PLASTIC
+    REFLECTS,  # METALLIC_ROUGHNESS
+    REFLECTS,  # MEASURED
+    REFLECTS | TRANSMITS,  # DIELECTRIC
+)
+"""The flags of each model, indexed by model id (compiled code asks
+:func:`shadelab.brdf.kernels.transmits`)."""
+
 MODEL_NAMES = {
     LAMBERT: "lambert",
     PHONG: "phong",

@@ -7,6 +7,10 @@
 - ``metallic-roughness``: the glTF / Filament parameterisation, Schlick F0 = mix(0.16 reflectance^2,
   base_color, metallic), diffuse (1 - metallic) base_color / pi weighted like plastic's base by the
   energy the dielectric coat (F0 = 0.16 reflectance^2) lets through.
+
+Sampling (for :func:`shadelab.brdf.kernels.brdf_sample`): the single-scattering lobe's visible normals,
+reflected, with the probability the ``*_lobe_probability`` function of the model gives for the view
+cosine, else the cosine-weighted hemisphere (the compensation lobe, the diffuse base).
 """
 
 from __future__ import annotations
@@ -18,8 +22,9 @@ import numba as nb
 from . import record as R
 from .fresnel import fresnel_term, schlick
 from .jit import JIT
-from .microfacet import single_scatter_scalar
-from .multiscatter import compensation_eval, energy_lookup
+from .microfacet import reflect, reflected_pdf, sample_normal, single_scatter_scalar
+from .multiscatter import compensation_eval, compensation_probability, energy_lookup, energy_weight
+from .sampling import luminance
 
 INV_PI = 1.0 / math.pi
 
@@ -71,13 +76,7 @@ def plastic_eval(rec, wi, wo):
     if wi[2] <= 0.0 or wo[2] <= 0.0:
         return 0.0, 0.0, 0.0
     r, g, b = specular_eval(rec, wi, wo)
-    e_avg = rec[R.EAVG]
-    w = (
-        (1.0 - energy_lookup(rec, wi[2]))
-        * (1.0 - energy_lookup(rec, wo[2]))
-        / max(1.0 - e_avg, 1e-9)
-        * INV_PI
-    )
+    w = energy_weight(rec, wi[2], wo[2]) * INV_PI
     a = R.COLOR_A
     return r + rec[a] * w, g + rec[a + 1] * w, b + rec[a + 2] * w
 
@@ -93,7 +92,7 @@ def metallic_roughness_eval(rec, wi, wo):
         R.DIST_GGX, R.SHADOW_SMITH_CORRELATED, wi, wo, rec[R.ALPHA_U], rec[R.ALPHA_V]
     )
     c = wi[0] * m[0] + wi[1] * m[1] + wi[2] * m[2]
-    w = (1.0 - energy_lookup(rec, wi[2])) * (1.0 - energy_lookup(rec, wo[2])) / max(1.0 - rec[R.EAVG], 1e-9)
+    w = energy_weight(rec, wi[2], wo[2])
     kd = (1.0 - rec[R.METALLIC]) * INV_PI * w
     a, f = R.COLOR_A, R.FRESNEL_A
     return (
@@ -101,3 +100,49 @@ def metallic_roughness_eval(rec, wi, wo):
         schlick(rec[f + 1], c) * s + kd * rec[a + 1],
         schlick(rec[f + 2], c) * s + kd * rec[a + 2],
     )
+
+
+@nb.njit(inline="always", **JIT)
+def microfacet_lobe_probability(rec, mu_o):
+    """Probability that a sample takes the single-scattering lobe (the compensation lobe otherwise)."""
+    if rec[R.MULTISCATTER] != 0.0:
+        return 1.0 - compensation_probability(rec, mu_o)
+    return 1.0
+
+
+@nb.njit(inline="always", **JIT)
+def plastic_lobe_probability(rec, mu_o):
+    """Probability that a sample takes the coat's lobe: its albedo E(mu_o) against the base's luminance
+    share, kept within [0.05, 0.95] (1 for a black base)."""
+    e = energy_lookup(rec, mu_o)
+    a = R.COLOR_A
+    d = luminance(rec[a], rec[a + 1], rec[a + 2]) * (1.0 - e)
+    return min(max(e / max(e + d, 1e-12), 0.05), 0.95) if d > 0.0 else 1.0
+
+
+@nb.njit(inline="always", **JIT)
+def metallic_roughness_lobe_probability(rec, mu_o):
+    """Probability that a sample takes the GGX lobe: its Schlick Fresnel's luminance at mu_o against the
+    diffuse part's, kept within [0.05, 0.95] (1 for a metal)."""
+    f = R.FRESNEL_A
+    fl = luminance(schlick(rec[f], mu_o), schlick(rec[f + 1], mu_o), schlick(rec[f + 2], mu_o))
+    a = R.COLOR_A
+    d = (1.0 - rec[R.METALLIC]) * luminance(rec[a], rec[a + 1], rec[a + 2]) * (1.0 - fl)
+    return min(max(fl / max(fl + d, 1e-12), 0.05), 0.95) if d > 0.0 else 1.0
+
+
+@nb.njit(inline="always", **JIT)
+def rough_lobe_pdf(rec, wo, wi):
+    """Solid-angle density (1/sr) with which :func:`rough_lobe_sample` returns wi for wo (local frame):
+    the record's distribution, GGX for metallic-roughness."""
+    if int(rec[R.MODEL]) == R.METALLIC_ROUGHNESS:
+        return reflected_pdf(R.DIST_GGX, wo, wi, rec[R.ALPHA_U], rec[R.ALPHA_V])
+    return reflected_pdf(int(rec[R.DIST]), wo, wi, rec[R.ALPHA_U], rec[R.ALPHA_V])
+
+
+@nb.njit(inline="always", **JIT)
+def rough_lobe_sample(rec, wo, u1, u2):
+    """wo reflected about a microfacet normal sampled from the distribution's visible normals."""
+    dist = R.DIST_GGX if int(rec[R.MODEL]) == R.METALLIC_ROUGHNESS else int(rec[R.DIST])
+    m = sample_normal(dist, wo, rec[R.ALPHA_U], rec[R.ALPHA_V], u1, u2)
+    return reflect(wo, m)

@@ -12,7 +12,12 @@ every ``shadelab`` kernel it calls, with
   clamp such as ``max(x, 1e-300)`` still keeps a division finite;
 - ``constants``: module globals of the given names fixed to the given integers (the model, the
   distribution, ...), which Numba and LLVM fold, so that the evaluation of one model in a loop has no
-  branch left on the record and LLVM vectorises it;
+  branch left on the record and LLVM vectorises it. Such a global is declared with :func:`constant`
+  (``FIXED_MODEL = specialize.constant("FIXED_MODEL")``): its value in the kernels compiled from the
+  source is GENERIC, which makes them read the id from the record (the reference path). The variant
+  replaces the globals a function's bytecode names, so a kernel reads a constant under its declared
+  name (``from .batch import FIXED_MODEL``), never as a module attribute or under another name;
+  :func:`variant` raises where that is broken, or where no kernel reads a constant it is given;
 - ``math.sqrt`` as LLVM's square-root intrinsic in float32 (as Numba already does in float64);
 - with constants, the kernels marked :func:`branches_on_ids` inlined into their callers, where the
   ids are constants, so that one branch is left of each and LLVM inlines the rest: the loop body is one
@@ -40,6 +45,18 @@ from .record import RECORD_SIZE
 _variants: dict[tuple, CPUDispatcher] = {}
 _branching: set[CPUDispatcher] = set()
 _modules: dict[tuple, types.ModuleType] = {}
+_constants: set[str] = set()
+
+GENERIC = -1
+"""The value of every :func:`constant` in the kernels compiled from the source: read the id at run time."""
+
+
+def constant(name: str) -> int:
+    """Declare the module global ``name`` (assign the result to it) as one that :func:`variant` may fix;
+    returns GENERIC. Kernels branch on it (``if FIXED_MODEL == GENERIC: <generic code> else: <code for
+    the fixed id>``); Numba folds the branch in each compiled version."""
+    _constants.add(name)
+    return GENERIC
 
 
 @intrinsic
@@ -135,8 +152,48 @@ def variant(
 ) -> CPUDispatcher:
     """``kernel`` compiled again from its bytecode in ``precision`` (np.float64 or np.float32), with the
     module globals named in ``constants`` fixed, its callees likewise (see the module docstring). The
-    same arguments give the same dispatcher."""
-    return _compiled(kernel, precision, dict(sorted((constants or {}).items())), inline=False)
+    same arguments give the same dispatcher. Raises ValueError for a name not declared with
+    :func:`constant`, one that no kernel reachable from ``kernel`` reads, or one that a kernel reads
+    through a module attribute or under another name (which the variant could not replace)."""
+    constants = dict(sorted((constants or {}).items()))
+    if (kernel, precision, tuple(constants.items()), False) not in _variants:
+        _check_constants(kernel, constants)
+    return _compiled(kernel, precision, constants, inline=False)
+
+
+def _kernel_tree(kernel: CPUDispatcher) -> list:
+    """The Python functions of ``kernel`` and of every shadelab kernel it calls by name, directly or not."""
+    seen, pending, functions = {kernel}, [kernel], []
+    while pending:
+        func = pending.pop().py_func
+        functions.append(func)
+        for name in func.__code__.co_names:
+            value = func.__globals__.get(name)
+            if _is_kernel(value) and value not in seen:
+                seen.add(value)
+                pending.append(value)
+    return functions
+
+
+def _check_constants(kernel: CPUDispatcher, constants: dict[str, int]) -> None:
+    unknown = sorted(set(constants) - _constants)
+    if unknown:
+        raise ValueError(f"{', '.join(unknown)}: not declared with shadelab.brdf.specialize.constant")
+    read = set()
+    for func in _kernel_tree(kernel):
+        for name in set(func.__code__.co_names) & _constants:
+            if func.__globals__.get(name) != GENERIC:  # an attribute (batch.FIXED_MODEL) or a rebound name
+                raise ValueError(
+                    f"{func.__module__}.{func.__qualname__} reads {name} other than as the module global "
+                    f"declared by specialize.constant: import it by name, so that a variant can fix it"
+                )
+            read.add(name)
+    unread = sorted(set(constants) - read)
+    if unread:
+        raise ValueError(
+            f"no kernel under {kernel.py_func.__qualname__} reads {', '.join(unread)} by name: a variant "
+            f"can fix only the module globals a kernel names (import the constant by name)"
+        )
 
 
 def _compiled(kernel: CPUDispatcher, precision, constants: dict[str, int], inline: bool) -> CPUDispatcher:

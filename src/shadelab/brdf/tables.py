@@ -108,6 +108,5 @@ def fill_tables(rec: np.ndarray, blob: np.ndarray | None = None) -> np.ndarray:
             spec[R.FRESNEL_A : R.FRESNEL_A + 3] = rec[R.F0_DIELECTRIC]
         _fill_energy(rec, spec, blob, STRATA)
         _fill_favg(rec)
-    if not rec[R.HAS_KA]:
-        _fill_albedo(rec, blob, STRATA // 2)
+    _fill_albedo(rec, blob, STRATA // 2)  # brdf_albedo; brdf_ambient too where there is no ka
     return rec

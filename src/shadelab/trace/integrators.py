@@ -20,7 +20,7 @@ import numba as nb
 from ..brdf import record as R
 from ..brdf.frame import to_local, to_world
 from ..brdf.jit import JIT
-from ..brdf.kernels import brdf_ambient, brdf_sample
+from ..brdf.kernels import brdf_albedo, brdf_ambient, brdf_sample, transmits
 from ..scene.texturing import NORMAL, mapped_normal
 from .sampler import vertex_samples
 from .surface import (
@@ -66,7 +66,7 @@ def interaction(ks, lane, u, v, d, scratch):
     wo = (-d[0], -d[1], -d[2])
     front = ng[0] * wo[0] + ng[1] * wo[1] + ng[2] * wo[2] > 0.0
     emits = front or ks.two_sided[m]
-    reflects = emits or rec[R.MODEL] == R.DIELECTRIC
+    reflects = emits or transmits(int(rec[R.MODEL]))
     if not front and ks.two_sided[m]:
         ng = (-ng[0], -ng[1], -ng[2])
         ns = (-ns[0], -ns[1], -ns[2])
@@ -92,7 +92,8 @@ def path_radiance(ks, stack, scratch, key, o, d, hit, max_depth, rr_depth, strat
 
     Returns (L rgb, albedo rgb, normal xyz) for the camera ray o + t d (d unit, world space), whose
     nearest hit (lane, t, u, v) the caller traced (``hit``, see :func:`shadelab.trace.frustum.camera_hit`);
-    albedo and normal are zeros unless ``aux`` (only then is brdf_ambient evaluated for the albedo).
+    albedo (the first hit's directional albedo E(mu_o), :func:`~shadelab.brdf.kernels.brdf_albedo`) and
+    normal are zeros unless ``aux``.
     """
     lr, lg, lb = 0.0, 0.0, 0.0
     tr, tg, tb = 1.0, 1.0, 1.0
@@ -119,7 +120,7 @@ def path_radiance(ks, stack, scratch, key, o, d, hit, max_depth, rr_depth, strat
         if depth == 0 and aux:
             nrm = ns
             if reflects:
-                al = brdf_ambient(rec, ks.blob, abs(wo_local[2]))
+                al = brdf_albedo(rec, ks.blob, abs(wo_local[2]))
         if not reflects:
             break
         e = (ks.emission[m, 0], ks.emission[m, 1], ks.emission[m, 2])
@@ -203,7 +204,7 @@ def whitted_radiance(ks, stack, scratch, key, o, d, hit, max_depth, aux):
         if depth == 0 and aux:
             nrm = ns
             if reflects:
-                al = brdf_ambient(rec, ks.blob, abs(wo_local[2]))
+                al = brdf_albedo(rec, ks.blob, abs(wo_local[2]))
         if not reflects:
             break
         e = (ks.emission[m, 0], ks.emission[m, 1], ks.emission[m, 2])

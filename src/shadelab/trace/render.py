@@ -50,7 +50,8 @@ class TraceResult:
     spp : samples per pixel actually taken (fewer than requested after Ctrl-C)
     variance : (H, W, 3) float32 variance of the pixel mean (sample variance / spp; with the stratified
         sampler an upper bound of it), or None (not requested, or spp < 2)
-    albedo : (H, W, 3) float32 mean first-hit reflectance (brdf_ambient), or None (not requested)
+    albedo : (H, W, 3) float32 mean first-hit directional albedo E(mu_o) (brdf_albedo), or None (not
+        requested)
     normal : (H, W, 3) float32 mean first-hit world shading normal (not renormalised), or None (not
         requested)
     interrupted : True when Ctrl-C stopped the render early
