@@ -33,7 +33,7 @@ from ..brdf import specialize
 from ..brdf.batch import ANY, FIXED_MODEL, fixed_eval, fixed_ids
 from ..brdf.frame import orthonormal_basis, to_local
 from ..brdf.jit import JIT, PARALLEL_JIT, UNCOUNTED_JIT
-from ..brdf.kernels import brdf_ambient, brdf_eval
+from ..brdf.kernels import brdf_ambient, brdf_eval, transmits
 from ..brdf.specialize import record_tuple
 from ..scene.lights import light_incidence
 from ..scene.texturing import is_textured, mapped_normal, sample_texture, textured_record
@@ -136,7 +136,7 @@ def local_illumination(rec, blob, lights, ambient, env, p, n, g, v, stack):
     """
     t, b = orthonormal_basis(n[0], n[1], n[2])
     wo = to_local(t, b, n, v)
-    if wo[2] < MIN_VIEW_COS and rec[R.MODEL] != R.DIELECTRIC:
+    if wo[2] < MIN_VIEW_COS and not transmits(int(rec[R.MODEL])):
         wo = onto_horizon(wo)
     ka_r, ka_g, ka_b = brdf_ambient(rec, blob, wo[2])
     r, gr, bl = ka_r * ambient[0], ka_g * ambient[1], ka_b * ambient[2]
@@ -246,7 +246,7 @@ def light_run(rec, blob, lights, ambient, env, back, run, count, stack):
     BRDF loop calls the generic brdf_eval, except in the variants compiled for one model (FIXED_MODEL,
     see :func:`shade_kernel`), where it is one straight piece of code that LLVM vectorises too.
     """
-    dielectric = rec[R.MODEL] == R.DIELECTRIC
+    transmitting = transmits(int(rec[R.MODEL]))
     camera, orthographic = env.camera, env.orthographic
     for k in range(count):
         p, g = run_get(run, RUN_P, k), run_get(run, RUN_G, k)
@@ -259,7 +259,7 @@ def light_run(rec, blob, lights, ambient, env, back, run, count, stack):
         n = (sign * nx, sign * ny, sign * nz)
         t, b = orthonormal_basis(n[0], n[1], n[2])
         wo = to_local(t, b, n, v)
-        if wo[2] < MIN_VIEW_COS and not dielectric:
+        if wo[2] < MIN_VIEW_COS and not transmitting:
             wo = onto_horizon(wo)
         run_set(run, RUN_N, k, n)
         run_set(run, RUN_T, k, t)
@@ -440,7 +440,7 @@ def shade_faces(mode, visible, surf, env, corner_point, face_side, face_light, p
                 for k in range(6):
                     face_light[f, k] = 0.0
                 continue
-            sign = -1.0 if not front and surf.records[m, R.MODEL] != R.DIELECTRIC else 1.0
+            sign = -1.0 if not front and not transmits(int(surf.records[m, R.MODEL])) else 1.0
             g = (sign * gx, sign * gy, sign * gz)
             rec, rec0, textured = local_records[m], local_records0[m], surf.texture_info[m, 1] > 0
             count += _light_point(
@@ -477,7 +477,7 @@ def shade_points(point_needed, point_vertex, point_material, surf, env, front_li
             rec, rec0 = local_records[m], local_records0[m]
             # two-sided materials are lit a second time with the flipped normal, for their back faces
             for side in range(2 if surf.two_sided[m] else 1):
-                if side == 1 and surf.records[m, R.MODEL] != R.DIELECTRIC:
+                if side == 1 and not transmits(int(surf.records[m, R.MODEL])):
                     n = (-n[0], -n[1], -n[2])
                 out = front_light if side == 0 else back_light
                 count += _light_point(rec, rec0, textured, blob, lights, ambient, env, p, n, n, out, s, stack)
@@ -605,7 +605,7 @@ def shade_row(i, mode, face_id, bary, surf, env, background, lighting, frame, wo
         if count > 0 and (m != run_m or j == width or count == RUN_SAMPLES):
             back = 0.0
             if two_sided[run_m]:
-                back = 1.0 if records[run_m, R.MODEL] == R.DIELECTRIC else -1.0
+                back = 1.0 if transmits(int(records[run_m, R.MODEL])) else -1.0
             gather_run(i, cols, fids, count, bary, surf_arrays, camera, run)
             light_run(rec, blob, lights, ambient, env, back, run, count, stack)
             glow = (emission[run_m, 0], emission[run_m, 1], emission[run_m, 2])
@@ -642,7 +642,7 @@ def shade_row(i, mode, face_id, bary, surf, env, background, lighting, frame, wo
         if not front:
             if not two_sided[m]:
                 sign = 0.0  # one-sided back face: black, but the normal image still shows it
-            elif records[m, R.MODEL] != R.DIELECTRIC:
+            elif not transmits(int(records[m, R.MODEL])):
                 sign = -1.0
         # the interpolated normal, on the viewer's side like the geometric one
         nx, ny, nz = _unit(*raw_normal)

@@ -50,12 +50,7 @@ LIGHT_VALUE_KEY = {
     "spot": "intensity",
     "ambient": "radiance",
 }
-RENDER_CHOICES = {
-    "integrator": ("raster", "whitted", "path"),
-    "shading": ("flat", "gouraud", "phong"),
-    "tonemap": ("clamp", "reinhard", "aces"),
-    "sampler": ("stratified", "independent"),
-}
+RENDER_CHOICES = validate.RENDER_CHOICES
 RENDER_KEYS = tuple(f.name for f in dataclasses.fields(RenderSettings)) + ("background",)
 DEFAULT_MATERIAL_SPEC = {"brdf": "lambert", "albedo": [0.8, 0.8, 0.8]}
 
