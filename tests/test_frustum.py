@@ -45,7 +45,17 @@ def compare_with_the_bvh(ks, cam, table, width, height, jitters, stack):
                 o, d = camera_ray(cam, width, height, x, y, jitters[k, 0], jitters[k, 1])
                 a = camera_hit(ks, stack, table, x, y, o, d)
                 b = closest_hit(
-                    ks.bvh_nodes, ks.bvh_links, ks.tri_groups, stack, o[0], o[1], o[2], d[0], d[1], d[2], BIG
+                    ks.tree_nodes,
+                    ks.tree_links,
+                    ks.tree_groups,
+                    stack,
+                    o[0],
+                    o[1],
+                    o[2],
+                    d[0],
+                    d[1],
+                    d[2],
+                    BIG,
                 )
                 if table[y, x, 0] >= 0:
                     used += 1

@@ -80,7 +80,7 @@ def shadow_answers(ks, stack, p, q, n_p, n_q):
         e = offset_origin(b, (n_q[i, 0], n_q[i, 1], n_q[i, 2]), (-d[0], -d[1], -d[2]))
         s = (e[0] - o[0], e[1] - o[1], e[2] - o[2])
         full[i] = any_hit(
-            ks.bvh_nodes, ks.bvh_links, ks.tri_groups, stack, o[0], o[1], o[2], s[0], s[1], s[2], 1.0
+            ks.tree_nodes, ks.tree_links, ks.tree_groups, stack, o[0], o[1], o[2], s[0], s[1], s[2], 1.0
         )
         pruned[i] = any_hit_from(
             ks.shadow_nodes, ks.shadow_links, ks.shadow_groups, ks.shadow_root, stack,
@@ -116,10 +116,10 @@ def test_shadow_rays_get_the_same_answer_on_the_cornell_box(monkeypatch, own_tre
     ts = prepare_scene(load_scene(str(CORNELL)))
     ks = ts.kernel
     kind = "own tree" if own_tree_max else "pruned rows"
-    assert (ks.shadow_nodes is ks.bvh_nodes) == (kind == "pruned rows")
+    assert (ks.shadow_nodes is ks.tree_nodes) == (kind == "pruned rows")
     if kind == "pruned rows":  # the BVH's own rows first, untouched, then the copies
         m = len(ts.bvh.nodes)
-        np.testing.assert_array_equal(ks.bvh_nodes[:m], ts.bvh.nodes)
+        np.testing.assert_array_equal(ks.tree_nodes[:m], ts.bvh.nodes)
         assert ks.shadow_root >= m
     p, q, n_p, n_q = random_light_samples(ks, np.random.default_rng(4), 20000)
     full, pruned = shadow_answers(ks, np.empty(ts.stack_size), p, q, n_p, n_q)
@@ -175,7 +175,7 @@ def test_shadow_rays_get_the_same_answer_in_a_cluttered_room(n_clutter):
     rng = np.random.default_rng(11)
     ts = prepare_scene(closed_room_with_clutter(rng, n_clutter))
     ks = ts.kernel
-    assert (ks.shadow_nodes is ks.bvh_nodes) == (n_clutter > occluders_module.OWN_TREE_MAX)
+    assert (ks.shadow_nodes is ks.tree_nodes) == (n_clutter > occluders_module.OWN_TREE_MAX)
     p, q, n_p, n_q = random_light_samples(ks, rng, 20000)
     full, pruned = shadow_answers(ks, np.empty(ts.stack_size), p, q, n_p, n_q)
     assert 0.05 < full.mean() < 0.95
@@ -258,7 +258,7 @@ def hits_leaving(ks, stack, faces, o, d, p, q, n_q):
         ours[i, 0] = ks.tri_face[lane] if lane >= 0 else -1
         ours[i, 1], ours[i, 2], ours[i, 3] = t, u, v
         lane, t, u, v = closest_hit(
-            ks.bvh_nodes, ks.bvh_links, ks.tri_groups, stack, a[0], a[1], a[2], w[0], w[1], w[2], BIG
+            ks.tree_nodes, ks.tree_links, ks.tree_groups, stack, a[0], a[1], a[2], w[0], w[1], w[2], BIG
         )
         bvh[i, 0] = ks.tri_face[lane] if lane >= 0 else -1
         bvh[i, 1], bvh[i, 2], bvh[i, 3] = t, u, v
@@ -274,9 +274,9 @@ def hits_leaving(ks, stack, faces, o, d, p, q, n_q):
         seg = (end[0] - start[0], end[1] - start[1], end[2] - start[2])
         free[i] = unoccluded_to_emitter(ks, stack, f, start, seg)
         full[i] = not any_hit(
-            ks.bvh_nodes,
-            ks.bvh_links,
-            ks.tri_groups,
+            ks.tree_nodes,
+            ks.tree_links,
+            ks.tree_groups,
             stack,
             start[0],
             start[1],

@@ -129,7 +129,7 @@ def frustum_groups(ks, stack, planes, out):
     -1 when there are more than CANDIDATE_GROUPS (then out[1:] is unspecified).
 
     out : (TABLE_SLOTS,) int32; stack : (S,) float64 scratch of at least BVH.stack_size entries."""
-    nodes, links = ks.bvh_nodes, ks.bvh_links
+    nodes, links = ks.tree_nodes, ks.tree_links
     n = 0
     sp = 0
     row = 0
@@ -195,7 +195,7 @@ def camera_hit(ks, stack, table, x, y, o, d):
     """(lane, t, u, v) of the nearest hit of camera ray o + t d of pixel (x, y) (lane -1 on a miss; see
     :func:`shadelab.trace.bvh.closest_hit`): from the pixel's groups in ``table``
     (:func:`candidate_table`) when it has them there, else through the BVH (:func:`trace_closest`)."""
-    groups = ks.tri_groups
+    groups = ks.tree_groups
     if table.shape[0] > 0 and table[y, x, 0] >= 0:
         best_t, best_lane, best_u, best_v = BIG, -1, 0.0, 0.0
         for k in range(1, 1 + table[y, x, 0]):

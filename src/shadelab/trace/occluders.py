@@ -264,7 +264,7 @@ class ConvexKernel(NamedTuple):
     face_part : (F,) int32 each face's part, -1 for none; face_outward : (F,) int8 +1 where the face's
     normal points out of its mesh, -1 where it points in, 0 off the parts.
     nodes, links, roots : the closest-hit trees, part k's from row roots[k], their leaves' groups
-        appended to KernelScene.tri_groups (so a hit's lane names its face through tri_face);
+        appended to KernelScene.tree_groups (so a hit's lane names its face through tri_face);
     shadow_nodes, shadow_links, shadow_groups, shadow_roots : the light samples' shadow trees without
         each part (over the light samples' occluders, :func:`emitter_occluders`).
     """

@@ -43,14 +43,16 @@ class KernelScene(NamedTuple):
     face_light_pdf : (F,) float64 area density (1/m^2) of a light sample landing on the face
     lights : (L, LIGHT_RECORD_SIZE) float64 point / spot / directional lights
     ambient : (3,) ambient surround radiance La; background : (3,) radiance of escaping camera rays
-    bvh_nodes, bvh_links, tri_groups : the BVH's traversal arrays (see :class:`~.bvh.BVH`)
+    tree_nodes, tree_links, tree_groups : the traversal arrays every tree of the scene indexes into
+        (see :class:`~.bvh.BVH`): the BVH's rows, then the shadow tree's pruned rows when it has them
+        (:func:`~.occluders.shadow_rows`); the BVH's triangle groups, then the convex parts' trees'
     shadow_nodes, shadow_links, shadow_groups, shadow_root : the tree that light samples' shadow rays
         traverse from row shadow_root: one over only the triangles that can block them
         (:func:`~.occluders.shadow_rows`); the BVH's own arrays (and root 0) when all can
-    tri_face : (G LANES,) int32 the face of each triangle lane of tri_groups (-1 for padding)
+    tri_face : (G LANES,) int32 the face of each triangle lane of tree_groups (-1 for padding)
     convex_* : the large convex meshes and the trees without each, the fields of
         :class:`~.occluders.ConvexKernel` (whose closest-hit trees' groups follow the BVH's in
-        tri_groups); when the scene has none, empty arrays with convex_face_part of dtype uint8 (then
+        tree_groups); when the scene has none, empty arrays with convex_face_part of dtype uint8 (then
         the kernels are compiled without the test, see :func:`~.surface.next_hit`)
     """
 
@@ -73,9 +75,9 @@ class KernelScene(NamedTuple):
     lights: np.ndarray
     ambient: np.ndarray
     background: np.ndarray
-    bvh_nodes: np.ndarray
-    bvh_links: np.ndarray
-    tri_groups: np.ndarray
+    tree_nodes: np.ndarray
+    tree_links: np.ndarray
+    tree_groups: np.ndarray
     tri_face: np.ndarray
     shadow_nodes: np.ndarray
     shadow_links: np.ndarray
@@ -172,7 +174,7 @@ def prepare_scene(scene: Scene) -> TraceScene:
     emit_faces = new_face[emit_faces].astype(np.int32)  # the same emitters in the same order
     vertex_order, faces = _first_use_order(faces, len(positions))
     positions, normals, uvs = positions[vertex_order], g.normals[vertex_order], g.uvs[vertex_order]
-    convex, tri_groups, tri_face, convex_stack = convex_parts(
+    convex, tree_groups, tri_face, convex_stack = convex_parts(
         positions, faces, face_normals, g.face_mesh[order], occluders[order], bvh.groups, bvh.lane_slot
     )
     c = np.ascontiguousarray
@@ -197,9 +199,9 @@ def prepare_scene(scene: Scene) -> TraceScene:
         lights=c(pack_lights(scene.lights), f64),
         ambient=c(ambient_radiance(scene.lights), f64),
         background=np.broadcast_to(np.asarray(scene.background, dtype=f64), 3).copy(),
-        bvh_nodes=shadow.nodes,
-        bvh_links=shadow.links,
-        tri_groups=tri_groups,
+        tree_nodes=shadow.nodes,
+        tree_links=shadow.links,
+        tree_groups=tree_groups,
         tri_face=tri_face,  # faces are numbered in leaf order: a BVH lane's face is its leaf slot
         shadow_nodes=shadow.shadow_nodes,
         shadow_links=shadow.shadow_links,

@@ -96,14 +96,14 @@ def offset_origin(p, n, w):
 @nb.njit(**JIT, inline="always")
 def trace_closest(ks, stack, o, d):
     """(lane, t, u, v) of the nearest hit along o + t d (lane: the BVH's triangle lane), -1 on a miss."""
-    nodes, links, groups = ks.bvh_nodes, ks.bvh_links, ks.tri_groups
+    nodes, links, groups = ks.tree_nodes, ks.tree_links, ks.tree_groups
     return closest_hit(nodes, links, groups, stack, o[0], o[1], o[2], d[0], d[1], d[2], BIG)
 
 
 @nb.njit(**JIT, inline="always")
 def unoccluded(ks, stack, o, d, t_max):
     """True when nothing lies on o + t d for 0 < t < t_max."""
-    nodes, links, groups = ks.bvh_nodes, ks.bvh_links, ks.tri_groups
+    nodes, links, groups = ks.tree_nodes, ks.tree_links, ks.tree_groups
     return not any_hit(nodes, links, groups, stack, o[0], o[1], o[2], d[0], d[1], d[2], t_max)
 
 
@@ -143,7 +143,7 @@ def _next_hit(ks, stack, face, o, d):
             return trace_closest(ks, stack, o, d)
         nodes, links, root = ks.convex_nodes, ks.convex_links, ks.convex_roots[part]
         return closest_hit_from(
-            nodes, links, ks.tri_groups, root, stack, o[0], o[1], o[2], d[0], d[1], d[2], BIG
+            nodes, links, ks.tree_groups, root, stack, o[0], o[1], o[2], d[0], d[1], d[2], BIG
         )
 
     return impl
