@@ -12,7 +12,12 @@ every ``shadelab`` kernel it calls, with
   clamp such as ``max(x, 1e-300)`` still keeps a division finite;
 - ``constants``: module globals of the given names fixed to the given integers (the model, the
   distribution, ...), which Numba and LLVM fold, so that the evaluation of one model in a loop has no
-  branch left on the record and LLVM vectorises it;
+  branch left on the record and LLVM vectorises it. Such a global is declared with :func:`constant`
+  (``FIXED_MODEL = specialize.constant("FIXED_MODEL")``): its value in the kernels compiled from the
+  source is GENERIC, which makes them read the id from the record (the reference path). The variant
+  replaces the globals a function's bytecode names, so a kernel reads a constant under its declared
+  name (``from .batch import FIXED_MODEL``), never as a module attribute or under another name;
+  :func:`variant` raises where that is broken, or where no kernel reads a constant it is given;
 - ``math.sqrt`` as LLVM's square-root intrinsic in float32 (as Numba already does in float64);
 - with constants, the kernels marked :func:`branches_on_ids` inlined into their callers, where the
   ids are constants, so that one branch is left of each and LLVM inlines the rest: the loop body is one
@@ -40,13 +45,25 @@ from .record import RECORD_SIZE
 _variants: dict[tuple, CPUDispatcher] = {}
 _branching: set[CPUDispatcher] = set()
 _modules: dict[tuple, types.ModuleType] = {}
+_constants: set[str] = set()
+
+GENERIC = -1
+"""The value of every :func:`constant` in the kernels compiled from the source: read the id at run time."""
+
+
+def constant(name: str) -> int:
+    """Declare the module global ``name`` (assign the result to it) as one that :func:`variant` may fix;
+    returns GENERIC. Kernels branch on it (``if FIXED_MODEL == GENERIC: <generic code> else: <code for
+    the fixed id>``); Numba folds the branch in each compiled version."""
+    _constants.add(name)
+    return GENERIC
 
 
 @intrinsic
 def record_tuple(typingctx, rec):
     """A contiguous 1-d record array (RECORD_SIZE values) as a tuple, one load per value. The model code
     reads its parameters from the tuple: no array (and no reference count) reaches the loop body.
-    Numba's own to_fixed_tuple takes ~4 us for 128 values; this is a few ns."""
+    Numba's own to_fixed_tuple builds the tuple through a loop at every call; this is RECORD_SIZE loads."""
     if not (isinstance(rec, nbtypes.Array) and rec.ndim == 1 and rec.layout == "C"):
         return None
     result = nbtypes.UniTuple(rec.dtype, RECORD_SIZE)
@@ -135,8 +152,48 @@ def variant(
 ) -> CPUDispatcher:
     """``kernel`` compiled again from its bytecode in ``precision`` (np.float64 or np.float32), with the
     module globals named in ``constants`` fixed, its callees likewise (see the module docstring). The
-    same arguments give the same dispatcher."""
-    return _compiled(kernel, precision, dict(sorted((constants or {}).items())), inline=False)
+    same arguments give the same dispatcher. Raises ValueError for a name not declared with
+    :func:`constant`, one that no kernel reachable from ``kernel`` reads, or one that a kernel reads
+    through a module attribute or under another name (which the variant could not replace)."""
+    constants = dict(sorted((constants or {}).items()))
+    if (kernel, precision, tuple(constants.items()), False) not in _variants:
+        _check_constants(kernel, constants)
+    return _compiled(kernel, precision, constants, inline=False)
+
+
+def _kernel_tree(kernel: CPUDispatcher) -> list:
+    """The Python functions of ``kernel`` and of every shadelab kernel it calls by name, directly or not."""
+    seen, pending, functions = {kernel}, [kernel], []
+    while pending:
+        func = pending.pop().py_func
+        functions.append(func)
+        for name in func.__code__.co_names:
+            value = func.__globals__.get(name)
+            if _is_kernel(value) and value not in seen:
+                seen.add(value)
+                pending.append(value)
+    return functions
+
+
+def _check_constants(kernel: CPUDispatcher, constants: dict[str, int]) -> None:
+    unknown = sorted(set(constants) - _constants)
+    if unknown:
+        raise ValueError(f"{', '.join(unknown)}: not declared with shadelab.brdf.specialize.constant")
+    read = set()
+    for func in _kernel_tree(kernel):
+        for name in set(func.__code__.co_names) & _constants:
+            if func.__globals__.get(name) != GENERIC:  # an attribute (batch.FIXED_MODEL) or a rebound name
+                raise ValueError(
+                    f"{func.__module__}.{func.__qualname__} reads {name} other than as the module global "
+                    f"declared by specialize.constant: import it by name, so that a variant can fix it"
+                )
+            read.add(name)
+    unread = sorted(set(constants) - read)
+    if unread:
+        raise ValueError(
+            f"no kernel under {kernel.py_func.__qualname__} reads {', '.join(unread)} by name: a variant "
+            f"can fix only the module globals a kernel names (import the constant by name)"
+        )
 
 
 def _compiled(kernel: CPUDispatcher, precision, constants: dict[str, int], inline: bool) -> CPUDispatcher:
@@ -164,8 +221,8 @@ def _compiled(kernel: CPUDispatcher, precision, constants: dict[str, int], inlin
         options["cache"] = True
     compiled = _variants[key] = nb.njit(**options)(clone)
     # With constants, the kernels that branch on ids are inlined into their callers (the rest LLVM
-    # inlines: inlining everything in Numba copies each callee's IR per call and took 15-30 s per
-    # kernel). Callees of a parallel kernel keep their call (Numba's parfor analysis fails on inlined
+    # inlines: inlining everything in Numba copies each callee's IR per call, which multiplies the
+    # compile time). Callees of a parallel kernel keep their call (Numba's parfor analysis fails on inlined
     # float32 tuple constants).
     inline_branching = bool(constants) and not kernel.targetoptions.get("parallel")
     for name in names:  # after registering this variant: kernels may call each other in a cycle
@@ -181,8 +238,8 @@ def _compiled(kernel: CPUDispatcher, precision, constants: dict[str, int], inlin
 def _reads_constants(kernel: CPUDispatcher, precision, constants: dict[str, int], seen: set) -> bool:
     """Whether ``kernel`` needs a variant of its own: in float32 always; in float64 when it or a kernel
     it calls reads one of ``constants`` or branches on ids (which the constants fold only where it is
-    inlined). The others are called as they are, not compiled again (that was half of a variant's
-    compilation: 22 -> 11 s for the rasterizer's shading kernel)."""
+    inlined). The others are called as they are, not compiled again, which keeps a variant's compile
+    time to the kernels the constants change."""
     if precision is not np.float64:
         return True
     func = kernel.py_func

@@ -35,7 +35,7 @@ from ..brdf import specialize
 from ..brdf.batch import ANY, FIXED_MODEL, fixed_eval, fixed_ids
 from ..brdf.frame import orthonormal_basis, to_local
 from ..brdf.jit import JIT, PARALLEL_JIT, UNCOUNTED_JIT
-from ..brdf.kernels import brdf_ambient, brdf_eval
+from ..brdf.kernels import brdf_ambient, brdf_eval, transmits
 from ..brdf.specialize import record_tuple
 from ..scene.illumination import light_cosine, local_illumination, offset_origin
 from ..scene.lights import light_incidence
@@ -139,7 +139,7 @@ def shadow_blocked(env, stack, o, d, t_max):
     return occluded(nodes, links, groups, stack, o[0], o[1], o[2], d[0], d[1], d[2], t_max)
 
 
-@nb.njit(inline="always", **JIT)  # inlined into the shading loops (measurably faster)
+@nb.njit(inline="always", **JIT)  # inlined into the shading loops: no call per sample
 def reflected_radiance(rec, blob, lights, ambient, env, p, n, g, v, stack):
     """Reflected radiance (r, g, b), W/(sr m^2), at point p (world, metres) toward the viewer: the
     local model (:func:`shadelab.scene.illumination.local_illumination`) in the shading frame of n,
@@ -153,7 +153,7 @@ def reflected_radiance(rec, blob, lights, ambient, env, p, n, g, v, stack):
     """
     t, b = orthonormal_basis(n[0], n[1], n[2])
     wo = to_local(t, b, n, v)
-    if wo[2] < MIN_VIEW_COS and rec[R.MODEL] != R.DIELECTRIC:
+    if wo[2] < MIN_VIEW_COS and not transmits(int(rec[R.MODEL])):
         wo = onto_horizon(wo)
     return local_illumination(rec, blob, lights, ambient, p, g, (t, b, n), wo, shadow_blocked, env, stack)
 
@@ -246,7 +246,7 @@ def light_run(rec, blob, lights, ambient, env, back, run, count, stack):
     BRDF loop calls the generic brdf_eval, except in the variants compiled for one model (FIXED_MODEL,
     see :func:`shade_kernel`), where it is one straight piece of code that LLVM vectorises too.
     """
-    dielectric = rec[R.MODEL] == R.DIELECTRIC
+    transmitting = transmits(int(rec[R.MODEL]))
     camera, orthographic = env.camera, env.orthographic
     for k in range(count):
         p, g = run_get(run, RUN_P, k), run_get(run, RUN_G, k)
@@ -259,7 +259,7 @@ def light_run(rec, blob, lights, ambient, env, back, run, count, stack):
         n = (sign * nx, sign * ny, sign * nz)
         t, b = orthonormal_basis(n[0], n[1], n[2])
         wo = to_local(t, b, n, v)
-        if wo[2] < MIN_VIEW_COS and not dielectric:
+        if wo[2] < MIN_VIEW_COS and not transmitting:
             wo = onto_horizon(wo)
         run_set(run, RUN_N, k, n)
         run_set(run, RUN_T, k, t)
@@ -437,7 +437,7 @@ def shade_faces(mode, visible, surf, env, corner_point, face_side, face_light, p
                 for k in range(6):
                     face_light[f, k] = 0.0
                 continue
-            sign = -1.0 if not front and surf.records[m, R.MODEL] != R.DIELECTRIC else 1.0
+            sign = -1.0 if not front and not transmits(int(surf.records[m, R.MODEL])) else 1.0
             g = (sign * gx, sign * gy, sign * gz)
             rec, rec0, textured = local_records[m], local_records0[m], surf.texture_info[m, 1] > 0
             count += _light_point(
@@ -474,7 +474,7 @@ def shade_points(point_needed, point_vertex, point_material, surf, env, front_li
             rec, rec0 = local_records[m], local_records0[m]
             # two-sided materials are lit a second time with the flipped normal, for their back faces
             for side in range(2 if surf.two_sided[m] else 1):
-                if side == 1 and surf.records[m, R.MODEL] != R.DIELECTRIC:
+                if side == 1 and not transmits(int(surf.records[m, R.MODEL])):
                     n = (-n[0], -n[1], -n[2])
                 out = front_light if side == 0 else back_light
                 count += _light_point(rec, rec0, textured, blob, lights, ambient, env, p, n, n, out, s, stack)
@@ -484,9 +484,8 @@ def shade_points(point_needed, point_vertex, point_material, surf, env, front_li
 
 FIXED_MIN_SAMPLES = 1 << 20
 """Frames with at least this many samples (1024 x 1024 at one sample per pixel) shade with a kernel
-compiled for their model: it saves ~2.5 ms a frame there (measured on the 20k-triangle sphere, 2 cores)
-and costs 11-20 s to compile once per model (then it is loaded from the disk cache in ~0.1 s); see
-:func:`shade_kernel`."""
+compiled for their model (:func:`shade_kernel`): it is compiled once per model and then loaded from the
+disk cache, which pays off only on frames this large."""
 
 
 def shade_kernel(mode: int, records: np.ndarray, samples: int):
@@ -579,7 +578,7 @@ def shade_row(i, mode, face_id, bary, surf, env, background, lighting, frame, wo
     lighting and frame bundled in tuples); work : the thread's arrays (:func:`thread_work`).
 
     Compiled without Numba's runtime: nothing it reads out of the bundles or passes on is
-    reference-counted (slicing a record per sample used to cost two atomic updates). PHONG collects
+    reference-counted (a record sliced per sample would cost two atomic updates). PHONG collects
     consecutive untextured samples of one material into a run (columns ``cols``, record ``rec``) and
     lights them together (gather_run, light_run, store_run) when the material changes, the run is full
     or the row ends; the other modes and textured samples are lit one by one (``tex_rec``: the record
@@ -603,7 +602,7 @@ def shade_row(i, mode, face_id, bary, surf, env, background, lighting, frame, wo
         if count > 0 and (m != run_m or j == width or count == RUN_SAMPLES):
             back = 0.0
             if two_sided[run_m]:
-                back = 1.0 if records[run_m, R.MODEL] == R.DIELECTRIC else -1.0
+                back = 1.0 if transmits(int(records[run_m, R.MODEL])) else -1.0
             gather_run(i, cols, fids, count, bary, surf_arrays, camera, run)
             light_run(rec, blob, lights, ambient, env, back, run, count, stack)
             glow = (emission[run_m, 0], emission[run_m, 1], emission[run_m, 2])
@@ -640,7 +639,7 @@ def shade_row(i, mode, face_id, bary, surf, env, background, lighting, frame, wo
         if not front:
             if not two_sided[m]:
                 sign = 0.0  # one-sided back face: black, but the normal image still shows it
-            elif records[m, R.MODEL] != R.DIELECTRIC:
+            elif not transmits(int(records[m, R.MODEL])):
                 sign = -1.0
         # the interpolated normal, on the viewer's side like the geometric one
         nx, ny, nz = _unit(*raw_normal)
