@@ -20,7 +20,7 @@ import numba as nb
 from ..brdf import record as R
 from ..brdf.frame import to_local, to_world
 from ..brdf.jit import JIT
-from ..brdf.kernels import brdf_albedo, brdf_ambient, brdf_sample, transmits
+from ..brdf.kernels import brdf_albedo, brdf_sample, transmits
 from ..scene.texturing import NORMAL, mapped_normal
 from .sampler import vertex_samples
 from .surface import (
