@@ -12,3 +12,18 @@ def merl_grey_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("merl") / "grey.binary"
     merl.write_merl(path, lambda wi, wo: np.full(wi.shape, 0.5 / np.pi))
     return path
+
+
+@pytest.fixture(autouse=True)
+def _fresh_preparations():
+    """Each test prepares its scenes from scratch (a test that swaps a preparation step for another
+    sees its own step run, and leaves nothing it made for the tests after it)."""
+    import sys
+
+    cache = sys.modules.get("shadelab.trace.preparation_cache")
+    if cache is not None:
+        cache.clear()
+    yield
+    cache = sys.modules.get("shadelab.trace.preparation_cache")
+    if cache is not None:
+        cache.clear()

@@ -87,45 +87,106 @@ def pack_textures(materials) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(texels, dtype=np.float32), table
 
 
-def merge_meshes(scene: Scene) -> MergedGeometry:
-    """Concatenate ``scene.meshes`` and pack ``scene.materials`` (see :class:`MergedGeometry`)."""
-    from ..brdf.record import pack_materials
+@dataclass(frozen=True)
+class MergedMeshes:
+    """The geometric half of :class:`MergedGeometry` (what depends on the meshes' geometry alone, not
+    on their materials): positions, normals (V, 3), uvs (V, 2), has_uv (V,), faces (F, 3),
+    face_normals (F, 3), face_area (F,), face_mesh (F,), as there."""
 
-    positions, normals, uvs, has_uv, faces, face_material, face_mesh = [], [], [], [], [], [], []
+    positions: np.ndarray
+    normals: np.ndarray
+    uvs: np.ndarray
+    has_uv: np.ndarray
+    faces: np.ndarray
+    face_normals: np.ndarray
+    face_area: np.ndarray
+    face_mesh: np.ndarray
+
+
+def _cat(parts, shape, dtype):
+    return np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros(shape), dtype=dtype)
+
+
+def merge_mesh_geometry(meshes) -> MergedMeshes:
+    """Concatenate the geometry of ``meshes`` (a sequence of :class:`~.types.Mesh`)."""
+    positions, normals, uvs, has_uv, faces, face_mesh = [], [], [], [], [], []
     offset = 0
-    for k, mesh in enumerate(scene.meshes):
+    for k, mesh in enumerate(meshes):
         n = len(mesh.positions)
         positions.append(np.asarray(mesh.positions, dtype=np.float64))
         normals.append(np.asarray(mesh.normals, dtype=np.float64))
         uvs.append(np.zeros((n, 2)) if mesh.uvs is None else np.asarray(mesh.uvs, dtype=np.float64))
         has_uv.append(np.full(n, mesh.uvs is not None))
         faces.append(np.asarray(mesh.faces, dtype=np.int64) + offset)
-        face_material.append(np.asarray(mesh.face_material, dtype=np.int32))
         face_mesh.append(np.full(len(mesh.faces), k, dtype=np.int32))
         offset += n
-
-    def cat(parts, shape, dtype):
-        return np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros(shape), dtype=dtype)
-
-    positions_all = cat(positions, (0, 3), np.float64)
-    faces_all = cat(faces, (0, 3), np.int64)
+    positions_all = _cat(positions, (0, 3), np.float64)
+    faces_all = _cat(faces, (0, 3), np.int64)
     face_normals, face_area = face_geometry(positions_all, faces_all)
-    records, blob = pack_materials([m.brdf for m in scene.materials])
-    texels, table = pack_textures(scene.materials)
-    return MergedGeometry(
+    return MergedMeshes(
         positions=positions_all,
-        normals=cat(normals, (0, 3), np.float64),
-        uvs=cat(uvs, (0, 2), np.float64),
-        has_uv=cat(has_uv, (0,), bool),
+        normals=_cat(normals, (0, 3), np.float64),
+        uvs=_cat(uvs, (0, 2), np.float64),
+        has_uv=_cat(has_uv, (0,), bool),
         faces=faces_all,
-        face_material=cat(face_material, (0,), np.int32),
         face_normals=np.ascontiguousarray(face_normals),
         face_area=np.ascontiguousarray(face_area),
-        face_mesh=cat(face_mesh, (0,), np.int32),
+        face_mesh=_cat(face_mesh, (0,), np.int32),
+    )
+
+
+def merge_face_materials(meshes) -> np.ndarray:
+    """(F,) int32: the material index of every face of ``meshes``, concatenated."""
+    return _cat([np.asarray(m.face_material, dtype=np.int32) for m in meshes], (0,), np.int32)
+
+
+@dataclass(frozen=True)
+class PackedMaterials:
+    """The material half of :class:`MergedGeometry`: records, blob, emission, two_sided, texels,
+    texture_table, as there."""
+
+    records: np.ndarray
+    blob: np.ndarray
+    emission: np.ndarray
+    two_sided: np.ndarray
+    texels: np.ndarray
+    texture_table: np.ndarray
+
+
+def pack_scene_materials(materials) -> PackedMaterials:
+    """Pack ``materials`` (a sequence of :class:`~.types.Material`) for the kernels."""
+    from ..brdf.record import pack_materials
+
+    records, blob = pack_materials([m.brdf for m in materials])
+    texels, table = pack_textures(materials)
+    return PackedMaterials(
         records=np.ascontiguousarray(records),
         blob=np.ascontiguousarray(blob),
-        emission=np.array([np.asarray(m.emission, float) for m in scene.materials]).reshape(-1, 3),
-        two_sided=np.array([bool(m.two_sided) for m in scene.materials], dtype=bool),
+        emission=np.array([np.asarray(m.emission, float) for m in materials]).reshape(-1, 3),
+        two_sided=np.array([bool(m.two_sided) for m in materials], dtype=bool),
         texels=texels,
         texture_table=table,
+    )
+
+
+def merge_meshes(scene: Scene) -> MergedGeometry:
+    """Concatenate ``scene.meshes`` and pack ``scene.materials`` (see :class:`MergedGeometry`)."""
+    g = merge_mesh_geometry(scene.meshes)
+    m = pack_scene_materials(scene.materials)
+    return MergedGeometry(
+        positions=g.positions,
+        normals=g.normals,
+        uvs=g.uvs,
+        has_uv=g.has_uv,
+        faces=g.faces,
+        face_material=merge_face_materials(scene.meshes),
+        face_normals=g.face_normals,
+        face_area=g.face_area,
+        face_mesh=g.face_mesh,
+        records=m.records,
+        blob=m.blob,
+        emission=m.emission,
+        two_sided=m.two_sided,
+        texels=m.texels,
+        texture_table=m.texture_table,
     )

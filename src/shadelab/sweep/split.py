@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import ShadelabError
 from ..scene.types import Scene
 
-_CACHE: dict = {}  # this worker's last (scene path, overrides) -> (Scene, TraceScene)
+_CACHE: dict = {}  # this worker's last (scene path, overrides) -> Scene
 
 
 @dataclass(frozen=True)
@@ -73,11 +73,11 @@ def plan_parts(width: int, height: int, spp: int, tiles: int, sample_ranges: int
     ]
 
 
-def _scene_of(task: PartTask):
-    from ..trace.prepare import prepare_scene
-
+def _scene_of(task: PartTask) -> Scene:
+    """The task's scene; the tracer keeps its preparation (:mod:`shadelab.trace.preparation_cache`),
+    so a worker's later tasks of the same scene reuse it."""
     if task.scene is not None:
-        return task.scene, None
+        return task.scene
     key = (task.scene_path, task.overrides)
     if key not in _CACHE:
         from .. import load_scene
@@ -85,7 +85,7 @@ def _scene_of(task: PartTask):
 
         scene = with_overrides(load_scene(task.scene_path), **dict(json.loads(task.overrides[0])))
         _CACHE.clear()
-        _CACHE[key] = (scene, prepare_scene(scene))
+        _CACHE[key] = scene
     return _CACHE[key]
 
 
@@ -94,8 +94,7 @@ def render_part(task: PartTask) -> PartResult:
     from ..trace import render_trace
 
     started = time.perf_counter()
-    scene, prepared = _scene_of(task)
-    result = render_trace(scene, prepared=prepared, window=task.window, samples=task.samples)
+    result = render_trace(_scene_of(task), window=task.window, samples=task.samples)
     if result.interrupted:
         raise KeyboardInterrupt
     return PartResult(task.window, task.samples, result.radiance_sum, time.perf_counter() - started)

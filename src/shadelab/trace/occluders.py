@@ -58,23 +58,40 @@ def emitter_occluders(
     face_normals: np.ndarray,
     emit_faces: np.ndarray,
     emitters_one_sided: bool,
+    on_hull=None,
 ) -> np.ndarray:
     """(F,) bool: the faces a shadow ray toward an emissive triangle must test (see module docstring).
 
     positions : (V, 3) world, metres; faces : (F, 3) int vertex indices; face_normals : (F, 3) unit
     geometric normals; emit_faces : (K,) the emissive faces; emitters_one_sided : no emissive face's
-    material is two-sided. All True when no face can be left out.
+    material is two-sided; on_hull : a function returning :func:`scene_hull_faces` of the same
+    geometry, when the caller keeps it (it depends on the geometry alone), else None. All True when
+    no face can be left out.
     """
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     keep = np.ones(len(faces), dtype=bool)
     if len(faces) == 0 or len(emit_faces) == 0:
         return keep
-    used = np.unique(faces)
-    eps = PLANE_EPS * (1.0 + float(np.abs(positions[used]).max()))
-    keep &= ~hull_faces(positions, faces, face_normals, used, eps)
+    if on_hull is None:
+        keep &= ~scene_hull_faces(positions, faces, face_normals)
+    else:
+        keep &= ~on_hull()
     if emitters_one_sided:
+        used = np.unique(faces)
+        eps = PLANE_EPS * (1.0 + float(np.abs(positions[used]).max()))
         keep &= ~behind_emitters(positions, faces, face_normals, emit_faces, eps)
     return keep
+
+
+def scene_hull_faces(positions: np.ndarray, faces: np.ndarray, face_normals: np.ndarray) -> np.ndarray:
+    """(F,) bool: the faces (F, 3) on a supporting plane of every vertex they use (:func:`hull_faces`
+    with the tolerance of :func:`emitter_occluders`)."""
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    if len(faces) == 0:
+        return np.zeros(0, dtype=bool)
+    used = np.unique(faces)
+    eps = PLANE_EPS * (1.0 + float(np.abs(positions[used]).max()))
+    return hull_faces(positions, faces, face_normals, used, eps)
 
 
 def hull_faces(positions, faces, face_normals, used, eps) -> np.ndarray:
@@ -280,11 +297,44 @@ class ConvexKernel(NamedTuple):
     shadow_roots: np.ndarray
 
 
-def convex_parts(positions, faces, face_normals, face_mesh, occluders, groups, lane_face):
+class ConvexMesh(NamedTuple):
+    """A large convex mesh of the scene (:func:`convex_meshes`): faces (P,) int64 its faces, sides
+    (P,) int8 their :func:`hull_sides`, others (F - P,) int64 every other face, tree the BVH over the
+    others."""
+
+    faces: np.ndarray
+    sides: np.ndarray
+    others: np.ndarray
+    tree: BVH
+
+
+def convex_meshes(positions, faces, face_normals, face_mesh) -> list[ConvexMesh]:
     """The meshes (face_mesh (F,) each face's mesh) of at least CONVEX_MIN faces whose faces all lie on
-    their own convex hull, up to MAX_CONVEX_PARTS, with everything else at most OWN_TREE_MAX faces;
-    positions, faces (F, 3), face_normals : the scene as the kernels number it; groups, lane_face :
-    the BVH's triangle groups and each lane's face. Returns (ConvexKernel or None when there is no
+    their own convex hull, up to MAX_CONVEX_PARTS, with everything else at most OWN_TREE_MAX faces,
+    each with the closest-hit tree of the rest of the scene; positions, faces (F, 3), face_normals :
+    the scene as the kernels number it. Depends on the geometry alone (see :func:`convex_parts`)."""
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    found = []
+    counts = np.bincount(face_mesh) if len(face_mesh) else np.zeros(0, np.int64)
+    for mesh in np.flatnonzero(counts >= CONVEX_MIN):
+        own = face_mesh == mesh
+        if not 0 < (~own).sum() <= OWN_TREE_MAX or len(found) == MAX_CONVEX_PARTS:
+            continue  # (alone in the scene, its rays trace the BVH)
+        used = np.unique(faces[own])
+        eps = PLANE_EPS * (1.0 + float(np.abs(positions[used]).max()))
+        sides = hull_sides(positions, faces[own], face_normals[own], used, eps)
+        if not np.all(sides != 0):
+            continue
+        others = np.flatnonzero(~own)
+        found.append(ConvexMesh(np.flatnonzero(own), sides, others, build_bvh(positions, faces[others])))
+    return found
+
+
+def convex_parts(positions, faces, face_normals, face_mesh, occluders, groups, lane_face, meshes=None):
+    """The scene's large convex meshes (:func:`convex_meshes`) as the kernels read them; occluders :
+    (F,) bool the light samples' occluders (:func:`emitter_occluders`); groups, lane_face : the BVH's
+    triangle groups and each lane's face; meshes : ``convex_meshes(positions, faces, face_normals,
+    face_mesh)`` when the caller keeps it, else None. Returns (ConvexKernel or None when there is no
     such mesh, the triangle groups with the parts' appended, each lane's face, the stack entries the
     deepest tree needs).
 
@@ -294,26 +344,17 @@ def convex_parts(positions, faces, face_normals, face_mesh, occluders, groups, l
     takes 0.7 s.
     """
     faces = np.ascontiguousarray(faces, dtype=np.int64)
+    if meshes is None:
+        meshes = convex_meshes(positions, faces, face_normals, face_mesh)
+    if not meshes:
+        return None, groups, lane_face, 0
     face_part = np.full(len(faces), -1, np.int32)
     face_outward = np.zeros(len(faces), np.int8)
-    closest, shadows = [], []
-    counts = np.bincount(face_mesh) if len(face_mesh) else np.zeros(0, np.int64)
-    for mesh in np.flatnonzero(counts >= CONVEX_MIN):
-        own = face_mesh == mesh
-        if not 0 < (~own).sum() <= OWN_TREE_MAX or len(closest) == MAX_CONVEX_PARTS:
-            continue  # (alone in the scene, its rays trace the BVH)
-        used = np.unique(faces[own])
-        eps = PLANE_EPS * (1.0 + float(np.abs(positions[used]).max()))
-        sides = hull_sides(positions, faces[own], face_normals[own], used, eps)
-        if not np.all(sides != 0):
-            continue
-        face_part[own] = len(closest)
-        face_outward[own] = sides
-        others = np.flatnonzero(~own)
-        closest.append((build_bvh(positions, faces[others]), others))
-        shadows.append(build_bvh(positions, faces[others[occluders[others]]]))
-    if not closest:
-        return None, groups, lane_face, 0
+    for k, part in enumerate(meshes):
+        face_part[part.faces] = k
+        face_outward[part.faces] = part.sides
+    closest = [(part.tree, part.others) for part in meshes]
+    shadows = [build_bvh(positions, faces[part.others[occluders[part.others]]]) for part in meshes]
     nodes, links, part_groups, roots = _concatenated([t for t, _ in closest], group_offset=len(groups))
     lanes = [
         np.where(t.lane_slot >= 0, others[t.tri_face[np.maximum(t.lane_slot, 0)]], -1)

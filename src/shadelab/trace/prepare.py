@@ -1,6 +1,6 @@
 """From a :class:`~shadelab.scene.types.Scene` to the flat arrays the trace kernels read.
 
-The meshes are merged into one triangle list by :func:`shadelab.scene.geometry.merge_meshes`, a BVH
+The meshes are merged into one triangle list by :func:`shadelab.scene.geometry.merge_mesh_geometry`, a BVH
 is built over it (with the rows for light samples' shadow rays, :mod:`shadelab.trace.occluders`),
 and the emissive triangles become a discrete
 distribution for light sampling: triangle k is picked with probability proportional to
@@ -15,11 +15,20 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..scene.geometry import merge_meshes
+from ..scene.geometry import MergedMeshes, merge_face_materials, merge_mesh_geometry, pack_scene_materials
 from ..scene.lights import ambient_radiance, pack_lights
 from ..scene.types import Scene
+from . import preparation_cache
 from .bvh import BVH, build_bvh
-from .occluders import ConvexKernel, convex_parts, emitter_occluders, shadow_rows
+from .occluders import (
+    ConvexKernel,
+    ShadowRows,
+    convex_meshes,
+    convex_parts,
+    emitter_occluders,
+    scene_hull_faces,
+    shadow_rows,
+)
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 / sRGB primaries
 
@@ -141,56 +150,154 @@ def convex_fields(convex: ConvexKernel | None) -> dict:
     return {"convex_" + name: value for name, value in convex._asdict().items()}
 
 
-def prepare_scene(scene: Scene) -> TraceScene:
-    """Merge, pack and index ``scene`` for the kernels (builds the BVH: O(F log F))."""
-    g = merge_meshes(scene)
-    positions, faces, face_material = g.positions, g.faces, g.face_material
-    emission = np.asarray(g.emission, dtype=np.float64).reshape(-1, 3)
-    area = g.face_area
-    face_power = area * (emission @ LUMINANCE)[face_material] if len(emission) else np.zeros(len(faces))
-    emit_faces = np.flatnonzero(face_power > 0.0).astype(np.int32)
-    total = float(face_power[emit_faces].sum())
-    if total > 0.0:
-        emit_cdf = np.cumsum(face_power[emit_faces]) / total
-        emit_cdf[-1] = 1.0
-        face_light_pdf = np.where(face_power > 0.0, (emission @ LUMINANCE)[face_material] / total, 0.0)
-    else:
-        emit_cdf = np.zeros(0)
-        face_light_pdf = np.zeros(len(faces))
+@dataclass(frozen=True)
+class GeometryPrep:
+    """What the preparation computes from a scene's geometry alone (F faces, V vertices), kept by
+    :mod:`.preparation_cache`.
 
-    emitters_one_sided = not np.any(g.two_sided[face_material[emit_faces]])
-    occluders = emitter_occluders(positions, faces, g.face_normals, emit_faces, emitters_one_sided)
-    bvh = build_bvh(positions, faces)
-    shadow = shadow_rows(bvh, positions, faces, occluders)
+    merged : the meshes' geometry as merged (:class:`~shadelab.scene.geometry.MergedMeshes`; the
+        light samples' occluders are found in this numbering)
+    bvh : the BVH over merged.positions, merged.faces
+    order : (F,) int64 the merged face of each kernel face (the BVH's leaf order); new_face : (F,)
+        int64 its inverse
+    positions, normals (V, 3), uvs (V, 2), faces (F, 3) int64, face_normals (F, 3), face_flat (F,),
+    face_mesh (F,) int32 : the kernels' arrays, faces in leaf order and vertices in their order of
+        first use (see :class:`KernelScene`)
+    convex : the large convex meshes in the kernels' numbering (:func:`~.occluders.convex_meshes`)
+    """
+
+    merged: MergedMeshes
+    bvh: BVH
+    order: np.ndarray
+    new_face: np.ndarray
+    positions: np.ndarray
+    normals: np.ndarray
+    uvs: np.ndarray
+    faces: np.ndarray
+    face_normals: np.ndarray
+    face_flat: np.ndarray
+    face_mesh: np.ndarray
+    convex: list
+
+
+def prepare_geometry(meshes) -> GeometryPrep:
+    """The geometric preparation of ``meshes`` (builds the BVH: O(F log F))."""
+    g = merge_mesh_geometry(meshes)
+    bvh = build_bvh(g.positions, g.faces)
     # faces renumbered in the BVH's leaf order and vertices in their order of first use, so that what a
     # hit reads (its face, corners, normals) lies near what its neighbours in the tree read
     order = bvh.tri_face.astype(np.int64)
     new_face = np.empty_like(order)
     new_face[order] = np.arange(len(order))
-    faces, face_material = faces[order], face_material[order]
-    face_normals, face_light_pdf = g.face_normals[order], face_light_pdf[order]
-    emit_faces = new_face[emit_faces].astype(np.int32)  # the same emitters in the same order
-    vertex_order, faces = _first_use_order(faces, len(positions))
-    positions, normals, uvs = positions[vertex_order], g.normals[vertex_order], g.uvs[vertex_order]
-    convex, tri_groups, tri_face, convex_stack = convex_parts(
-        positions, faces, face_normals, g.face_mesh[order], occluders[order], bvh.groups, bvh.lane_slot
-    )
+    face_normals = g.face_normals[order]
+    vertex_order, faces = _first_use_order(g.faces[order], len(g.positions))
+    positions, normals, uvs = g.positions[vertex_order], g.normals[vertex_order], g.uvs[vertex_order]
+    face_mesh = g.face_mesh[order]
     c = np.ascontiguousarray
-    f64, i64, i32 = np.float64, np.int64, np.int32
-    kernel = KernelScene(
+    f64 = np.float64
+    return GeometryPrep(
+        merged=g,
+        bvh=bvh,
+        order=order,
+        new_face=new_face,
         positions=c(positions, f64),
         normals=c(normals, f64),
         uvs=c(uvs, f64),
-        faces=c(faces, i64),
-        face_material=c(face_material, i32),
+        faces=c(faces, np.int64),
         face_normals=c(face_normals, f64),
         face_flat=flat_faces(normals[faces], face_normals),
-        records=c(g.records, f64),
-        blob=c(g.blob, f64),
+        face_mesh=face_mesh,
+        convex=convex_meshes(positions, faces, face_normals, face_mesh),
+    )
+
+
+class LightPrep(NamedTuple):
+    """What the preparation computes from a scene's geometry and its set of emissive faces: the light
+    samples' occluders ((F,) bool, merged numbering), their trees (:class:`~.occluders.ShadowRows`),
+    the convex parts (:func:`~.occluders.convex_parts`' four results)."""
+
+    occluders: np.ndarray
+    shadow: ShadowRows
+    convex: ConvexKernel | None
+    tri_groups: np.ndarray
+    tri_face: np.ndarray
+    convex_stack: int
+
+
+def prepare_lights(entry, emit_faces: np.ndarray, emitters_one_sided: bool) -> LightPrep:
+    """The occluders and shadow trees of the geometry of ``entry`` (a
+    :class:`~.preparation_cache.GeometryEntry` of a :class:`GeometryPrep`) for the emissive faces
+    emit_faces (K,) (merged numbering)."""
+    geo = entry.geometry
+    g, bvh = geo.merged, geo.bvh
+
+    def on_hull():
+        return entry.derive("hull", lambda: scene_hull_faces(g.positions, g.faces, g.face_normals))
+
+    occluders = emitter_occluders(
+        g.positions, g.faces, g.face_normals, emit_faces, emitters_one_sided, on_hull
+    )
+    shadow = shadow_rows(bvh, g.positions, g.faces, occluders)
+    convex, tri_groups, tri_face, convex_stack = convex_parts(
+        geo.positions, geo.faces, geo.face_normals, geo.face_mesh, occluders[geo.order], bvh.groups,
+        bvh.lane_slot, geo.convex,
+    )  # fmt: skip
+    return LightPrep(occluders, shadow, convex, tri_groups, tri_face, convex_stack)
+
+
+def prepare_scene(scene: Scene) -> TraceScene:
+    """Merge, pack and index ``scene`` for the kernels (builds the BVH: O(F log F)). What depends on
+    the geometry alone is reused from an earlier preparation of the same geometry in this process
+    (:mod:`.preparation_cache`); the materials, the light distribution and the lights are packed
+    each time."""
+    entry = preparation_cache.geometry_entry(
+        preparation_cache.geometry_key(scene.meshes), lambda: prepare_geometry(scene.meshes)
+    )
+    geo = entry.geometry
+    m = pack_scene_materials(scene.materials)
+    face_material = merge_face_materials(scene.meshes)
+    emission = np.asarray(m.emission, dtype=np.float64).reshape(-1, 3)
+    area = geo.merged.face_area
+    # face f's power is area_f luminance(Le_f): computed on the faces of emissive materials only
+    luminance = emission @ LUMINANCE if len(emission) else np.zeros(0)
+    glowing = np.flatnonzero((luminance > 0.0)[face_material]) if len(emission) else np.zeros(0, np.int64)
+    glowing_power = area[glowing] * luminance[face_material[glowing]]
+    emit_faces = glowing[glowing_power > 0.0].astype(np.int32)
+    emit_power = glowing_power[glowing_power > 0.0]
+    total = float(emit_power.sum())
+    face_light_pdf = np.zeros(len(area))  # in the kernels' numbering
+    if total > 0.0:
+        emit_cdf = np.cumsum(emit_power) / total
+        emit_cdf[-1] = 1.0
+        face_light_pdf[geo.new_face[emit_faces]] = luminance[face_material[emit_faces]] / total
+    else:
+        emit_cdf = np.zeros(0)
+
+    emitters_one_sided = not np.any(m.two_sided[face_material[emit_faces]])
+    light = entry.light_part(
+        preparation_cache.light_key(emit_faces, emitters_one_sided),
+        lambda: prepare_lights(entry, emit_faces, emitters_one_sided),
+    )
+    shadow, bvh = light.shadow, geo.bvh
+    order = geo.order
+    face_material = face_material[order]
+    emit_faces = geo.new_face[emit_faces].astype(np.int32)  # the same emitters in the same order
+    c = np.ascontiguousarray
+    f64, i64, i32 = np.float64, np.int64, np.int32
+    kernel = KernelScene(
+        positions=geo.positions,
+        normals=geo.normals,
+        uvs=geo.uvs,
+        faces=geo.faces,
+        face_material=c(face_material, i32),
+        face_normals=geo.face_normals,
+        face_flat=geo.face_flat,
+        records=c(m.records, f64),
+        blob=c(m.blob, f64),
         emission=c(emission, f64),
-        two_sided=c(g.two_sided, np.bool_),
-        texels=c(g.texels, np.float32),
-        texture_info=c(g.texture_table, i64),
+        two_sided=c(m.two_sided, np.bool_),
+        texels=c(m.texels, np.float32),
+        texture_info=c(m.texture_table, i64),
         emit_faces=c(emit_faces, i32),
         emit_cdf=c(emit_cdf, f64),
         face_light_pdf=c(face_light_pdf, f64),
@@ -199,12 +306,12 @@ def prepare_scene(scene: Scene) -> TraceScene:
         background=np.broadcast_to(np.asarray(scene.background, dtype=f64), 3).copy(),
         bvh_nodes=shadow.nodes,
         bvh_links=shadow.links,
-        tri_groups=tri_groups,
-        tri_face=tri_face,  # faces are numbered in leaf order: a BVH lane's face is its leaf slot
+        tri_groups=light.tri_groups,
+        tri_face=light.tri_face,  # faces are numbered in leaf order: a BVH lane's face is its leaf slot
         shadow_nodes=shadow.shadow_nodes,
         shadow_links=shadow.shadow_links,
         shadow_groups=shadow.shadow_groups,
         shadow_root=shadow.shadow_root,
-        **convex_fields(convex),
+        **convex_fields(light.convex),
     )
-    return TraceScene(kernel, bvh, max(bvh.stack_size, shadow.stack_size, convex_stack))
+    return TraceScene(kernel, bvh, max(bvh.stack_size, shadow.stack_size, light.convex_stack))
