@@ -331,3 +331,54 @@ def test_the_image_is_the_same_without_the_convex_part(monkeypatch):
     monkeypatch.setattr(prepare_module, "convex_parts", lambda *args: (None, args[5], args[6], 0))
     without = render_trace(scene).image
     np.testing.assert_array_equal(with_part, without)
+
+
+def _icosphere(subdivisions=3, radius=0.5):
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
+    return np.asarray(sphere.vertices, float) + [0.2, -0.1, 0.3], np.asarray(sphere.faces, np.int64)
+
+
+def _sides_both_ways(positions, faces):
+    from shadelab.scene.normals import face_geometry
+
+    normals, _ = face_geometry(positions, faces)
+    used = np.unique(faces)
+    eps = occluders_module.PLANE_EPS * (1.0 + np.abs(positions[used]).max())
+    fast = occluders_module.closed_convex_sides(positions, faces, normals, eps)
+    return fast, occluders_module.hull_sides(positions, faces, normals, used, eps)
+
+
+@pytest.mark.parametrize("flip", [False, True])
+def test_a_closed_convex_mesh_is_decided_from_its_edges_as_its_hull_decides(flip):
+    positions, faces = _icosphere()
+    if flip:
+        faces = faces[:, [0, 2, 1]]
+    (decided, sides), hull = _sides_both_ways(positions, faces)
+    assert decided and (sides == (-1 if flip else 1)).all()
+    np.testing.assert_array_equal(sides, hull)
+    corners = np.array([[x, y, z] for x in (0.0, 1) for y in (0.0, 1) for z in (0.0, 1)])
+    import trimesh
+
+    cube = trimesh.convex.convex_hull(corners)  # 12 faces, two on each side: coplanar neighbours
+    (decided, sides), hull = _sides_both_ways(np.asarray(cube.vertices), np.asarray(cube.faces, np.int64))
+    assert decided and (sides == 1).all()
+    np.testing.assert_array_equal(sides, hull)
+
+
+def test_meshes_the_edges_cannot_decide_are_left_to_the_hull():
+    positions, faces = _icosphere()
+    rng = np.random.default_rng(5)
+    bumpy = positions + 0.05 * rng.uniform(-1.0, 1.0, (len(positions), 1)) * (positions - positions.mean(0))
+    (decided, sides), hull = _sides_both_ways(bumpy, faces)
+    assert decided and not sides.any() and not hull.all()  # a face between a ridge and a valley
+    two = np.concatenate([positions, positions + [2.0, 0.0, 0.0]])
+    (decided, _), _ = _sides_both_ways(two, np.concatenate([faces, faces + len(positions)]))
+    assert not decided  # two spheres: every edge convex, but not one convex body
+    open_cap = faces[positions[faces].mean(axis=1)[:, 1] > -0.1]
+    (decided, _), hull = _sides_both_ways(positions, open_cap)
+    assert not decided and hull.all()  # open: the hull finds its faces on it
+    pillow = np.concatenate([faces[:1], faces[:1, [0, 2, 1]]])
+    (decided, _), _ = _sides_both_ways(positions, pillow)
+    assert not decided  # two faces back to back: closed, nothing strictly convex

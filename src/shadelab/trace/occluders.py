@@ -49,6 +49,7 @@ from .bvh import (
 
 PLANE_EPS = 1e-9  # relative: OFFSET_EPS (surface.py) is 1e-7
 NORMAL_EPS = 1e-9  # largest difference of unit normals for a face to lie on a hull facet's plane
+ANGLE_EPS = 1e-9  # radians: a vertex's corner angles add up to at most 2 pi + ANGLE_EPS on a convex mesh
 MAX_EMITTER_PLANES = 8
 
 
@@ -77,7 +78,7 @@ def emitter_occluders(
     else:
         keep &= ~on_hull()
     if emitters_one_sided:
-        used = np.unique(faces)
+        used = used_vertices(faces, len(positions))
         eps = PLANE_EPS * (1.0 + float(np.abs(positions[used]).max()))
         keep &= ~behind_emitters(positions, faces, face_normals, emit_faces, eps)
     return keep
@@ -89,9 +90,30 @@ def scene_hull_faces(positions: np.ndarray, faces: np.ndarray, face_normals: np.
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     if len(faces) == 0:
         return np.zeros(0, dtype=bool)
-    used = np.unique(faces)
+    used = used_vertices(faces, len(positions))
     eps = PLANE_EPS * (1.0 + float(np.abs(positions[used]).max()))
     return hull_faces(positions, faces, face_normals, used, eps)
+
+
+def used_vertices(faces: np.ndarray, n_vertices: int) -> np.ndarray:
+    """(U,) int64 the vertices that faces (F, 3) use, in increasing order (``np.unique(faces)``)."""
+    used = np.zeros(n_vertices, dtype=bool)
+    used[faces.ravel()] = True
+    return np.flatnonzero(used)
+
+
+def unique_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(unique rows of points (N, 3) in lexicographic order, (N,) the row of each point):
+    ``np.unique(points, axis=0, return_inverse=True)``, through one lexicographic sort."""
+    if len(points) == 0:
+        return points[:0], np.zeros(0, np.int64)
+    order = np.lexsort((points[:, 2], points[:, 1], points[:, 0]))
+    ordered = points[order]
+    new = np.ones(len(points), dtype=bool)
+    new[1:] = np.any(ordered[1:] != ordered[:-1], axis=1)
+    inverse = np.empty(len(points), np.int64)
+    inverse[order] = np.cumsum(new) - 1
+    return ordered[new], inverse
 
 
 def hull_faces(positions, faces, face_normals, used, eps) -> np.ndarray:
@@ -107,7 +129,7 @@ def hull_sides(positions, faces, face_normals, used, eps) -> np.ndarray:
     from scipy.spatial import ConvexHull, QhullError
 
     # meshes share corners by position, not index (each file has its own vertices): one point each
-    points, point_of = np.unique(positions[used], axis=0, return_inverse=True)
+    points, point_of = unique_rows(positions[used])
     corner_point = np.full(len(positions), -1, np.int64)
     corner_point[used] = point_of.ravel()
     try:
@@ -159,6 +181,106 @@ def _on_facet_plane(positions, faces, face_points, face_normals, equations, star
             if out[f] != 0:
                 break
     return out
+
+
+@nb.njit(**JIT)
+def closed_convex_sides(positions, faces, face_normals, eps):
+    """:func:`hull_sides` of one mesh's faces (F, 3), from its edges alone where they decide it.
+    Returns (decided, sides (F,) int8):
+
+    - all +1 (all -1): the mesh is closed (each directed edge once, its reverse once), connected,
+      every face's neighbours' far corners lie behind (in front of) its plane or on it to eps, one
+      at least strictly, and no vertex's corner angles add up to more than 2 pi: a locally convex
+      closed surface, hence the boundary of a convex body, its faces on its hull;
+    - all 0: a face has a neighbour's far corner more than eps in front of its plane and another's
+      more than eps behind it, so no supporting plane holds it;
+    - undecided (sides all 0) otherwise.
+    """
+    n_faces, n_vertices = faces.shape[0], positions.shape[0]
+    none = np.zeros(n_faces, np.int8)
+    if n_faces == 0:
+        return False, none
+    start = np.zeros(n_vertices + 1, np.int64)  # the directed edges a -> b of the faces by a (CSR)
+    for f in range(n_faces):
+        for c in range(3):
+            start[faces[f, c] + 1] += 1
+    for v in range(n_vertices):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    edge_to = np.empty(3 * n_faces, np.int64)
+    edge_face = np.empty(3 * n_faces, np.int64)
+    for f in range(n_faces):
+        for c in range(3):
+            a = faces[f, c]
+            edge_to[fill[a]] = faces[f, (c + 1) % 3]
+            edge_face[fill[a]] = f
+            fill[a] += 1
+    closed, behind, in_front, strict = True, True, True, False
+    twin = np.full((n_faces, 3), -1, np.int64)
+    for f in range(n_faces):
+        above, below = False, False
+        for c in range(3):
+            a, b = faces[f, c], faces[f, (c + 1) % 3]
+            same, reverse, g = 0, 0, -1
+            for k in range(start[a], start[a + 1]):
+                same += edge_to[k] == b
+            for k in range(start[b], start[b + 1]):
+                if edge_to[k] == a:
+                    reverse += 1
+                    g = edge_face[k]
+            if same != 1 or reverse != 1:
+                closed = False
+            if g < 0:
+                continue
+            twin[f, c] = g
+            w = faces[g, 0] + faces[g, 1] + faces[g, 2] - a - b  # the far corner of g
+            s = 0.0
+            for j in range(3):
+                s += face_normals[f, j] * (positions[w, j] - positions[a, j])
+            above |= s > eps
+            below |= s < -eps
+        if above and below:
+            return True, none
+        behind &= not above
+        in_front &= not below
+        strict |= above or below
+    if not closed or behind == in_front or not strict:
+        return False, none
+    seen = np.zeros(n_faces, np.bool_)  # connected: every face reached from face 0 across edges
+    todo = np.empty(n_faces, np.int64)
+    todo[0], seen[0], top, reached = 0, True, 1, 1
+    while top > 0:
+        top -= 1
+        f = todo[top]
+        for c in range(3):
+            g = twin[f, c]
+            if not seen[g]:
+                seen[g] = True
+                todo[top] = g
+                top += 1
+                reached += 1
+    if reached != n_faces:
+        return False, none
+    angle = np.zeros(n_vertices)
+    for f in range(n_faces):
+        for c in range(3):
+            a, b, d = faces[f, c], faces[f, (c + 1) % 3], faces[f, (c + 2) % 3]
+            ux, uy, uz = (
+                positions[b, 0] - positions[a, 0],
+                positions[b, 1] - positions[a, 1],
+                positions[b, 2] - positions[a, 2],
+            )
+            vx, vy, vz = (
+                positions[d, 0] - positions[a, 0],
+                positions[d, 1] - positions[a, 1],
+                positions[d, 2] - positions[a, 2],
+            )
+            cx, cy, cz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+            angle[a] += np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), ux * vx + uy * vy + uz * vz)
+    for v in range(n_vertices):
+        if angle[v] > 2.0 * np.pi + ANGLE_EPS:
+            return False, none
+    return True, np.full(n_faces, 1 if behind else -1, np.int8)
 
 
 def behind_emitters(positions, faces, face_normals, emit_faces, eps) -> np.ndarray:
@@ -320,9 +442,11 @@ def convex_meshes(positions, faces, face_normals, face_mesh) -> list[ConvexMesh]
         own = face_mesh == mesh
         if not 0 < (~own).sum() <= OWN_TREE_MAX or len(found) == MAX_CONVEX_PARTS:
             continue  # (alone in the scene, its rays trace the BVH)
-        used = np.unique(faces[own])
+        used = used_vertices(faces[own], len(positions))
         eps = PLANE_EPS * (1.0 + float(np.abs(positions[used]).max()))
-        sides = hull_sides(positions, faces[own], face_normals[own], used, eps)
+        decided, sides = closed_convex_sides(positions, faces[own], face_normals[own], eps)
+        if not decided:
+            sides = hull_sides(positions, faces[own], face_normals[own], used, eps)
         if not np.all(sides != 0):
             continue
         others = np.flatnonzero(~own)
