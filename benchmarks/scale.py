@@ -1,0 +1,243 @@
+"""Big scenes: time to the first sample and peak memory, side by side with Mitsuba 3 when it is installed.
+
+    python benchmarks/scale.py               # 0.1M, 1.3M and 10M triangles
+    python benchmarks/scale.py --skip-10m    # without the 10M case (minutes and gigabytes)
+
+An icosphere (trimesh, radius 1, written to a PLY in a temporary folder) scaled 0.4 and placed where
+benchmarks/path.py puts its scale test's, inside the shipped Cornell box with its area lamp. The
+sizes: subdivisions 6 (81,920 triangles) and 8 (1,310,720), and for 10M subdivisions 9 with every
+triangle halved through the midpoint of its first edge (10,485,760; the halves are coplanar, so the
+mesh stays convex; T-junctions where a neighbour halves another edge, the midpoint on that edge).
+Positions are written as doubles, so the halves stay coplanar to rounding.
+
+Each figure comes from a fresh process (the kernels already compiled on disk: an untimed first round
+on the smallest size makes sure of it, for both renderers):
+
+- shadelab path: ``load_scene`` of the scene file, the preparation for the tracers (BVH, occluders,
+  convex parts) and the first 64 x 64, 1-spp path-traced image;
+- shadelab raster: ``load_scene`` and the first 64 x 64 rasterized frame;
+- Mitsuba 3 (llvm_ad_rgb): ``load_dict`` of its own Cornell box plus the same PLY with the same
+  transform (reads the PLY, builds its acceleration structure) and its first 64 x 64, 1-spp render;
+
+with wall seconds, CPU seconds (user + sys of all threads) and the peak resident memory (ru_maxrss).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from path import ICOSPHERE_CENTRE, SCENES, mitsuba_module  # noqa: E402
+
+SCALE = 0.4
+RESOLUTION = 64
+SIZES = {"0.1M": (6, False), "1.3M": (8, False), "10M": (9, True)}  # subdivisions, halved
+
+
+def icosphere_arrays(subdivisions: int, halved: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(positions (V, 3), faces (F, 3)) of the unit icosphere, each face split in two when halved."""
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=1.0)
+    v, f = np.asarray(sphere.vertices), np.asarray(sphere.faces, np.int64)
+    if not halved:
+        return v, f
+    edges = np.sort(f[:, :2], axis=1)
+    unique, inverse = np.unique(edges, axis=0, return_inverse=True)
+    mid = len(v) + inverse.ravel()
+    v = np.concatenate([v, 0.5 * (v[unique[:, 0]] + v[unique[:, 1]])])
+    first = np.stack([f[:, 0], mid, f[:, 2]], axis=1)
+    second = np.stack([mid, f[:, 1], f[:, 2]], axis=1)
+    return v, np.concatenate([first, second])
+
+
+def write_ply(path: str, positions: np.ndarray, faces: np.ndarray) -> None:
+    """A binary little-endian PLY with float64 positions and float32 unit vertex normals (radial)."""
+    normals = positions / np.linalg.norm(positions, axis=1, keepdims=True)
+    vertex = np.empty(len(positions), [("p", "<f8", 3), ("n", "<f4", 3)])
+    vertex["p"], vertex["n"] = positions, normals
+    face = np.empty(len(faces), [("k", "u1"), ("i", "<i4", 3)])
+    face["k"], face["i"] = 3, faces
+    header = (
+        "ply\nformat binary_little_endian 1.0\n"
+        f"element vertex {len(positions)}\nproperty double x\nproperty double y\nproperty double z\n"
+        "property float nx\nproperty float ny\nproperty float nz\n"
+        f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n"
+    )
+    with open(path, "wb") as out:
+        out.write(header.encode())
+        out.write(vertex.tobytes())
+        out.write(face.tobytes())
+
+
+def scene_folder(folder: str, ply: str) -> str:
+    """The shipped Cornell box copied into ``folder`` with the icosphere PLY as one more object;
+    returns the scene file's path."""
+    box = next(p for p in SCENES if p.exists()).parent
+    shutil.copytree(box, folder, dirs_exist_ok=True)
+    scene = os.path.join(folder, "scene.toml")
+    with open(scene, "a") as f:
+        f.write(
+            f'\n[[objects]]\nmesh = "{os.path.basename(ply)}"\nmaterial = "white"\nscale = {SCALE}\n'
+            f"translate = [{', '.join(str(c) for c in ICOSPHERE_CENTRE)}]\n"
+        )
+    return scene
+
+
+def _clock() -> tuple[float, float]:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return time.perf_counter(), usage.ru_utime + usage.ru_stime
+
+
+def _peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def measure_shadelab(scene_file: str, integrator: str) -> dict:
+    """One fresh process's figures: load, preparation (path only) and first image, wall and CPU."""
+    import shadelab
+    from shadelab.api import with_overrides
+
+    marks = [_clock()]
+    scene = shadelab.load_scene(scene_file)
+    marks.append(_clock())
+    scene = with_overrides(scene, integrator=integrator, resolution=(RESOLUTION, RESOLUTION), spp=1)
+    if integrator == "path":
+        from shadelab.trace import render_trace
+        from shadelab.trace.prepare import prepare_scene
+
+        prepared = prepare_scene(scene)
+        marks.append(_clock())
+        image = render_trace(scene, prepared=prepared).image
+    else:
+        image = shadelab.render(scene)
+    marks.append(_clock())
+    assert np.asarray(image).mean() > 0
+    return _figures(marks)
+
+
+def measure_mitsuba(ply: str) -> dict:
+    """One fresh process's figures for Mitsuba 3 LLVM: load_dict (PLY read and build), first render."""
+    mi = mitsuba_module()
+    mi.set_variant("llvm_ad_rgb")
+    from path import mitsuba_cornell
+
+    marks = [_clock()]
+    d = mitsuba_cornell(mi, RESOLUTION, 1, 8)
+    d["icosphere"] = {
+        "type": "ply",
+        "filename": ply,
+        "bsdf": {"type": "ref", "id": "white"},
+        "to_world": mi.ScalarTransform4f().translate(list(ICOSPHERE_CENTRE)).scale(SCALE),
+    }
+    scene = mi.load_dict(d)
+    marks.append(_clock())
+    image = np.array(mi.render(scene, spp=1))
+    marks.append(_clock())
+    assert image.mean() > 0
+    return _figures(marks)
+
+
+def _figures(marks) -> dict:
+    steps = [(b[0] - a[0], b[1] - a[1]) for a, b in zip(marks, marks[1:], strict=False)]
+    return {
+        "steps": steps,
+        "wall": marks[-1][0] - marks[0][0],
+        "cpu": marks[-1][1] - marks[0][1],
+        "peak_mb": _peak_mb(),
+    }
+
+
+def run_fresh(kind: str, target: str) -> dict | None:
+    """Run one measurement in a fresh interpreter; None when it failed (its error is printed)."""
+    done = subprocess.run(
+        [sys.executable, __file__, "--measure", kind, target], capture_output=True, text=True, check=False
+    )
+    lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
+    if done.returncode != 0 or not lines:
+        tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
+        print(f"  {kind}: failed ({tail[0]})")
+        return None
+    return json.loads(lines[-1])
+
+
+def _cell(fig: dict | None) -> str:
+    if fig is None:
+        return "-"
+    return f"{fig['wall']:.2f} s ({fig['cpu']:.2f} CPU), {fig['peak_mb']:.0f} MB"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--skip-10m", action="store_true", help="leave out the 10M-triangle case")
+    parser.add_argument("--no-mitsuba", action="store_true")
+    parser.add_argument("--measure", nargs=2, metavar=("KIND", "TARGET"), help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.measure:
+        kind, target = args.measure
+        if kind == "ply":
+            size, ply = target.split(":", 1)
+            write_ply(ply, *icosphere_arrays(*SIZES[size]))
+            return 0
+        fig = measure_mitsuba(target) if kind == "mitsuba" else measure_shadelab(target, kind)
+        print(json.dumps(fig))
+        return 0
+    mitsuba = not args.no_mitsuba and mitsuba_module() is not None
+    if not args.no_mitsuba and not mitsuba:
+        print("mitsuba: not installed (pip install mitsuba); shadelab alone")
+    sizes = [s for s in SIZES if not (args.skip_10m and s == "10M")]
+    kinds = ["path", "raster"] + (["mitsuba"] if mitsuba else [])
+    with tempfile.TemporaryDirectory(prefix="shadelab-scale-") as tmp:
+        cases = {}
+        for size in sizes:
+            folder = os.path.join(tmp, size)
+            ply = os.path.join(folder, "icosphere.ply")
+            os.makedirs(folder)
+            # written by a child process: a parent's peak memory would be its children's ru_maxrss floor
+            subprocess.run([sys.executable, __file__, "--measure", "ply", f"{size}:{ply}"], check=True)
+            n = 20 * 4 ** SIZES[size][0] * (2 if SIZES[size][1] else 1)
+            cases[size] = (n, ply, scene_folder(folder, ply))
+        _, ply, scene = cases[sizes[0]]
+        for kind in kinds:  # compiled kernels on disk for both renderers before anything is timed
+            run_fresh(kind, ply if kind == "mitsuba" else scene)
+        load = os.getloadavg()[0]
+        print(f"{os.cpu_count()} CPUs, load average {load:.1f}; {RESOLUTION} x {RESOLUTION}, 1 spp")
+        print("wall s (CPU s), peak MB; each a fresh process, load_scene / load_dict to the first image")
+        for size in sizes:
+            n, ply, scene = cases[size]
+            figs = {kind: run_fresh(kind, ply if kind == "mitsuba" else scene) for kind in kinds}
+            print(f"{size} ({n:,} triangles + the box's 36)")
+            path = figs["path"]
+            if path is not None:
+                (lw, lc), (pw, pc), (rw, rc) = path["steps"]
+                print(
+                    f"  shadelab path   {_cell(path)}: load {lw:.2f} ({lc:.2f}), prepare {pw:.2f} ({pc:.2f}),"
+                    f" first image {rw:.2f} ({rc:.2f})"
+                )
+            print(f"  shadelab raster {_cell(figs['raster'])}")
+            if mitsuba:
+                mit = figs["mitsuba"]
+                line = f"  mitsuba llvm    {_cell(mit)}"
+                if mit is not None:
+                    (bw, bc), (rw, rc) = mit["steps"]
+                    line += f": load + build {bw:.2f} ({bc:.2f}), first image {rw:.2f} ({rc:.2f})"
+                    if path is not None:
+                        line += f"; shadelab path / mitsuba {path['wall'] / mit['wall']:.1f}x wall"
+                print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
