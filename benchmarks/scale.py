@@ -2,6 +2,7 @@
 
     python benchmarks/scale.py               # 0.1M, 1.3M and 10M triangles
     python benchmarks/scale.py --skip-10m    # without the 10M case (minutes and gigabytes)
+    python benchmarks/scale.py --sizes 10M   # one size
 
 An icosphere (trimesh, radius 1, written to a PLY in a temporary folder) scaled 0.4 and placed where
 benchmarks/path.py puts its scale test's, inside the shipped Cornell box with its area lamp. The
@@ -44,6 +45,7 @@ from path import ICOSPHERE_CENTRE, SCENES, mitsuba_module  # noqa: E402
 SCALE = 0.4
 RESOLUTION = 64
 SIZES = {"0.1M": (6, False), "1.3M": (8, False), "10M": (9, True)}  # subdivisions, halved
+WARM_UP = "0.1M"  # the size of the untimed first round
 
 
 def icosphere_arrays(subdivisions: int, halved: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -182,6 +184,7 @@ def _cell(fig: dict | None) -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--skip-10m", action="store_true", help="leave out the 10M-triangle case")
+    parser.add_argument("--sizes", default=",".join(SIZES), help=f"some of {', '.join(SIZES)}")
     parser.add_argument("--no-mitsuba", action="store_true")
     parser.add_argument("--measure", nargs=2, metavar=("KIND", "TARGET"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -197,11 +200,14 @@ def main(argv=None) -> int:
     mitsuba = not args.no_mitsuba and mitsuba_module() is not None
     if not args.no_mitsuba and not mitsuba:
         print("mitsuba: not installed (pip install mitsuba); shadelab alone")
-    sizes = [s for s in SIZES if not (args.skip_10m and s == "10M")]
+    sizes = [s for s in args.sizes.split(",") if not (args.skip_10m and s == "10M")]
+    unknown = [s for s in sizes if s not in SIZES]
+    if unknown:
+        parser.error(f"--sizes: {', '.join(unknown)}: expected some of {', '.join(SIZES)}")
     kinds = ["path", "raster"] + (["mitsuba"] if mitsuba else [])
     with tempfile.TemporaryDirectory(prefix="shadelab-scale-") as tmp:
         cases = {}
-        for size in sizes:
+        for size in dict.fromkeys([WARM_UP] + sizes):
             folder = os.path.join(tmp, size)
             ply = os.path.join(folder, "icosphere.ply")
             os.makedirs(folder)
@@ -209,7 +215,7 @@ def main(argv=None) -> int:
             subprocess.run([sys.executable, __file__, "--measure", "ply", f"{size}:{ply}"], check=True)
             n = 20 * 4 ** SIZES[size][0] * (2 if SIZES[size][1] else 1)
             cases[size] = (n, ply, scene_folder(folder, ply))
-        _, ply, scene = cases[sizes[0]]
+        _, ply, scene = cases[WARM_UP]
         for kind in kinds:  # compiled kernels on disk for both renderers before anything is timed
             run_fresh(kind, ply if kind == "mitsuba" else scene)
         load = os.getloadavg()[0]
