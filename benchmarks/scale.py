@@ -4,12 +4,10 @@
     python benchmarks/scale.py --skip-10m    # without the 10M case (minutes and gigabytes)
     python benchmarks/scale.py --sizes 10M   # one size
 
-An icosphere (trimesh, radius 1, written to a PLY in a temporary folder) scaled 0.4 and placed where
-benchmarks/path.py puts its scale test's, inside the shipped Cornell box with its area lamp. The
-sizes: subdivisions 6 (81,920 triangles) and 8 (1,310,720), and for 10M subdivisions 9 with every
-triangle halved through the midpoint of its first edge (10,485,760; the halves are coplanar, so the
-mesh stays convex; T-junctions where a neighbour halves another edge, the midpoint on that edge).
-Positions are written as doubles, so the halves stay coplanar to rounding.
+A unit sphere (written to a PLY in a temporary folder) scaled 0.4 and placed where benchmarks/path.py
+puts its scale test's icosphere, inside the shipped Cornell box with its area lamp: trimesh icospheres
+of subdivisions 6 (81,920 triangles) and 8 (1,310,720), and for 10M a latitude-longitude sphere of 2048
+columns and 2561 bands (10,485,760 triangles; an icosphere has 5.2M or 21M). All are closed and convex.
 
 Each figure comes from a fresh process (the kernels already compiled on disk: an untimed first round
 on the smallest size makes sure of it, for both renderers):
@@ -44,29 +42,48 @@ from path import ICOSPHERE_CENTRE, SCENES, mitsuba_module  # noqa: E402
 
 SCALE = 0.4
 RESOLUTION = 64
-SIZES = {"0.1M": (6, False), "1.3M": (8, False), "10M": (9, True)}  # subdivisions, halved
+SIZES = {"0.1M": ("ico", 6), "1.3M": ("ico", 8), "10M": ("latlong", 2048, 2561)}
 WARM_UP = "0.1M"  # the size of the untimed first round
 
 
-def icosphere_arrays(subdivisions: int, halved: bool) -> tuple[np.ndarray, np.ndarray]:
-    """(positions (V, 3), faces (F, 3)) of the unit icosphere, each face split in two when halved."""
+def icosphere_arrays(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
+    """(positions (V, 3), faces (F, 3)) of trimesh's unit icosphere (20 4^subdivisions faces)."""
     import trimesh
 
     sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=1.0)
-    v, f = np.asarray(sphere.vertices), np.asarray(sphere.faces, np.int64)
-    if not halved:
-        return v, f
-    edges = np.sort(f[:, :2], axis=1)
-    unique, inverse = np.unique(edges, axis=0, return_inverse=True)
-    mid = len(v) + inverse.ravel()
-    v = np.concatenate([v, 0.5 * (v[unique[:, 0]] + v[unique[:, 1]])])
-    first = np.stack([f[:, 0], mid, f[:, 2]], axis=1)
-    second = np.stack([mid, f[:, 1], f[:, 2]], axis=1)
-    return v, np.concatenate([first, second])
+    return np.asarray(sphere.vertices), np.asarray(sphere.faces, np.int64)
+
+
+def latlong_arrays(columns: int, bands: int) -> tuple[np.ndarray, np.ndarray]:
+    """(positions (V, 3), faces (F, 3)) of a unit sphere from ``bands`` rings of latitude (the poles
+    one vertex each) and ``columns`` meridians: 2 columns (bands - 1) faces, wound outward."""
+    theta = np.pi * np.arange(1, bands) / bands
+    phi = 2.0 * np.pi * np.arange(columns) / columns
+    ring = np.stack(
+        [np.sin(theta)[:, None] * np.cos(phi), np.broadcast_to(np.cos(theta)[:, None], (bands - 1, columns)),
+         np.sin(theta)[:, None] * np.sin(phi)], axis=-1,
+    )  # fmt: skip
+    positions = np.concatenate([[[0.0, 1.0, 0.0]], ring.reshape(-1, 3), [[0.0, -1.0, 0.0]]])
+    south = len(positions) - 1
+    c = np.arange(columns)
+    r = np.arange(bands - 2)[:, None]
+    a, b = 1 + r * columns + c, 1 + r * columns + (c + 1) % columns
+    d, e = a + columns, b + columns
+    last = 1 + (bands - 2) * columns
+    faces = np.concatenate([
+        np.stack([np.zeros(columns, np.int64), 1 + c, 1 + (c + 1) % columns], axis=1),
+        np.stack([a, b, e], axis=-1).reshape(-1, 3), np.stack([a, e, d], axis=-1).reshape(-1, 3),
+        np.stack([np.full(columns, south), last + (c + 1) % columns, last + c], axis=1),
+    ])  # fmt: skip
+    p0, p1, p2 = (positions[faces[:, k]] for k in range(3))
+    inward = np.einsum("ij,ij->i", np.cross(p1 - p0, p2 - p0), p0 + p1 + p2) < 0
+    faces[inward] = faces[inward][:, [0, 2, 1]]
+    return positions, faces
 
 
 def write_ply(path: str, positions: np.ndarray, faces: np.ndarray) -> None:
-    """A binary little-endian PLY with float64 positions and float32 unit vertex normals (radial)."""
+    """A binary little-endian PLY with float64 positions and float32 unit vertex normals (radial, of a
+    unit sphere centred at the origin)."""
     normals = positions / np.linalg.norm(positions, axis=1, keepdims=True)
     vertex = np.empty(len(positions), [("p", "<f8", 3), ("n", "<f4", 3)])
     vertex["p"], vertex["n"] = positions, normals
@@ -192,7 +209,8 @@ def main(argv=None) -> int:
         kind, target = args.measure
         if kind == "ply":
             size, ply = target.split(":", 1)
-            write_ply(ply, *icosphere_arrays(*SIZES[size]))
+            kind, *shape = SIZES[size]
+            write_ply(ply, *(icosphere_arrays(*shape) if kind == "ico" else latlong_arrays(*shape)))
             return 0
         fig = measure_mitsuba(target) if kind == "mitsuba" else measure_shadelab(target, kind)
         print(json.dumps(fig))
@@ -213,7 +231,11 @@ def main(argv=None) -> int:
             os.makedirs(folder)
             # written by a child process: a parent's peak memory would be its children's ru_maxrss floor
             subprocess.run([sys.executable, __file__, "--measure", "ply", f"{size}:{ply}"], check=True)
-            n = 20 * 4 ** SIZES[size][0] * (2 if SIZES[size][1] else 1)
+            n = (
+                20 * 4 ** SIZES[size][1]
+                if SIZES[size][0] == "ico"
+                else 2 * SIZES[size][1] * (SIZES[size][2] - 1)
+            )
             cases[size] = (n, ply, scene_folder(folder, ply))
         _, ply, scene = cases[WARM_UP]
         for kind in kinds:  # compiled kernels on disk for both renderers before anything is timed

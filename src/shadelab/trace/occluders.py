@@ -464,8 +464,10 @@ def convex_parts(positions, faces, face_normals, face_mesh, occluders, groups, l
 
     With both bounds at 4096 a scene has one part at most (two only when each mesh has exactly
     4096 faces and nothing else is there); the trees are kept per part all the same, so that the
-    bounds can change. The 1.31M-triangle icosphere in the Cornell box: Qhull over its 655K points
-    takes 0.7 s.
+    bounds can change. A closed mesh is decided from its edges (:func:`closed_convex_sides`, linear
+    in its faces); Qhull (:func:`hull_sides`) runs only where they do not decide (an open mesh,
+    corners shared by position but not by index), and takes far more than linear time on a mesh
+    whose every vertex is on its hull.
     """
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     if meshes is None:
