@@ -128,7 +128,7 @@ def test_the_float32_loops_are_single_precision_and_vectorised(spec, tmp_path):
     import subprocess
     import sys
 
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    env = {**os.environ, "SHADELAB_CACHE_DIR": str(tmp_path)}  # outranks NUMBA_CACHE_DIR, if either is set
     result = subprocess.run(
         [sys.executable, "-c", FLOAT32_IR, json.dumps(spec)], env=env, capture_output=True, text=True
     )
