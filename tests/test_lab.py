@@ -257,6 +257,33 @@ def test_exported_toml_renders_the_same_image_through_the_cli(page, tmp_path):
     assert relative_mean_error(shown, to_display8(linear).astype(np.float64)) < 1e-3
 
 
+def test_moving_the_light_changes_the_frame_and_the_exported_light(page):
+    """The bunny's point light, moved by its azimuth slider: a new frame, and the exported TOML carries
+    the light where :func:`~shadelab.lab.state.moved_lights` puts it for the angles the page shows."""
+    import shadelab
+    from shadelab.lab.state import light_angles, moved_lights
+
+    version = state(page, "frame_version")
+    before = wait_frame(page)
+    azimuth0 = state(page, "light_0_azimuth")
+    page.locator(".lab-light-0-azimuth .v-slider-thumb").focus()
+    for _ in range(30):
+        page.keyboard.press("ArrowLeft")
+    shown = pixels(wait_frame(page, lossless=True, after_version=version))
+    azimuth, elevation = state(page, "light_0_azimuth"), state(page, "light_0_elevation")
+    assert azimuth < azimuth0 - 20.0
+    assert np.abs(shown - pixels(before)).mean() > 0.5
+    scene = shadelab.load_scene(BUNNY)
+    angles = ((azimuth, elevation),) + light_angles(scene)[1:]
+    position = _export_toml(page)["lights"][0]["position"]
+    assert np.allclose(position, moved_lights(scene, angles)[0].position, atol=1e-9)
+    assert not np.allclose(position, scene.lights[0].position, atol=1e-3)
+    version = state(page, "frame_version")
+    set_state(page, "light_0_azimuth", azimuth0)  # back where the scene has it
+    wait_frame(page, lossless=True, after_version=version)
+    assert _export_toml(page)["lights"][0]["position"] == pytest.approx(scene.lights[0].position.tolist())
+
+
 def test_out_of_range_value_is_refused_and_the_server_survives(page):
     version = state(page, "frame_version")
     field = page.locator(".lab-spec-text input")

@@ -20,12 +20,31 @@ import time
 import numpy as np
 
 from ..errors import ShadelabError
-from .state import INTEGRATORS, SHADINGS, TERMS, LabState, initial_state, scene_for, scene_toml
+from .state import (
+    INTEGRATORS,
+    SHADINGS,
+    TERMS,
+    LabState,
+    initial_state,
+    light_angles,
+    scene_for,
+    scene_toml,
+)
 
 DOWNLOADS = (("PNG", "png", "image/png"), ("EXR", "exr", "image/x-exr"), ("scene TOML", "toml", "text/plain"))
 RESOLUTIONS = (64, 128, 256, 384, 512, 768, 1024)
 FRESNEL_AS_GIVEN = "(as given)"
 CHARTS_DELAY_S = 0.25
+
+
+def _light_var(j: int, angle: str) -> str:
+    """The page's state variable of light j's ``angle`` ("azimuth" or "elevation", degrees)."""
+    return f"light_{j}_{angle}"
+
+
+def movable_lights(scene) -> list[int]:
+    """Indices of the scene's lights that the page can move (all but ambient light)."""
+    return [j for j, light in enumerate(scene.lights) if light.kind != "ambient"]
 
 
 def _var(model: str, key: str, channel: int | None = None) -> str:
@@ -81,6 +100,8 @@ class Lab:
         s.resolution = self.state0.resolution[0]
         for term in TERMS:
             s[f"term_{term}"] = True
+        for j, (azimuth, elevation) in enumerate(light_angles(self.scene)):
+            s[_light_var(j, "azimuth")], s[_light_var(j, "elevation")] = azimuth, elevation
         s.compare = "none"
         s.compare_model = "gold"
         s.theta_i = 45.0
@@ -405,6 +426,21 @@ def build(scene, server, side_by_side: bool = True) -> Lab:
             lab._load_controls(state.specs[s.material])  # the controls show what is rendered
             s.error = message
 
+    light_vars = [_light_var(j, a) for j in movable_lights(scene) for a in ("azimuth", "elevation")]
+
+    @s.change(*light_vars)
+    def _lights(**_):
+        if "main" not in lab.views or not light_vars:
+            return
+        angles = list(light_angles(scene))
+        for j in movable_lights(scene):
+            try:
+                angles[j] = (float(s[_light_var(j, "azimuth")]), float(s[_light_var(j, "elevation")]))
+            except (TypeError, ValueError):
+                lab.refuse(f"light {j}: angles must be numbers of degrees")
+                return
+        lab.apply(moving=True, light_angles=tuple(angles))
+
     @s.change("material")
     def _material(material, **_):
         if "main" not in lab.views:
@@ -567,6 +603,19 @@ def _controls(v, lab: Lab) -> None:
         classes="lab-compare-model",
         **dense,
     )
+    for j in movable_lights(lab.scene):
+        kind = lab.scene.lights[j].kind
+        for angle, lo, hi in (("azimuth", -180.0, 180.0), ("elevation", -90.0, 90.0)):
+            v.VSlider(
+                v_model=(_light_var(j, angle),),
+                label=f"{kind} light {j} {angle}",
+                min=lo,
+                max=hi,
+                step=1.0,
+                thumb_label=True,
+                classes=f"lab-light lab-light-{j}-{angle}",
+                **dense,
+            )
     v.VDivider(classes="my-2")
     v.VSelect(label="material", v_model=("material",), items=("materials",), classes="lab-material", **dense)
     v.VSelect(label="model or preset", v_model=("model",), items=("models",), classes="lab-model", **dense)

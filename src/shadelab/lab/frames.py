@@ -6,7 +6,9 @@ public API and hands encoded images to trame-rca.
   mouse has been still for ``STILL_AFTER_S``, one full-resolution frame sent lossless (PNG).
 - Tracers: while nothing changes, batches of samples with successive seeds are averaged into one
   estimate (each batch is an independent render, so the mean of ``n`` spp is an ``n``-spp estimate);
-  any change starts over. Each accumulated frame is sent lossless with its sample count.
+  any change starts over. Each accumulated frame is sent lossless with its sample count. A batch has as
+  many samples as the estimate so far (at most ``MAX_BATCH_SPP``), so the frames show 1, 2, 4, 8, 16,
+  32, 48, 64, ... spp and no sample is spent past a power of two on the way up.
 
 A render that raises a :class:`~shadelab.errors.ShadelabError` is reported through ``on_error`` and
 the worker keeps going with the next state. With :func:`shadelab.compilation.prefer_ready_kernels` on
@@ -257,7 +259,7 @@ class LabView:
                     accum = image * batch if accum is None else accum + image * batch
                     accum_spp += batch
                     batches += 1
-                    batch = min(MAX_BATCH_SPP, batch * 2, MAX_SPP - accum_spp) or 1
+                    batch = next_batch(accum_spp)
                     mean = (accum / accum_spp).astype(np.float32)
                     frame = Frame(mean, accum_spp, True, version, time.perf_counter() - start, integrator)
             except KernelsCompiling:
@@ -283,6 +285,12 @@ class LabView:
             self.last_frame = frame
             if not stale or not frame.lossless:
                 self._push(frame)
+
+
+def next_batch(accumulated: int) -> int:
+    """Samples per pixel of the next batch after ``accumulated`` (>= 1): as many as so far, at most
+    MAX_BATCH_SPP and what is left to MAX_SPP (at least 1)."""
+    return max(1, min(MAX_BATCH_SPP, accumulated, MAX_SPP - accumulated))
 
 
 def _with_spp(scene, spp: int, seed: int):

@@ -82,6 +82,8 @@ class LabState:
 
     terms : the lecture's terms shown (any of ambient, diffuse, specular)
     spp : samples per pixel of a raster frame (supersampling); the tracers accumulate instead
+    light_angles : () for the scene's lights as they are, else one (azimuth, elevation) in degrees per
+        light of the scene (:func:`moved_lights`)
     """
 
     orbit: Orbit
@@ -92,6 +94,70 @@ class LabState:
     resolution: tuple[int, int] = (512, 512)
     max_depth: int = 8
     spp: int = 1
+    light_angles: tuple = ()
+
+
+def _unit(azimuth: float, elevation: float) -> np.ndarray:
+    """(3,) unit vector at ``azimuth`` from +z toward +x and ``elevation`` above the xz plane, degrees
+    (the convention of :class:`Orbit`, world up +y)."""
+    a, e = math.radians(azimuth), math.radians(elevation)
+    return np.array([math.cos(e) * math.sin(a), math.sin(e), math.cos(e) * math.cos(a)])
+
+
+def light_angles(scene: Scene) -> tuple[tuple[float, float], ...]:
+    """(azimuth, elevation) in degrees of each light of ``scene``, seen from its camera's look_at: where a
+    point or spot light stands, where a directional light comes from; (0, 90) for ambient light (which
+    has no direction) and for a light at that point."""
+    centre = np.asarray(scene.camera.look_at, float)
+    angles = []
+    for light in scene.lights:
+        if light.kind in ("point", "spot"):
+            u = np.asarray(light.position, float) - centre
+        elif light.kind == "directional":
+            u = -np.asarray(light.direction, float)
+        else:
+            u = np.zeros(3)
+        n = float(np.linalg.norm(u))
+        if n == 0.0:
+            angles.append((0.0, 90.0))
+            continue
+        u = u / n
+        angles.append(
+            (math.degrees(math.atan2(u[0], u[2])), math.degrees(math.asin(max(-1.0, min(1.0, u[1])))))
+        )
+    return tuple(angles)
+
+
+def moved_lights(scene: Scene, angles: tuple) -> tuple:
+    """``scene.lights`` with light j moved to ``angles[j]`` = (azimuth, elevation), degrees, around the
+    camera's look_at (:func:`light_angles` gives the angles of the lights as they are; a light whose
+    angles are those is returned unchanged). A point or spot light keeps its distance from that point,
+    a spot light is aimed at it; a directional light comes from that direction; ambient light has none.
+    Raises ShadelabError for a wrong count or a non-finite angle."""
+    if not angles:
+        return tuple(scene.lights)
+    if len(angles) != len(scene.lights):
+        raise ShadelabError(f"light angles: {len(angles)} given for {len(scene.lights)} lights")
+    centre = np.asarray(scene.camera.look_at, float)
+    lights = []
+    for light, now, (azimuth, elevation) in zip(scene.lights, light_angles(scene), angles, strict=True):
+        if not (math.isfinite(azimuth) and math.isfinite(elevation)) or abs(elevation) > 90.0:
+            raise ShadelabError(
+                f"light angles ({azimuth!r}, {elevation!r}): expected finite degrees, elevation in [-90, 90]"
+            )
+        if light.kind == "ambient" or (float(azimuth), float(elevation)) == now:
+            lights.append(light)
+            continue
+        u = _unit(azimuth, elevation)
+        if light.kind == "directional":
+            lights.append(dataclasses.replace(light, direction=-u))
+            continue
+        distance = float(np.linalg.norm(np.asarray(light.position, float) - centre))
+        moved = dataclasses.replace(light, position=centre + distance * u)
+        if light.kind == "spot" and distance > 0.0:
+            moved = dataclasses.replace(moved, direction=-u)
+        lights.append(moved)
+    return tuple(lights)
 
 
 def initial_state(scene: Scene) -> LabState:
@@ -182,7 +248,8 @@ def scene_for(scene: Scene, state: LabState, **render_overrides) -> Scene:
         if len(_MATERIALS) >= MATERIALS_KEPT:
             del _MATERIALS[next(iter(_MATERIALS))]
         _MATERIALS[key] = materials
-    lights = tuple(light for light in scene.lights if _lights_shown(light.kind, state.terms))
+    moved = moved_lights(scene, state.light_angles)
+    lights = tuple(light for light in moved if _lights_shown(light.kind, state.terms))
     shown = dataclasses.replace(scene, materials=materials, lights=lights, camera=camera_for(scene, state))
     settings = dict(
         integrator=state.integrator, shading=state.shading, max_depth=state.max_depth, spp=state.spp
@@ -238,7 +305,9 @@ def scene_document(scene: Scene, state: LabState) -> dict:
         "fov_y": float(camera.fov_y),
         "resolution": [int(v) for v in camera.resolution],
     }
-    lights = [light for light in scene.lights if _lights_shown(light.kind, state.terms)]
+    lights = [
+        light for light in moved_lights(scene, state.light_angles) if _lights_shown(light.kind, state.terms)
+    ]
     doc["lights"] = [_light_table(light) for light in lights]
     if not doc["lights"]:
         del doc["lights"]
