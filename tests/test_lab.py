@@ -284,6 +284,29 @@ def test_moving_the_light_changes_the_frame_and_the_exported_light(page):
     assert _export_toml(page)["lights"][0]["position"] == pytest.approx(scene.lights[0].position.tolist())
 
 
+def test_anisotropic_roughness_from_the_page_renders_as_shadelab_does(page):
+    version = state(page, "frame_version")
+    choose(page, ".lab-model", "microfacet")
+    version = _wait_version(page, version)
+    page.locator(".lab-params-microfacet .lab-anisotropic input").click()
+    set_state(page, "p_microfacet_alpha_u", 0.1)
+    set_state(page, "p_microfacet_alpha_v", 0.6)
+    page.wait_for_function(
+        "() => JSON.parse(window.trame.state.get('spec_text') || '{}').alpha_v === 0.6", timeout=10_000
+    )
+    shown = pixels(wait_frame(page, lossless=True, after_version=version))
+    spec = json.loads(state(page, "spec_text"))
+    assert (spec["alpha_u"], spec["alpha_v"]) == (0.1, 0.6) and "alpha" not in spec
+    assert relative_mean_error(shown, render_reference(spec, orbit=_orbit(page))) < 1e-3
+    page.locator(".lab-params-microfacet .lab-anisotropic input").click()  # back to isotropic alpha
+    page.wait_for_function(
+        "() => !('alpha_u' in JSON.parse(window.trame.state.get('spec_text') || '{}'))", timeout=10_000
+    )
+    version = state(page, "frame_version")
+    choose(page, ".lab-model", "blinn-phong")  # the model the tests after this one start from
+    _wait_version(page, version)
+
+
 def test_out_of_range_value_is_refused_and_the_server_survives(page):
     version = state(page, "frame_version")
     field = page.locator(".lab-spec-text input")

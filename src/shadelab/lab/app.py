@@ -37,6 +37,14 @@ FRESNEL_AS_GIVEN = "(as given)"
 CHARTS_DELAY_S = 0.25
 
 
+ANISOTROPIC_ALPHAS = ("alpha_u", "alpha_v")
+
+
+def _alpha_default(params) -> float:
+    """The isotropic alpha's default among a model's ``params`` (where alpha_u and alpha_v start)."""
+    return next((p.default for p in params if p.name == "alpha"), 0.5)
+
+
 def _light_var(j: int, angle: str) -> str:
     """The page's state variable of light j's ``angle`` ("azimuth" or "elevation", degrees)."""
     return f"light_{j}_{angle}"
@@ -123,12 +131,13 @@ class Lab:
                     for c in range(3):
                         s[_var(model, p.name, c)] = d
                 elif p.kind == "number":
-                    s[_var(model, p.name)] = p.default
+                    s[_var(model, p.name)] = p.default if p.default is not None else _alpha_default(params)
                 elif p.kind in ("flag", "choice"):
                     s[_var(model, p.name)] = p.default
                 elif p.kind == "fresnel":
                     s[_var(model, p.name)] = FRESNEL_AS_GIVEN
             s[_var(model, "use_ka")] = False
+            s[_var(model, "anisotropic")] = False
         self._load_controls(self.state0.specs[s.material])
 
     def _load_controls(self, spec: dict) -> None:
@@ -153,6 +162,11 @@ class Lab:
                 s[_var(model, p.name)] = FRESNEL_AS_GIVEN
             elif p.kind in ("number", "flag", "choice") and value is not None:
                 s[_var(model, p.name)] = value
+        if any(p.name == "alpha_u" for p in self.params[model]):
+            anisotropic = "alpha_u" in plain or "alpha_v" in plain
+            s[_var(model, "anisotropic")] = anisotropic
+            if not anisotropic:  # the two sliders start where the isotropic alpha is
+                s[_var(model, "alpha_u")] = s[_var(model, "alpha_v")] = s[_var(model, "alpha")]
         s.model = model
         s.spec_text = json.dumps(self._spec_from_controls(model))
 
@@ -165,8 +179,9 @@ class Lab:
                     continue
                 spec[p.name] = [s[_var(model, p.name, c)] for c in range(3)]
             elif p.kind == "number":
-                if p.default is None:
-                    continue  # alpha_u / alpha_v: the page edits isotropic alpha
+                anisotropic = bool(s[_var(model, "anisotropic")])
+                if (p.name in ANISOTROPIC_ALPHAS and not anisotropic) or (p.name == "alpha" and anisotropic):
+                    continue  # either alpha or alpha_u + alpha_v, as the anisotropic switch says
                 spec[p.name] = s[_var(model, p.name)]
             elif p.kind in ("flag", "choice"):
                 spec[p.name] = s[_var(model, p.name)]
@@ -410,7 +425,7 @@ def build(scene, server, side_by_side: bool = True) -> Lab:
                 param_vars += [_var(model, p.name, c) for c in range(3)]
             else:
                 param_vars.append(_var(model, p.name))
-        param_vars.append(_var(model, "use_ka"))
+        param_vars += [_var(model, "use_ka"), _var(model, "anisotropic")]
 
     @s.change(*param_vars)
     def _params(**_):
@@ -661,10 +676,23 @@ def _param_control(v, model: str, p, dense: dict) -> None:
                 **dense,
             )
     elif p.kind == "number":
-        if p.default is None:
-            return
+        anisotropic = _var(model, "anisotropic")
+        if p.name == "alpha_u":
+            v.VCheckbox(
+                label="anisotropic (alpha_u, alpha_v)",
+                v_model=(anisotropic,),
+                classes="lab-anisotropic",
+                **dense,
+            )
+        if p.name in ANISOTROPIC_ALPHAS:
+            shown = {"disabled": (f"!{anisotropic}",)}
+        elif p.name == "alpha":
+            shown = {"disabled": (anisotropic,)}
+        else:
+            shown = {}
         top = p.hi if p.hi is not None else p.soft_hi
         v.VSlider(
+            **shown,
             v_model=(_var(model, p.name),),
             label=p.name,
             min=p.lo if p.lo is not None else 0.0,
