@@ -304,7 +304,7 @@ def test_anisotropic_roughness_from_the_page_renders_as_shadelab_does(page):
     )
     version = state(page, "frame_version")
     choose(page, ".lab-model", "blinn-phong")  # the model the tests after this one start from
-    _wait_version(page, version)
+    wait_frame(page, lossless=True, after_version=version)
 
 
 def test_out_of_range_value_is_refused_and_the_server_survives(page):

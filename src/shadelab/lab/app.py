@@ -322,15 +322,9 @@ class Lab:
         if frame is None:
             self.refuse("no frame yet")
             return None
-        import tempfile
+        from ..image import encode_image
 
-        from ..image import save_image
-
-        with tempfile.TemporaryDirectory() as folder:
-            path = os.path.join(folder, f"frame.{kind}")
-            save_image(path, frame.image)
-            with open(path, "rb") as f:
-                return self.server.protocol.addAttachment(f.read())
+        return self.server.protocol.addAttachment(encode_image(frame.image, f".{kind}"))
 
 
 def build(scene, server, side_by_side: bool = True) -> Lab:
