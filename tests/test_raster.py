@@ -544,3 +544,29 @@ def test_a_camera_inside_the_cornell_box_sees_the_walls(tmp_path):
     (box / "inside.toml").write_text(text)
     image = render_raster(with_render(load_scene(box / "inside.toml"), integrator="raster", spp=1)).image
     assert (image.max(axis=2) > 0).mean() > 0.9  # every direction from inside the box meets a lit wall
+
+
+def test_shadow_occluder_is_built_once_per_geometry(monkeypatch):
+    """A second frame of the same meshes (another camera) reuses the shadow rays' BVH; new meshes get
+    their own."""
+    from pathlib import Path
+
+    import shadelab
+    from shadelab.api import with_overrides
+    from shadelab.raster import pipeline
+
+    spheres = Path(__file__).resolve().parents[1] / "examples" / "scenes" / "shading-modes" / "scene.toml"
+    built = []
+    real = pipeline.build_occluder
+    monkeypatch.setattr(pipeline, "build_occluder", lambda p, f: built.append(len(f)) or real(p, f))
+    scene = with_overrides(shadelab.load_scene(spheres), width=32, height=32, shadows=True)
+    first = shadelab.render(scene)
+    moved = dataclasses.replace(
+        scene, camera=dataclasses.replace(scene.camera, fov_y=scene.camera.fov_y * 0.8)
+    )
+    shadelab.render(moved)
+    assert len(built) == 1
+    assert np.array_equal(shadelab.render(scene), first)
+    other = dataclasses.replace(scene, meshes=tuple(dataclasses.replace(m) for m in scene.meshes))
+    shadelab.render(other)
+    assert len(built) == 2

@@ -242,7 +242,10 @@ def view_axes(camera) -> np.ndarray:
 def shade_stage(inputs: RasterInputs, fragments: Fragments, scene: Scene) -> ShadedSamples:
     """Shade every sample of the visibility buffer in the scene's shading mode (see :mod:`.shading`)."""
     geom = inputs.merged
-    occ = build_occluder(geom.positions, geom.faces) if scene.render.shadows else empty_occluder()
+    if scene.render.shadows:  # one BVH per merged geometry, kept while camera, lights or settings change
+        occ = per_geometry(geom, "occluder", lambda: build_occluder(geom.positions, geom.faces))
+    else:
+        occ = empty_occluder()
     surf, env = surface_arrays(geom), lighting_inputs(inputs, scene, occ)
     lighting = lighting_stage(inputs, fragments, scene, surf, env)
     grid_h, grid_w = fragments.face_id.shape
