@@ -439,7 +439,7 @@ def build(scene, server, side_by_side: bool = True) -> Lab:
 
     @s.change(*light_vars)
     def _lights(**_):
-        if "main" not in lab.views or not light_vars:
+        if "main" not in lab.views:
             return
         angles = list(light_angles(scene))
         for j in movable_lights(scene):
