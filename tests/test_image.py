@@ -311,6 +311,43 @@ def test_srgb_8bit_codes_match_the_formula_at_every_step():
     assert srgb_encode_8bit(np.float32(0.5)).shape == ()
 
 
+def test_srgb_8bit_codes_of_float32_input_match_the_float64_formula():
+    """float32 input is encoded in float32; the codes are those of the same values in float64, on
+    both float32 neighbours of every step and at every bucket edge."""
+    from shadelab.image.srgb import STEPS_8BIT, srgb_encode, srgb_encode_8bit
+
+    steps = STEPS_8BIT.astype(np.float32)
+    x = np.concatenate(
+        [
+            np.random.default_rng(4).random(200_000, dtype=np.float32),
+            np.nextafter(steps, np.float32(0.0)),
+            steps,
+            np.nextafter(steps, np.float32(2.0)),
+            (np.arange((1 << 16) + 1) / (1 << 16)).astype(np.float32),
+            np.float32([-1.0, 0.0, 1.0, 2.0, np.inf, -np.inf]),
+        ]
+    )
+    expected = np.round(srgb_encode(x.astype(np.float64)) * 255.0).astype(np.uint8)
+    assert x.dtype == np.float32
+    assert np.array_equal(srgb_encode_8bit(x), expected)
+    assert srgb_encode_8bit(np.float32([np.nan])).tolist() == [0]
+
+
+def test_png_compress_level_changes_the_size_not_the_pixels(tmp_path):
+    from shadelab.image import encode_image
+
+    img = _test_image(64, 80)
+    fast, small = encode_image(img, ".png", compress_level=1), encode_image(img, ".png", compress_level=9)
+    assert fast != small
+    for level, data in ((1, fast), (9, small)):
+        (tmp_path / f"{level}.png").write_bytes(data)
+    assert np.array_equal(load_image(tmp_path / "1.png"), load_image(tmp_path / "9.png"))
+    deep = encode_image(img, ".png", bit_depth=16, compress_level=0)
+    assert len(deep) > 6 * img.shape[0] * img.shape[1]  # stored, not deflated
+    with pytest.raises(ShadelabError, match=r"compress_level = 10: expected an integer from 0 to 9"):
+        encode_image(img, ".png", compress_level=10)
+
+
 def test_encode_image_bytes_are_the_file(tmp_path):
     from shadelab.image import encode_image
 

@@ -265,6 +265,35 @@ def test_executors_give_the_same_images_bit_for_bit(tmp_path, cluster):
             assert np.array_equal(a, b)
 
 
+def _threads_of_a_task() -> tuple[int, int]:
+    import numba
+
+    from shadelab.sweep.executors import use_task_threads
+
+    before = numba.get_num_threads()
+    use_task_threads()
+    return before, numba.get_num_threads()
+
+
+def test_a_dask_task_gets_its_share_of_the_hosts_cores(cluster):
+    """Two one-thread workers on one host: each task runs Numba on half the cores (at least 1), as a
+    local pool's workers do; outside a Dask worker the count is left alone."""
+    import numba
+
+    cores = len(os.sched_getaffinity(0))
+    _, after = cluster.submit(_threads_of_a_task, pure=False).result()
+    assert after == min(max(1, cores // 2), numba.config.NUMBA_NUM_THREADS)
+    assert _threads_of_a_task() == (numba.get_num_threads(), numba.get_num_threads())
+
+
+def test_the_manifest_has_a_line_per_image(tmp_path):
+    path = _sweep_file(tmp_path, SMALL)
+    manifest = shadelab.sweep(path, tmp_path / "out")
+    lines = (tmp_path / "out" / "manifest.json").read_text().splitlines()
+    image_lines = [line for line in lines if line.lstrip().startswith('{"index"')]
+    assert [json.loads(line.rstrip(",")) for line in image_lines] == manifest["images"]
+
+
 # ---- a worker killed mid-sweep ----------------------------------------------------------------------
 def _free_port() -> int:
     with socket.socket() as s:

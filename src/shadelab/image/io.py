@@ -25,6 +25,7 @@ from .srgb import srgb_decode, srgb_encode, srgb_encode_8bit
 from .tonemap import tonemap as apply_tonemap
 
 WRITE_EXTENSIONS = (".png", ".exr", ".npy")
+PNG_COMPRESS_LEVEL = 6  # zlib's level for PNG files (Pillow's default)
 
 
 def _extension(path) -> str:
@@ -44,15 +45,17 @@ def _as_rgb(image, path) -> np.ndarray:
 
 
 def _finite(image, stacklevel: int) -> np.ndarray:
-    """float64 copy of ``image`` with non-finite pixels (NaN, inf) set to 0, reported by one warning."""
-    a = np.asarray(image, dtype=np.float64)
-    bad = ~np.isfinite(a)
-    if bad.any():
-        warnings.warn(
-            f"image has {int(bad.any(axis=-1).sum())} non-finite pixels; written as 0", stacklevel=stacklevel
-        )
-        a = np.where(bad, 0.0, a)
-    return a
+    """``image`` as float32 (when it is float32) or float64, with non-finite pixels (NaN, inf) set to 0,
+    reported by one warning; a copy where any is set."""
+    a = np.asarray(image)
+    if a.dtype != np.float32:
+        a = a.astype(np.float64, copy=False)
+    finite = np.isfinite(a)
+    if finite.all():
+        return a
+    bad_pixels = int((~finite).any(axis=-1).sum())
+    warnings.warn(f"image has {bad_pixels} non-finite pixels; written as 0", stacklevel=stacklevel)
+    return np.where(finite, a, 0.0)
 
 
 def to_display(image, tonemap: str = "clamp", exposure: float = 1.0) -> np.ndarray:
@@ -65,21 +68,34 @@ def to_display(image, tonemap: str = "clamp", exposure: float = 1.0) -> np.ndarr
 def to_display8(image, tonemap: str = "clamp", exposure: float = 1.0) -> np.ndarray:
     """Linear (H, W, 3) -> 8-bit sRGB codes (H, W, 3) uint8: exactly ``round(255 to_display(...))``,
     the pixels of an 8-bit PNG (:func:`~shadelab.image.srgb.srgb_encode_8bit`)."""
-    return srgb_encode_8bit(apply_tonemap(_finite(image, 4), tonemap, exposure))
+    linear = _finite(image, 4)
+    if tonemap == "clamp" and exposure == 1.0:  # exact in the input's own precision
+        return srgb_encode_8bit(np.clip(linear, 0.0, 1.0))
+    return srgb_encode_8bit(apply_tonemap(linear, tonemap, exposure))
 
 
 def encode_image(
-    image, extension: str, tonemap: str = "clamp", exposure: float = 1.0, bit_depth: int = 8
+    image,
+    extension: str,
+    tonemap: str = "clamp",
+    exposure: float = 1.0,
+    bit_depth: int = 8,
+    compress_level: int = PNG_COMPRESS_LEVEL,
 ) -> bytes:
     """The bytes of the file :func:`save_image` writes for ``extension`` (".png", ".exr" or ".npy").
 
-    image : (H, W, 3) or (H, W) linear RGB radiance, row 0 = top. ``tonemap``, ``exposure`` and
-    ``bit_depth`` (8 or 16) apply to PNG only. Raises ShadelabError for an unknown extension or shape.
+    image : (H, W, 3) or (H, W) linear RGB radiance, row 0 = top. ``tonemap``, ``exposure``,
+    ``bit_depth`` (8 or 16) and ``compress_level`` (zlib's, 0-9: 1 is about a third of 6's time for
+    a file about half again as large) apply to PNG only. Raises ShadelabError for an unknown
+    extension, shape or level.
     """
-    return _encoded(image, extension.lower(), tonemap, exposure, bit_depth, f"{extension} image")
+    if isinstance(compress_level, bool) or compress_level not in range(10):
+        raise ShadelabError(f"compress_level = {compress_level!r}: expected an integer from 0 to 9")
+    label = f"{extension} image"
+    return _encoded(image, extension.lower(), tonemap, exposure, bit_depth, label, compress_level)
 
 
-def _encoded(image, ext: str, tonemap: str, exposure: float, bit_depth: int, label: str) -> bytes:
+def _encoded(image, ext: str, tonemap: str, exposure: float, bit_depth: int, label: str, level: int) -> bytes:
     if ext not in WRITE_EXTENSIONS:
         raise ShadelabError(
             f"cannot write {label!r}: unknown image extension {ext!r}; "
@@ -93,10 +109,11 @@ def _encoded(image, ext: str, tonemap: str, exposure: float, bit_depth: int, lab
         if bit_depth == 8:
             from PIL import Image
 
-            Image.fromarray(to_display8(rgb, tonemap, exposure), "RGB").save(buffer, format="PNG")
+            pixels = Image.fromarray(to_display8(rgb, tonemap, exposure), "RGB")
+            pixels.save(buffer, format="PNG", compress_level=level)
         else:
             display = to_display(rgb, tonemap, exposure)
-            buffer.write(png16.encode_png16(np.round(display * 65535.0).astype(np.uint16)))
+            buffer.write(png16.encode_png16(np.round(display * 65535.0).astype(np.uint16), level))
     elif ext == ".exr":
         _write_exr(buffer, {"RGB": rgb})
     else:
@@ -112,7 +129,9 @@ def save_image(path, image, tonemap: str = "clamp", exposure: float = 1.0, bit_d
     Raises ShadelabError naming the path for an unknown extension, a missing folder or an unwritable
     file.
     """
-    data = _encoded(image, _extension(path), tonemap, exposure, bit_depth, os.fspath(path))
+    data = _encoded(
+        image, _extension(path), tonemap, exposure, bit_depth, os.fspath(path), PNG_COMPRESS_LEVEL
+    )
     write_bytes_atomically(path, data)
 
 

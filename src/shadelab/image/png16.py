@@ -25,13 +25,14 @@ def _chunk(kind: bytes, data: bytes) -> bytes:
     )
 
 
-def encode_png16(rgb: np.ndarray) -> bytes:
-    """PNG file bytes for rgb: (H, W, 3) uint16 sRGB-encoded samples."""
+def encode_png16(rgb: np.ndarray, compress_level: int = 6) -> bytes:
+    """PNG file bytes for rgb: (H, W, 3) uint16 sRGB-encoded samples, zlib at ``compress_level``."""
     h, w, _ = rgb.shape
     rows = np.ascontiguousarray(rgb.astype(">u2")).view(np.uint8).reshape(h, w * 6)
     raw = np.concatenate([np.zeros((h, 1), np.uint8), rows], axis=1).tobytes()
     header = struct.pack(">IIBBBBB", w, h, 16, 2, 0, 0, 0)
-    return SIGNATURE + _chunk(b"IHDR", header) + _chunk(b"IDAT", zlib.compress(raw, 6)) + _chunk(b"IEND", b"")
+    data = zlib.compress(raw, compress_level)
+    return SIGNATURE + _chunk(b"IHDR", header) + _chunk(b"IDAT", data) + _chunk(b"IEND", b"")
 
 
 def png_bit_depth(data: bytes) -> int:

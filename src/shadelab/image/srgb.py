@@ -53,12 +53,32 @@ _BUCKET_CODE = np.searchsorted(STEPS_8BIT, np.arange(_BUCKETS + 1) / _BUCKETS, s
 _BUCKET_STEP = np.append(STEPS_8BIT, np.inf)[_BUCKET_CODE]
 
 
+def _rounded_up_to_float32(x: np.ndarray) -> np.ndarray:
+    """The smallest float32 at or above each float64 value."""
+    y = x.astype(np.float32)
+    below = y.astype(np.float64) < x
+    y[below] = np.nextafter(y[below], np.float32(np.inf))
+    return y
+
+
+# a float32 x is at or above a step exactly when it is at or above the step rounded up to float32
+_BUCKET_STEP_32 = _rounded_up_to_float32(_BUCKET_STEP)
+
+
 def srgb_encode_8bit(linear) -> np.ndarray:
     """Linear -> 8-bit sRGB codes, uint8 of the input's shape: exactly ``round(255 srgb_encode(x))``,
     ties to even (inputs clipped to [0, 1], NaN -> 0).
 
     x falls in bucket floor(x 2^16), which holds at most one of the 255 steps: the code is the
-    bucket's first code, plus one where x is at or above that step."""
-    x = np.minimum(np.fmax(np.asarray(linear, dtype=np.float64), 0.0), 1.0)
-    bucket = (x * _BUCKETS).astype(np.intp)
-    return _BUCKET_CODE[bucket] + (x >= _BUCKET_STEP[bucket]).view(np.uint8)
+    bucket's first code, plus one where x is at or above that step. float32 input is compared in
+    float32 (x 2^16 is exact there, and each step is rounded up to float32), other input in float64."""
+    x = np.asarray(linear)
+    if x.dtype == np.float32:
+        steps = _BUCKET_STEP_32
+    else:
+        x, steps = x.astype(np.float64, copy=False), _BUCKET_STEP
+    x = np.minimum(np.fmax(x, x.dtype.type(0.0)), x.dtype.type(1.0))
+    bucket = (x * x.dtype.type(_BUCKETS)).astype(np.int32)
+    codes = _BUCKET_CODE[bucket]
+    codes += x >= steps[bucket]
+    return codes

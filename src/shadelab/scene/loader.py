@@ -79,6 +79,25 @@ class MeshCache:
 
     files: dict = dataclasses.field(default_factory=dict)
     meshes: dict = dataclasses.field(default_factory=dict)
+    framings: dict = dataclasses.field(default_factory=dict)
+
+    def positions_and_framing(self, meshes: list, resolution: tuple[int, int]) -> tuple[np.ndarray, dict]:
+        """The meshes' positions, concatenated (N, 3) world metres, and the framing camera's keyword
+        arguments at ``resolution`` (:func:`~shadelab.scene.framing.framing_camera`), computed once for
+        the same mesh objects in the same order (the last list of meshes only)."""
+        key = tuple(map(id, meshes))
+        held = self.framings.get(key)
+        if held is None or any(a is not b for a, b in zip(held[0], meshes, strict=True)):
+            positions = np.concatenate([m.positions for m in meshes]) if meshes else np.zeros((1, 3))
+            held = (tuple(meshes), positions, {})
+            self.framings.clear()
+            self.framings[key] = held
+        _, positions, by_resolution = held
+        resolution = tuple(resolution)
+        if resolution not in by_resolution:
+            by_resolution[resolution] = framing_camera(positions, resolution)
+        framing = by_resolution[resolution]
+        return positions, {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in framing.items()}
 
 
 class _Builder:
@@ -409,7 +428,6 @@ def _load_toml(path: str, doc: dict | None = None, cache: MeshCache | None = Non
         for kw in mf.lights:
             file_lights.append(_transformed_light(kw, matrix))
 
-    all_positions = np.concatenate([m.positions for m in meshes]) if meshes else np.zeros((1, 3))
     camera_where = Where(path, "[camera]")
     camera_table = doc.get("camera")
     if camera_table is None and cameras:
@@ -420,7 +438,8 @@ def _load_toml(path: str, doc: dict | None = None, cache: MeshCache | None = Non
             r = camera_table["resolution"]
             if len(r) == 2 and all(isinstance(x, int) and x > 0 for x in r):
                 resolution = tuple(r)
-        camera = _camera(camera_table, camera_where, framing_camera(all_positions, resolution), all_positions)
+        all_positions, framing = builder.cache.positions_and_framing(meshes, resolution)
+        camera = _camera(camera_table, camera_where, framing, all_positions)
 
     if "lights" in doc:
         if not isinstance(doc["lights"], list):

@@ -24,6 +24,7 @@ from .spec import SweepSpec
 
 MANIFEST = "manifest.json"
 DONE, PENDING, FAILED = "done", "pending", "failed"
+_ENCODER = json.JSONEncoder()
 
 
 def job_entry(job: Job, status: str = PENDING) -> dict:
@@ -63,9 +64,22 @@ def read_manifest(folder: str) -> dict | None:
     return manifest if isinstance(manifest, dict) and isinstance(manifest.get("images"), list) else None
 
 
+def manifest_text(manifest: dict) -> str:
+    """The manifest as JSON text: a line for each top-level key and for each image (json's C encoder
+    writes each line; an indented dump runs in Python and costs about six times as much)."""
+    encode = _ENCODER.encode
+    lines = []
+    for key, value in manifest.items():
+        if key == "images" and value:
+            lines.append(f"{encode(key)}: [\n  " + ",\n  ".join(map(encode, value)) + "\n ]")
+        else:
+            lines.append(f"{encode(key)}: {encode(value)}")
+    return "{\n " + ",\n ".join(lines) + "\n}"
+
+
 def write_manifest(folder: str, manifest: dict) -> None:
     """Write DIR/manifest.json atomically."""
-    text = json.dumps(manifest, indent=1)
+    text = manifest_text(manifest)
 
     def write(temp: str) -> None:
         with open(temp, "w", encoding="utf-8") as f:

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import ShadelabError
 from ..scene.types import Scene
+from .executors import use_task_threads
 
 _CACHE: dict = {}  # this worker's last (scene path, overrides) -> Scene
 
@@ -94,6 +95,7 @@ def render_part(task: PartTask) -> PartResult:
     from ..trace import render_trace
 
     started = time.perf_counter()
+    use_task_threads()
     result = render_trace(_scene_of(task), window=task.window, samples=task.samples)
     if result.interrupted:
         raise KeyboardInterrupt

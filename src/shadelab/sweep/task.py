@@ -4,8 +4,8 @@ The function is a plain module-level one, so that any ``concurrent.futures.Execu
 a Dask client's executor) can send it by name. A worker keeps the meshes of the last scene it built
 (:class:`shadelab.scene.loader.MeshCache`), so the jobs of one sweep read and build them once per
 worker process. A worker needs the scene's files at the same path as the client (one machine or a
-shared file system). It encodes the image's PNG and linear file (through ``shadelab.save_image``, in a
-folder of its own that it then deletes) and hands back their bytes: the encoding runs in parallel on
+shared file system). It encodes the image's PNG and linear file in memory
+(:func:`shadelab.image.encode_image`) and hands back their bytes: the encoding runs in parallel on
 the workers, and the client only writes the bytes into DIR.
 """
 
@@ -18,8 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .executors import use_task_threads
 from .jobs import Job
 
+# zlib level of a sweep's PNGs: the encoding is on every task's path, and the linear file holds the data
+PNG_COMPRESS_LEVEL = 1
 _CACHES: dict = {}  # scene path -> MeshCache of this worker process; only the last scene's is kept
 
 
@@ -52,10 +55,12 @@ def _mesh_cache(scene_path: str):
 
 
 def _encoded(image: np.ndarray, tonemap: str, linear: str) -> tuple[bytes, bytes]:
-    """The PNG bytes (tone mapped with ``tonemap``) and the linear file's (``linear``: "exr" or "npy")."""
+    """The PNG bytes (tone mapped with ``tonemap``, zlib level PNG_COMPRESS_LEVEL) and the linear
+    file's (``linear``: "exr" or "npy")."""
     from ..image.io import encode_image
 
-    return encode_image(image, ".png", tonemap=tonemap), encode_image(image, f".{linear}")
+    png = encode_image(image, ".png", tonemap=tonemap, compress_level=PNG_COMPRESS_LEVEL)
+    return png, encode_image(image, f".{linear}")
 
 
 def render_job(job: Job) -> JobResult:
@@ -65,6 +70,7 @@ def render_job(job: Job) -> JobResult:
     from ..api import render_outputs
 
     started, cpu_started = time.perf_counter(), time.process_time()
+    use_task_threads()
     scene = load_scene(job.scene_path, document=job.document, cache=_mesh_cache(job.scene_path))
     t0, cpu0 = time.perf_counter(), time.process_time()
     result = render_outputs(scene)
