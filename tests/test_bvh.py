@@ -8,9 +8,18 @@ import pytest
 import trimesh
 
 from shadelab.brdf.jit import JIT
-from shadelab.trace import brute_force_intersect, build_bvh, embree_intersect, intersect, occluded
-from shadelab.trace import bvh as bvh_module
-from shadelab.trace.bvh import COUNT, HI, LANES, LO, REF, ROW_SLOTS, WIDTH
+from shadelab.trace import (
+    brute_force_intersect,
+    build_bvh,
+    bvh_build,
+    bvh_layout,
+    bvh_traversal,
+    embree_intersect,
+    intersect,
+    occluded,
+)
+from shadelab.trace.bvh_layout import COUNT, HI, LO, REF, ROW_SLOTS, WIDTH
+from shadelab.trace.simd import LANES
 from shadelab.trace.surface import offset_origin
 
 HERE = Path(__file__).resolve().parent
@@ -186,15 +195,15 @@ def _compare_entries(nodes, o, d, t_max):
     miss read as +inf), over every row and ray. Returns (differing, entered, entered at t < 0) counts."""
     differing, entered, negative = 0, 0, 0
     for k in range(o.shape[0]):
-        inverse = bvh_module.safe_inverse
+        inverse = bvh_traversal.safe_inverse
         i = (inverse(d[k, 0]), inverse(d[k, 1]), inverse(d[k, 2]))
         oi = (o[k, 0] * i[0], o[k, 1] * i[1], o[k, 2] * i[2])
-        near = bvh_module.near_planes(i[0], i[1], i[2])
+        near = bvh_traversal.near_planes(i[0], i[1], i[2])
         for row in range(nodes.shape[0]):
-            fast = bvh_module.row_entries(nodes, row, near, oi, i, t_max[k])
-            for c in range(bvh_module.WIDTH):
-                ref = bvh_module.child_entry(nodes, row, c, near, oi, i, t_max[k])
-                ref = np.inf if ref >= bvh_module.BIG else ref
+            fast = bvh_traversal.row_entries(nodes, row, near, oi, i, t_max[k])
+            for c in range(bvh_layout.WIDTH):
+                ref = bvh_traversal.child_entry(nodes, row, c, near, oi, i, t_max[k])
+                ref = np.inf if ref >= bvh_traversal.BIG else ref
                 differing += fast[c] != ref  # bit for bit
                 if fast[c] < np.inf:
                     entered += 1
@@ -210,7 +219,7 @@ def test_simd_row_entries_equal_the_scalar_box_test(bunny):
     d = rng.normal(size=(n, 3))
     d[:20, 0] = 0.0  # axis-parallel rays: 1/d clamped
     d[20:40, 1:] = 0.0
-    t_max = np.where(rng.random(n) < 0.5, bvh_module.BIG, rng.random(n) * np.ptp(bunny[0]) * 0.5)
+    t_max = np.where(rng.random(n) < 0.5, bvh_traversal.BIG, rng.random(n) * np.ptp(bunny[0]) * 0.5)
     differing, entered, negative = _compare_entries(bvh.nodes, o, d, t_max)
     assert differing == 0
     assert entered > 1000 and entered < 0.5 * n * bvh.nodes.shape[0] * WIDTH and negative == 0
@@ -224,14 +233,14 @@ def _compare_groups(groups, o, d, t_max):
     for k in range(o.shape[0]):
         for g in range(groups.shape[0]):
             ox, oy, oz, dx, dy, dz = o[k, 0], o[k, 1], o[k, 2], d[k, 0], d[k, 1], d[k, 2]
-            fast = bvh_module.group_hit(groups, g, ox, oy, oz, dx, dy, dz, t_max[k])
-            ref = bvh_module.group_hit_reference(groups, g, ox, oy, oz, dx, dy, dz, t_max[k])
+            fast = bvh_traversal.group_hit(groups, g, ox, oy, oz, dx, dy, dz, t_max[k])
+            ref = bvh_traversal.group_hit_reference(groups, g, ox, oy, oz, dx, dy, dz, t_max[k])
             if fast[0] < np.inf:
                 hits += 1
                 differing += fast != ref  # bit for bit: t, lane, u, v
             else:
                 differing += ref[0] < np.inf
-            differing += bvh_module.group_blocks(groups, g, ox, oy, oz, dx, dy, dz, t_max[k]) != (
+            differing += bvh_traversal.group_blocks(groups, g, ox, oy, oz, dx, dy, dz, t_max[k]) != (
                 ref[0] < np.inf
             )
     return differing, hits
@@ -247,7 +256,7 @@ def test_simd_triangle_groups_equal_the_scalar_test(bunny):
     centre = positions.mean(0)
     o = rng.normal(size=(n, 3)) * np.ptp(positions, axis=0) * 0.3 + centre
     d = centre + rng.normal(size=(n, 3)) * np.ptp(positions, axis=0) * 0.1 - o  # toward the bunny
-    t_max = np.where(rng.random(n) < 0.5, bvh_module.BIG, rng.random(n) * 1.5)
+    t_max = np.where(rng.random(n) < 0.5, bvh_traversal.BIG, rng.random(n) * 1.5)
     differing, hits = _compare_groups(bvh.groups, o, d, t_max)
     assert differing == 0
     assert hits > 300  # each ray meets the surface about twice
@@ -288,11 +297,11 @@ def test_split_keys_are_centroids_and_log2_box_areas():
     v1 = np.array([[2.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
     v2 = np.array([[0.0, 3.0, 0.0], [2.0, 0.0, 0.0]])  # the second one is a segment: a box of no area
     lo, hi = np.minimum(np.minimum(v0, v1), v2), np.maximum(np.maximum(v0, v1), v2)
-    keys = bvh_module.split_keys((v0 + v1 + v2) / 3, lo, hi)
+    keys = bvh_build.split_keys((v0 + v1 + v2) / 3, lo, hi)
     np.testing.assert_allclose(keys[:, :3], [[2 / 3, 1.0, 0.0], [1.0, 0.0, 0.0]])
-    assert keys[0, bvh_module.SIZE_KEY] == pytest.approx(np.log2(6.0))  # 2 x 3 box
+    assert keys[0, bvh_build.SIZE_KEY] == pytest.approx(np.log2(6.0))  # 2 x 3 box
     scene = (2.0 + 3.0) ** 2  # the scene box's edge sum, squared
-    assert keys[1, bvh_module.SIZE_KEY] == pytest.approx(np.log2(scene) - 60)
+    assert keys[1, bvh_build.SIZE_KEY] == pytest.approx(np.log2(scene) - 60)
 
 
 def test_size_splits_part_a_room_from_the_fine_mesh_inside_it():
@@ -329,13 +338,13 @@ def test_the_stored_normal_test_agrees_with_textbook_moller_trumbore():
     nrm = np.cross(e1, e2)
     o = rng.normal(size=(n, 3)) * 2.0
     d = v0 + 0.3 * e1 + 0.3 * e2 + rng.normal(size=(n, 3)) * 0.2 - o  # toward points in or near each
-    t_max = np.where(rng.random(n) < 0.3, rng.random(n), bvh_module.BIG)
+    t_max = np.where(rng.random(n) < 0.3, rng.random(n), bvh_traversal.BIG)
     stored, textbook = _both_tests(v0, e1, e2, nrm, o, d, t_max)
-    hit = textbook[:, 0] < bvh_module.BIG
+    hit = textbook[:, 0] < bvh_traversal.BIG
     assert 0.2 < hit.mean() < 0.8
     # the same rays hit, except within rounding of an edge or of t_max
-    assert np.count_nonzero(hit != (stored[:, 0] < bvh_module.BIG)) <= 2
-    both = hit & (stored[:, 0] < bvh_module.BIG)
+    assert np.count_nonzero(hit != (stored[:, 0] < bvh_traversal.BIG)) <= 2
+    both = hit & (stored[:, 0] < bvh_traversal.BIG)
     np.testing.assert_allclose(stored[both], textbook[both], rtol=1e-9, atol=1e-12)
 
 
@@ -346,10 +355,10 @@ def _both_tests(v0, e1, e2, nrm, o, d, t_max):
     for k in range(v0.shape[0]):
         a, b, c, m = v0[k], e1[k], e2[k], nrm[k]
         ox, oy, oz, dx, dy, dz, tm = o[k, 0], o[k, 1], o[k, 2], d[k, 0], d[k, 1], d[k, 2], t_max[k]
-        out[k] = bvh_module.triangle_test(
+        out[k] = bvh_traversal.triangle_test(
             a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], m[0], m[1], m[2], ox, oy, oz, dx, dy, dz, tm
         )
-        ref[k] = bvh_module.moller_trumbore(
+        ref[k] = bvh_traversal.moller_trumbore(
             a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], ox, oy, oz, dx, dy, dz, tm
         )
     return out, ref

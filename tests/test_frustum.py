@@ -13,7 +13,7 @@ from shadelab.scene import load_scene
 from shadelab.scene.types import Camera, Material, Mesh, RenderSettings, Scene
 from shadelab.trace import render as render_module
 from shadelab.trace import render_trace
-from shadelab.trace.bvh import BIG, closest_hit
+from shadelab.trace.bvh_traversal import BIG, closest_hit
 from shadelab.trace.frustum import (
     CANDIDATE_GROUPS,
     PLANE_SIZE,
@@ -45,9 +45,9 @@ def compare_with_the_bvh(ks, cam, table, width, height, jitters, stack):
                 o, d = camera_ray(cam, width, height, x, y, jitters[k, 0], jitters[k, 1])
                 a = camera_hit(ks, stack, table, x, y, o, d)
                 b = closest_hit(
-                    ks.tree_nodes,
-                    ks.tree_links,
-                    ks.tree_groups,
+                    ks.aggregate.nodes,
+                    ks.aggregate.links,
+                    ks.aggregate.groups,
                     stack,
                     o[0],
                     o[1],

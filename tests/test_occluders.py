@@ -15,10 +15,12 @@ from shadelab.scene.types import Camera, Light, Material, Mesh, RenderSettings, 
 from shadelab.trace import occluders as occluders_module
 from shadelab.trace import prepare as prepare_module
 from shadelab.trace import render_trace
-from shadelab.trace.bvh import BIG, any_hit, any_hit_from, closest_hit
+from shadelab.trace.aggregate import NoConvexParts, closest_hit, occluded
+from shadelab.trace.bvh_traversal import BIG, any_hit, any_hit_from
+from shadelab.trace.bvh_traversal import closest_hit as bvh_closest_hit
 from shadelab.trace.occluders import emitter_occluders
 from shadelab.trace.prepare import prepare_scene
-from shadelab.trace.surface import GRAZING_COS, next_hit, offset_origin, unoccluded_to_emitter
+from shadelab.trace.surface import GRAZING_COS, offset_origin
 
 HERE = Path(__file__).resolve().parent
 CORNELL = HERE / "data" / "trace" / "cornell-box" / "scene.toml"
@@ -70,6 +72,7 @@ def test_a_flat_scene_has_no_hull_and_nothing_in_front_of_its_emitter():
 def shadow_answers(ks, stack, p, q, n_p, n_q):
     """any_hit through the whole BVH and through the shadow tree for segments p[i] -> q[i], both ends
     offset off their surfaces (normals n_p, n_q) as area_light_sample does."""
+    agg = ks.aggregate
     full = np.empty(p.shape[0], np.bool_)
     pruned = np.empty(p.shape[0], np.bool_)
     for i in range(p.shape[0]):
@@ -79,11 +82,9 @@ def shadow_answers(ks, stack, p, q, n_p, n_q):
         o = offset_origin(a, (n_p[i, 0], n_p[i, 1], n_p[i, 2]), d)
         e = offset_origin(b, (n_q[i, 0], n_q[i, 1], n_q[i, 2]), (-d[0], -d[1], -d[2]))
         s = (e[0] - o[0], e[1] - o[1], e[2] - o[2])
-        full[i] = any_hit(
-            ks.tree_nodes, ks.tree_links, ks.tree_groups, stack, o[0], o[1], o[2], s[0], s[1], s[2], 1.0
-        )
+        full[i] = any_hit(agg.nodes, agg.links, agg.groups, stack, o[0], o[1], o[2], s[0], s[1], s[2], 1.0)
         pruned[i] = any_hit_from(
-            ks.shadow_nodes, ks.shadow_links, ks.shadow_groups, ks.shadow_root, stack,
+            agg.shadow_nodes, agg.shadow_links, agg.shadow_groups, agg.shadow_root, stack,
             o[0], o[1], o[2], s[0], s[1], s[2], 1.0,
         )  # fmt: skip
     return full, pruned
@@ -116,11 +117,12 @@ def test_shadow_rays_get_the_same_answer_on_the_cornell_box(monkeypatch, own_tre
     ts = prepare_scene(load_scene(str(CORNELL)))
     ks = ts.kernel
     kind = "own tree" if own_tree_max else "pruned rows"
-    assert (ks.shadow_nodes is ks.tree_nodes) == (kind == "pruned rows")
+    agg = ks.aggregate
+    assert (agg.shadow_nodes is agg.nodes) == (kind == "pruned rows")
     if kind == "pruned rows":  # the BVH's own rows first, untouched, then the copies
         m = len(ts.bvh.nodes)
-        np.testing.assert_array_equal(ks.tree_nodes[:m], ts.bvh.nodes)
-        assert ks.shadow_root >= m
+        np.testing.assert_array_equal(agg.nodes[:m], ts.bvh.nodes)
+        assert agg.shadow_root >= m
     p, q, n_p, n_q = random_light_samples(ks, np.random.default_rng(4), 20000)
     full, pruned = shadow_answers(ks, np.empty(ts.stack_size), p, q, n_p, n_q)
     assert 0.05 < full.mean() < 0.6  # the boxes cast shadows
@@ -175,7 +177,7 @@ def test_shadow_rays_get_the_same_answer_in_a_cluttered_room(n_clutter):
     rng = np.random.default_rng(11)
     ts = prepare_scene(closed_room_with_clutter(rng, n_clutter))
     ks = ts.kernel
-    assert (ks.shadow_nodes is ks.tree_nodes) == (n_clutter > occluders_module.OWN_TREE_MAX)
+    assert (ks.aggregate.shadow_nodes is ks.aggregate.nodes) == (n_clutter > occluders_module.OWN_TREE_MAX)
     p, q, n_p, n_q = random_light_samples(ks, rng, 20000)
     full, pruned = shadow_answers(ks, np.empty(ts.stack_size), p, q, n_p, n_q)
     assert 0.05 < full.mean() < 0.95
@@ -242,9 +244,10 @@ def cornell_with_sphere(subdivisions=4, noise=0.0):
 
 @nb.njit(cache=False)
 def hits_leaving(ks, stack, faces, o, d, p, q, n_q):
-    """For rays o[i] + t d[i] leaving faces[i]: next_hit's face, t, u, v and the BVH's; for the segments
-    p[i] -> q[i] from the same faces (offset as area_light_sample does), unoccluded_to_emitter's answer
-    and the whole BVH's."""
+    """For rays o[i] + t d[i] leaving faces[i]: closest_hit's face, t, u, v and the whole BVH's; for the
+    segments p[i] -> q[i] from the same faces (offset as area_light_sample does), occluded's answer
+    toward an emitter and the whole BVH's."""
+    agg = ks.aggregate
     n = o.shape[0]
     ours = np.empty((n, 4))
     bvh = np.empty((n, 4))
@@ -254,13 +257,13 @@ def hits_leaving(ks, stack, faces, o, d, p, q, n_q):
         f = faces[i]
         a = (o[i, 0], o[i, 1], o[i, 2])
         w = (d[i, 0], d[i, 1], d[i, 2])
-        lane, t, u, v = next_hit(ks, stack, f, a, w)
-        ours[i, 0] = ks.tri_face[lane] if lane >= 0 else -1
+        lane, t, u, v = closest_hit(agg, stack, f, a, w)
+        ours[i, 0] = agg.lane_face[lane] if lane >= 0 else -1
         ours[i, 1], ours[i, 2], ours[i, 3] = t, u, v
-        lane, t, u, v = closest_hit(
-            ks.tree_nodes, ks.tree_links, ks.tree_groups, stack, a[0], a[1], a[2], w[0], w[1], w[2], BIG
+        lane, t, u, v = bvh_closest_hit(
+            agg.nodes, agg.links, agg.groups, stack, a[0], a[1], a[2], w[0], w[1], w[2], BIG
         )
-        bvh[i, 0] = ks.tri_face[lane] if lane >= 0 else -1
+        bvh[i, 0] = agg.lane_face[lane] if lane >= 0 else -1
         bvh[i, 1], bvh[i, 2], bvh[i, 3] = t, u, v
         s = (q[i, 0] - p[i, 0], q[i, 1] - p[i, 1], q[i, 2] - p[i, 2])
         start = offset_origin(
@@ -272,19 +275,9 @@ def hits_leaving(ks, stack, faces, o, d, p, q, n_q):
             (q[i, 0], q[i, 1], q[i, 2]), (n_q[i, 0], n_q[i, 1], n_q[i, 2]), (-s[0], -s[1], -s[2])
         )
         seg = (end[0] - start[0], end[1] - start[1], end[2] - start[2])
-        free[i] = unoccluded_to_emitter(ks, stack, f, start, seg)
+        free[i] = not occluded(agg, stack, f, start, seg, 1.0, True)
         full[i] = not any_hit(
-            ks.tree_nodes,
-            ks.tree_links,
-            ks.tree_groups,
-            stack,
-            start[0],
-            start[1],
-            start[2],
-            seg[0],
-            seg[1],
-            seg[2],
-            1.0,
+            agg.nodes, agg.links, agg.groups, stack, start[0], start[1], start[2], seg[0], seg[1], seg[2], 1.0
         )
     return ours, bvh, free, full
 
@@ -292,9 +285,9 @@ def hits_leaving(ks, stack, faces, o, d, p, q, n_q):
 def test_rays_leaving_a_large_convex_mesh_skip_it_and_get_the_same_hits():
     ts = prepare_scene(cornell_with_sphere())
     ks = ts.kernel
-    part = ks.convex_face_part
+    part = ks.aggregate.convex.face_part
     assert part.dtype == np.int32 and (part == 0).sum() == 5120 and (part == -1).sum() == 36
-    assert (ks.convex_face_outward[part == 0] == 1).all()  # trimesh winds its icosphere outward
+    assert (ks.aggregate.convex.face_outward[part == 0] == 1).all()  # trimesh winds its icosphere outward
     rng = np.random.default_rng(9)
     faces = rng.choice(np.flatnonzero(part == 0), 4000)
     corners = ks.positions[ks.faces[faces]]
@@ -320,9 +313,7 @@ def test_rays_leaving_a_large_convex_mesh_skip_it_and_get_the_same_hits():
 
 def test_a_mesh_that_is_not_convex_is_no_part():
     ks = prepare_scene(cornell_with_sphere(noise=0.05)).kernel
-    assert (
-        ks.convex_face_part.dtype == np.uint8 and len(ks.convex_face_part) == 0
-    )  # compiled without the test
+    assert isinstance(ks.aggregate.convex, NoConvexParts)  # compiled without the test
 
 
 def test_the_image_is_the_same_without_the_convex_part(monkeypatch):

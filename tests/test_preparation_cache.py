@@ -10,11 +10,12 @@ from shadelab.brdf import from_spec
 from shadelab.scene import load_scene
 from shadelab.scene.types import Mesh
 from shadelab.trace import preparation_cache
-from shadelab.trace.prepare import KernelScene, prepare_scene
+from shadelab.trace.prepare import prepare_scene
 
 HERE = Path(__file__).resolve().parent
 CORNELL = HERE / "data" / "trace" / "cornell-box" / "scene.toml"
-GEOMETRIC = ("positions", "normals", "uvs", "faces", "face_normals", "face_flat", "tree_nodes", "tree_groups")
+GEOMETRIC = ("positions", "normals", "uvs", "faces", "face_normals", "face_flat")
+AGGREGATE = ("nodes", "groups", "shadow_nodes", "shadow_groups", "lane_face")
 
 
 def with_material(scene, name, **changes):
@@ -22,14 +23,18 @@ def with_material(scene, name, **changes):
     return dataclasses.replace(scene, materials=materials)
 
 
-def assert_same_kernel(a: KernelScene, b: KernelScene):
-    for field in KernelScene._fields:
+def assert_same_kernel(a, b, where="KernelScene"):
+    """Equal named tuples of arrays (KernelScene, its Aggregate, the convex parts), field by field."""
+    assert type(a) is type(b), where
+    for field in a._fields:
         x, y = getattr(a, field), getattr(b, field)
         if isinstance(x, np.ndarray):
-            assert x.dtype == y.dtype and x.shape == y.shape, field
-            np.testing.assert_array_equal(x, y, err_msg=field)
+            assert x.dtype == y.dtype and x.shape == y.shape, f"{where}.{field}"
+            np.testing.assert_array_equal(x, y, err_msg=f"{where}.{field}")
+        elif isinstance(x, tuple):
+            assert_same_kernel(x, y, f"{where}.{field}")
         else:
-            assert x == y, field
+            assert x == y, f"{where}.{field}"
 
 
 def test_another_brdf_reuses_the_geometry_and_matches_a_fresh_preparation():
@@ -40,8 +45,10 @@ def test_another_brdf_reuses_the_geometry_and_matches_a_fresh_preparation():
     other = with_material(scene, "white", brdf=phong)
     second = prepare_scene(other)
     assert preparation_cache.counts() == {"hits": 1, "misses": 1, "light_hits": 1, "light_misses": 1}
-    for field in GEOMETRIC + ("shadow_nodes", "shadow_groups", "tri_face"):
+    for field in GEOMETRIC:
         assert getattr(second.kernel, field) is getattr(first.kernel, field), field
+    for field in AGGREGATE:
+        assert getattr(second.kernel.aggregate, field) is getattr(first.kernel.aggregate, field), field
     assert second.bvh is first.bvh
     assert not np.array_equal(second.kernel.records, first.kernel.records)
     preparation_cache.clear()
@@ -58,7 +65,7 @@ def test_other_emitters_reuse_the_geometry_and_find_their_own_occluders():
     assert preparation_cache.counts() == {"hits": 1, "misses": 1, "light_hits": 0, "light_misses": 2}
     assert second.kernel.positions is first.kernel.positions
     # two-sided, the light's own triangles and the ceiling behind it may block a light sample again
-    assert len(second.kernel.shadow_groups) >= len(first.kernel.shadow_groups)
+    assert len(second.kernel.aggregate.shadow_groups) >= len(first.kernel.aggregate.shadow_groups)
     preparation_cache.clear()
     assert_same_kernel(second.kernel, prepare_scene(two_sided).kernel)
 

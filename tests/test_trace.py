@@ -475,7 +475,7 @@ def test_flat_faces_take_the_face_normal_and_smooth_ones_interpolate():
     sphere = prepare_scene(inside_sphere(0.5, 1.0, 2)).kernel
     assert not sphere.face_flat.any()  # a smooth icosphere: every corner normal is radial
     for ks in (box, sphere):
-        for lane in np.flatnonzero(ks.tri_face >= 0)[:40]:
+        for lane in np.flatnonzero(ks.aggregate.lane_face >= 0)[:40]:
             f, p, ng, ns = hit_point(ks, lane, 0.3, 0.2)
             corners = ks.normals[ks.faces[f]]
             interpolated = 0.5 * corners[0] + 0.3 * corners[1] + 0.2 * corners[2]
@@ -494,8 +494,10 @@ def test_prepared_scene_holds_the_merged_triangles_in_leaf_order():
     ks, bvh = prepared.kernel, prepared.bvh
     order = bvh.tri_face  # leaf slot -> merged face
     # a triangle lane's face is its leaf slot (padding lanes: -1), each face in exactly one lane
-    np.testing.assert_array_equal(ks.tri_face, bvh.lane_slot)
-    np.testing.assert_array_equal(np.sort(ks.tri_face[ks.tri_face >= 0]), np.arange(len(order)))
+    np.testing.assert_array_equal(ks.aggregate.lane_face, bvh.lane_slot)
+    np.testing.assert_array_equal(
+        np.sort(ks.aggregate.lane_face[ks.aggregate.lane_face >= 0]), np.arange(len(order))
+    )
     # face k of the kernel scene is merged face order[k]: the same corners, normal and material
     np.testing.assert_array_equal(ks.positions[ks.faces], merged.positions[merged.faces[order]])
     np.testing.assert_array_equal(ks.normals[ks.faces], merged.normals[merged.faces[order]])

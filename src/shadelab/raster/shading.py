@@ -40,7 +40,7 @@ from ..brdf.specialize import record_tuple
 from ..scene.illumination import light_cosine, local_illumination, offset_origin
 from ..scene.lights import light_incidence
 from ..scene.texturing import is_textured, mapped_normal, sample_texture, textured_record
-from .shadows import occluded
+from ..trace.aggregate import aggregate_of_bvh, occluded
 
 FLAT = 0
 GOURAUD = 1
@@ -84,8 +84,9 @@ class LightingInputs(NamedTuple):
     blob : (B,) float64 measured-BRDF tables of the records; lights : (N, LIGHT_RECORD_SIZE) float64
     (see :mod:`shadelab.scene.lights`); ambient : (3,) float64 La, W/(sr m^2);
     shadows : trace shadow rays toward the lights (from
-    :func:`~shadelab.scene.illumination.offset_origin`); shadow_nodes, shadow_links, shadow_groups,
-    shadow_stack : the occluder of the shadow rays (:class:`.shadows.Occluder`);
+    :func:`~shadelab.scene.illumination.offset_origin`); occluder_nodes, occluder_links,
+    occluder_groups, occluder_lane_face, shadow_stack : the BVH whose aggregate
+    (:func:`shadelab.trace.aggregate.aggregate_of_bvh`) answers them, and the stack entries they need;
     camera : (6,) float64 the eye (world, metres) and the unit view axis; orthographic : parallel view.
 
     The hot loops take blob, lights and ambient out of the bundle once per thread (see
@@ -96,9 +97,10 @@ class LightingInputs(NamedTuple):
     lights: np.ndarray
     ambient: np.ndarray
     shadows: bool
-    shadow_nodes: np.ndarray
-    shadow_links: np.ndarray
-    shadow_groups: np.ndarray
+    occluder_nodes: np.ndarray
+    occluder_links: np.ndarray
+    occluder_groups: np.ndarray
+    occluder_lane_face: np.ndarray
     shadow_stack: int
     camera: np.ndarray
     orthographic: bool
@@ -135,8 +137,13 @@ def shadow_blocked(env, stack, o, d, t_max):
     o + t d for 0 < t < t_max (world, metres); stack : (env.shadow_stack,) float64."""
     if not env.shadows:
         return False
-    nodes, links, groups = env.shadow_nodes, env.shadow_links, env.shadow_groups
-    return occluded(nodes, links, groups, stack, o[0], o[1], o[2], d[0], d[1], d[2], t_max)
+    nodes, links, groups, lanes = (
+        env.occluder_nodes,
+        env.occluder_links,
+        env.occluder_groups,
+        env.occluder_lane_face,
+    )
+    return occluded(aggregate_of_bvh(nodes, links, groups, lanes), stack, -1, o, d, t_max, False)
 
 
 @nb.njit(inline="always", **JIT)  # inlined into the shading loops: no call per sample

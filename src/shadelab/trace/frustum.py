@@ -11,7 +11,7 @@ of traversing the BVH from its root.
 A render finds every pixel's groups once, before its first pass (:func:`candidate_table`: 4 bytes
 per group and pixel); a pixel with more groups (a fine mesh behind it) is traced through the BVH. The
 test is the BVH's own (:func:`shadelab.trace.simd.nearest_triangle_hit` on the same groups), so a ray
-gets the same hit, bit for bit, as :func:`shadelab.trace.bvh.closest_hit` gives it; only which of two
+gets the same hit, bit for bit, as :func:`~.bvh_traversal.closest_hit` gives it; only which of two
 triangles hit at exactly the same distance is reported may differ. The frustum is the pixel's square
 widened by FRUSTUM_MARGIN of a pixel on each side: far more than the rounding of a ray's direction,
 of its triangle test or of the plane tests, so no triangle a camera ray of the pixel hits is left out.
@@ -23,9 +23,12 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import JIT, PARALLEL_JIT
-from .bvh import BIG, COUNT, GROUP_SLOTS, HI, LO, REF, WIDTH
+from .aggregate import closest_hit
+from .bvh_layout import COUNT, GROUP_SLOTS, HI, LO, REF, WIDTH
+from .bvh_traversal import BIG
+from .prepare import parallel_parts, rejoined
 from .simd import LANES, nearest_triangle_hit
-from .surface import CAM_ORTHO, camera_ray, trace_closest
+from .surface import CAM_ORTHO, camera_ray
 
 CANDIDATE_GROUPS = 3  # a pixel with more triangle groups in its frustum is traced through the BVH
 TABLE_SLOTS = 1 + CANDIDATE_GROUPS  # per pixel: the number of groups (-1: too many), then the groups
@@ -114,7 +117,7 @@ def triangle_outside(planes, p, i0, i1, i2):
 def _group_in_frustum(ks, planes, g):
     """True when a triangle of group g (a BVH triangle group) is not wholly outside the frustum."""
     for j in range(LANES):
-        f = ks.tri_face[g * LANES + j]
+        f = ks.aggregate.lane_face[g * LANES + j]
         if f >= 0 and not triangle_outside(
             planes, ks.positions, ks.faces[f, 0], ks.faces[f, 1], ks.faces[f, 2]
         ):
@@ -129,7 +132,7 @@ def frustum_groups(ks, stack, planes, out):
     -1 when there are more than CANDIDATE_GROUPS (then out[1:] is unspecified).
 
     out : (TABLE_SLOTS,) int32; stack : (S,) float64 scratch of at least BVH.stack_size entries."""
-    nodes, links = ks.tree_nodes, ks.tree_links
+    nodes, links = ks.aggregate.nodes, ks.aggregate.links
     n = 0
     sp = 0
     row = 0
@@ -176,13 +179,19 @@ def candidate_row(ks, cam, width, height, y, stack, planes, table):
 
 
 @nb.njit(**PARALLEL_JIT)
-def candidate_table(ks, cam, width, height, stack_size):
-    """(height, width, TABLE_SLOTS) int32: for each pixel (row 0 at the top) :func:`frustum_groups` of
-    its frustum. cam : :func:`shadelab.trace.surface.camera_record`; stack_size : BVH.stack_size."""
+def _candidate_table(scene_fields, aggregate_fields, convex, cam, width, height, stack_size):
     table = np.empty((height, width, TABLE_SLOTS), np.int32)
     for y in nb.prange(height):
+        ks = rejoined(scene_fields, aggregate_fields, convex)
         candidate_row(ks, cam, width, height, y, np.empty(stack_size), np.empty((PLANES, PLANE_SIZE)), table)
     return table
+
+
+def candidate_table(ks, cam, width: int, height: int, stack_size: int) -> np.ndarray:
+    """(height, width, TABLE_SLOTS) int32: for each pixel (row 0 at the top) :func:`frustum_groups` of
+    its frustum. ks : KernelScene; cam : :func:`shadelab.trace.surface.camera_record`; stack_size :
+    BVH.stack_size."""
+    return _candidate_table(*parallel_parts(ks), cam, width, height, stack_size)
 
 
 def no_candidates() -> np.ndarray:
@@ -193,9 +202,10 @@ def no_candidates() -> np.ndarray:
 @nb.njit(**JIT, inline="always")
 def camera_hit(ks, stack, table, x, y, o, d):
     """(lane, t, u, v) of the nearest hit of camera ray o + t d of pixel (x, y) (lane -1 on a miss; see
-    :func:`shadelab.trace.bvh.closest_hit`): from the pixel's groups in ``table``
-    (:func:`candidate_table`) when it has them there, else through the BVH (:func:`trace_closest`)."""
-    groups = ks.tree_groups
+    :func:`shadelab.trace.bvh_traversal.closest_hit`): from the pixel's groups in ``table``
+    (:func:`candidate_table`) when it has them there, else the scene's query
+    (:func:`shadelab.trace.aggregate.closest_hit`)."""
+    groups = ks.aggregate.groups
     if table.shape[0] > 0 and table[y, x, 0] >= 0:
         best_t, best_lane, best_u, best_v = BIG, -1, 0.0, 0.0
         for k in range(1, 1 + table[y, x, 0]):
@@ -206,4 +216,4 @@ def camera_hit(ks, stack, table, x, y, o, d):
             if t < best_t:
                 best_t, best_lane, best_u, best_v = t, g * LANES + j, u, v
         return best_lane, best_t, best_u, best_v
-    return trace_closest(ks, stack, o, d)
+    return closest_hit(ks.aggregate, stack, -1, o, d)

@@ -22,12 +22,12 @@ from ..brdf.frame import to_local, to_world
 from ..brdf.jit import JIT
 from ..brdf.kernels import brdf_albedo, brdf_sample, transmits
 from ..scene.texturing import NORMAL, mapped_normal
+from .aggregate import closest_hit
 from .sampler import vertex_samples
 from .surface import (
     area_light_sample,
     hit_point,
     material_record,
-    next_hit,
     offset_origin,
     point_lights,
     power_heuristic,
@@ -173,7 +173,7 @@ def path_radiance(ks, stack, scratch, key, o, d, hit, max_depth, rr_depth, strat
             tr /= q
             tg /= q
             tb /= q
-        lane, t, u, v = next_hit(ks, stack, f, o, d)
+        lane, t, u, v = closest_hit(ks.aggregate, stack, f, o, d)
     return (lr, lg, lb), al, nrm
 
 
@@ -236,5 +236,5 @@ def whitted_radiance(ks, stack, scratch, key, o, d, hit, max_depth, aux):
         if tr == 0.0 and tg == 0.0 and tb == 0.0:
             break
         depth += 1
-        lane, t, u, v = next_hit(ks, stack, f, o, d)
+        lane, t, u, v = closest_hit(ks.aggregate, stack, f, o, d)
     return (lr, lg, lb), al, nrm

@@ -33,20 +33,9 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import JIT
-from .bvh import (
-    BVH,
-    COUNT,
-    LANES,
-    REF,
-    ROW_SLOTS,
-    TRIANGLE_COMPONENTS,
-    WIDTH,
-    _aligned_empty,
-    build_bvh,
-    pack_rows,
-    row_children,
-    subset_bounds,
-)
+from .bvh import BVH, build_bvh
+from .bvh_layout import COUNT, REF, ROW_SLOTS, WIDTH, _aligned_empty, pack_rows, row_children, subset_bounds
+from .simd import LANES, TRIANGLE_COMPONENTS
 
 PLANE_EPS = 1e-9  # relative: OFFSET_EPS (scene.illumination) is 1e-7
 NORMAL_EPS = 1e-9  # largest difference of unit normals for a face to lie on a hull facet's plane
@@ -394,22 +383,24 @@ MAX_CONVEX_PARTS = 8
 
 
 class ConvexKernel(NamedTuple):
-    """Large convex meshes (parts), and for each the trees of everything else (KernelScene.convex).
+    """Large convex meshes (parts), and for each the trees of everything else (Aggregate.convex).
 
     A ray that leaves a face of a convex mesh outward stays in the open half-space beyond that face's
     supporting plane, so it cannot meet the mesh again: it traverses its part's trees, which leave the
     mesh out (in a scene of a large convex mesh in a small room: the room's few triangles).
 
     face_part : (F,) int32 each face's part, -1 for none; face_outward : (F,) int8 +1 where the face's
-    normal points out of its mesh, -1 where it points in, 0 off the parts.
+    normal points out of its mesh, -1 where it points in, 0 off the parts; face_normals : (F, 3)
+    float64 the faces' unit geometric normals (which side of its face a ray leaves by).
     nodes, links, roots : the closest-hit trees, part k's from row roots[k], their leaves' groups
-        appended to KernelScene.tree_groups (so a hit's lane names its face through tri_face);
+        appended to Aggregate.groups (so a hit's lane names its face through Aggregate.lane_face);
     shadow_nodes, shadow_links, shadow_groups, shadow_roots : the light samples' shadow trees without
         each part (over the light samples' occluders, :func:`emitter_occluders`).
     """
 
     face_part: np.ndarray
     face_outward: np.ndarray
+    face_normals: np.ndarray
     nodes: np.ndarray
     links: np.ndarray
     roots: np.ndarray
@@ -491,7 +482,9 @@ def convex_parts(positions, faces, face_normals, face_mesh, occluders, groups, l
     all_groups[len(groups) :] = part_groups
     all_lane_face = np.concatenate([lane_face] + lanes).astype(np.int32)
     s_nodes, s_links, s_groups, s_roots = _concatenated(shadows)
-    kernel = ConvexKernel(face_part, face_outward, nodes, links, roots, s_nodes, s_links, s_groups, s_roots)
+    kernel = ConvexKernel(
+        face_part, face_outward, face_normals, nodes, links, roots, s_nodes, s_links, s_groups, s_roots
+    )
     stack = max(t.stack_size for t in [t for t, _ in closest] + shadows)
     return kernel, all_groups, all_lane_face, stack
 

@@ -13,12 +13,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numba as nb
 import numpy as np
 
+from ..brdf.jit import JIT
 from ..scene.geometry import MergedMeshes, merge_face_materials, merge_mesh_geometry, pack_scene_materials
 from ..scene.lights import ambient_radiance, pack_lights
 from ..scene.types import Scene
 from . import preparation_cache
+from .aggregate import Aggregate, NoConvexParts
 from .bvh import BVH, build_bvh
 from .occluders import (
     ConvexKernel,
@@ -52,17 +55,7 @@ class KernelScene(NamedTuple):
     face_light_pdf : (F,) float64 area density (1/m^2) of a light sample landing on the face
     lights : (L, LIGHT_RECORD_SIZE) float64 point / spot / directional lights
     ambient : (3,) ambient surround radiance La; background : (3,) radiance of escaping camera rays
-    tree_nodes, tree_links, tree_groups : the traversal arrays every tree of the scene indexes into
-        (see :class:`~.bvh.BVH`): the BVH's rows, then the shadow tree's pruned rows when it has them
-        (:func:`~.occluders.shadow_rows`); the BVH's triangle groups, then the convex parts' trees'
-    shadow_nodes, shadow_links, shadow_groups, shadow_root : the tree that light samples' shadow rays
-        traverse from row shadow_root: one over only the triangles that can block them
-        (:func:`~.occluders.shadow_rows`); the BVH's own arrays (and root 0) when all can
-    tri_face : (G LANES,) int32 the face of each triangle lane of tree_groups (-1 for padding)
-    convex_* : the large convex meshes and the trees without each, the fields of
-        :class:`~.occluders.ConvexKernel` (whose closest-hit trees' groups follow the BVH's in
-        tree_groups); when the scene has none, empty arrays with convex_face_part of dtype uint8 (then
-        the kernels are compiled without the test, see :func:`~.surface.next_hit`)
+    aggregate : the ray queries' trees and culling structures (:class:`~.aggregate.Aggregate`)
     """
 
     positions: np.ndarray
@@ -84,23 +77,21 @@ class KernelScene(NamedTuple):
     lights: np.ndarray
     ambient: np.ndarray
     background: np.ndarray
-    tree_nodes: np.ndarray
-    tree_links: np.ndarray
-    tree_groups: np.ndarray
-    tri_face: np.ndarray
-    shadow_nodes: np.ndarray
-    shadow_links: np.ndarray
-    shadow_groups: np.ndarray
-    shadow_root: int
-    convex_face_part: np.ndarray
-    convex_face_outward: np.ndarray
-    convex_nodes: np.ndarray
-    convex_links: np.ndarray
-    convex_roots: np.ndarray
-    convex_shadow_nodes: np.ndarray
-    convex_shadow_links: np.ndarray
-    convex_shadow_groups: np.ndarray
-    convex_shadow_roots: np.ndarray
+    aggregate: Aggregate
+
+
+def parallel_parts(ks: KernelScene) -> tuple[tuple, tuple, object]:
+    """``ks`` as a parallel kernel takes it: its fields but the aggregate, the aggregate's fields but
+    the convex parts, and the convex parts. Numba's parallel loops hand their body the fields of a
+    tuple argument, one level deep, so a kernel with a ``prange`` loop takes these three and its loop
+    body rebuilds the scene (:func:`rejoined`)."""
+    return tuple(ks)[:-1], tuple(ks.aggregate)[:-1], ks.aggregate.convex
+
+
+@nb.njit(**JIT, inline="always")
+def rejoined(scene_fields, aggregate_fields, convex):
+    """The KernelScene of :func:`parallel_parts`' three parts."""
+    return KernelScene(*scene_fields, Aggregate(*aggregate_fields, convex))
 
 
 @dataclass(frozen=True)
@@ -138,18 +129,6 @@ def _first_use_order(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np
     new_index = np.empty(n_vertices, dtype=np.int64)
     new_index[vertex_order] = np.arange(n_vertices)
     return vertex_order, new_index[faces]
-
-
-def convex_fields(convex: ConvexKernel | None) -> dict:
-    """KernelScene's convex_* fields from :func:`~.occluders.convex_parts`' ConvexKernel, or the empty
-    ones (convex_face_part of dtype uint8 marks a scene without large convex meshes at compile time)."""
-    if convex is None:
-        rows = np.zeros((0, 32), np.float32)
-        convex = ConvexKernel(
-            np.zeros(0, np.uint8), np.zeros(0, np.int8), rows, rows.view(np.int32), np.zeros(0, np.int64),
-            rows, rows.view(np.int32), np.zeros((0, 12, 4)), np.zeros(0, np.int64),
-        )  # fmt: skip
-    return {"convex_" + name: value for name, value in convex._asdict().items()}
 
 
 @dataclass(frozen=True)
@@ -221,8 +200,8 @@ class LightPrep(NamedTuple):
     occluders: np.ndarray
     shadow: ShadowRows
     convex: ConvexKernel | None
-    tree_groups: np.ndarray
-    tri_face: np.ndarray
+    groups: np.ndarray
+    lane_face: np.ndarray
     convex_stack: int
 
 
@@ -240,11 +219,11 @@ def prepare_lights(entry, emit_faces: np.ndarray, emitters_one_sided: bool) -> L
         g.positions, g.faces, g.face_normals, emit_faces, emitters_one_sided, on_hull
     )
     shadow = shadow_rows(bvh, g.positions, g.faces, occluders)
-    convex, tree_groups, tri_face, convex_stack = convex_parts(
+    convex, groups, lane_face, convex_stack = convex_parts(
         geo.positions, geo.faces, geo.face_normals, geo.face_mesh, occluders[geo.order], bvh.groups,
         bvh.lane_slot, geo.convex,
     )  # fmt: skip
-    return LightPrep(occluders, shadow, convex, tree_groups, tri_face, convex_stack)
+    return LightPrep(occluders, shadow, convex, groups, lane_face, convex_stack)
 
 
 def prepare_scene(scene: Scene) -> TraceScene:
@@ -306,14 +285,16 @@ def prepare_scene(scene: Scene) -> TraceScene:
         lights=c(pack_lights(scene.lights), f64),
         ambient=c(ambient_radiance(scene.lights), f64),
         background=np.broadcast_to(np.asarray(scene.background, dtype=f64), 3).copy(),
-        tree_nodes=shadow.nodes,
-        tree_links=shadow.links,
-        tree_groups=light.tree_groups,
-        tri_face=light.tri_face,  # faces are numbered in leaf order: a BVH lane's face is its leaf slot
-        shadow_nodes=shadow.shadow_nodes,
-        shadow_links=shadow.shadow_links,
-        shadow_groups=shadow.shadow_groups,
-        shadow_root=shadow.shadow_root,
-        **convex_fields(light.convex),
+        aggregate=Aggregate(
+            nodes=shadow.nodes,
+            links=shadow.links,
+            groups=light.groups,
+            lane_face=light.lane_face,  # faces are numbered in leaf order: a lane's face is its leaf slot
+            shadow_nodes=shadow.shadow_nodes,
+            shadow_links=shadow.shadow_links,
+            shadow_groups=shadow.shadow_groups,
+            shadow_root=shadow.shadow_root,
+            convex=NoConvexParts() if light.convex is None else light.convex,
+        ),
     )
     return TraceScene(kernel, bvh, max(bvh.stack_size, shadow.stack_size, light.convex_stack))

@@ -11,7 +11,7 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import PARALLEL_JIT
-from .bvh import BIG, ray_triangle
+from .bvh_traversal import BIG, ray_triangle
 
 
 @nb.njit(**PARALLEL_JIT)

@@ -26,7 +26,7 @@ from ..errors import ShadelabError
 from ..scene.types import Scene
 from .frustum import MIN_SAMPLES, camera_hit, candidate_table, no_candidates
 from .integrators import PATH, STRATEGIES, WHITTED, path_radiance, whitted_radiance
-from .prepare import TraceScene, prepare_scene
+from .prepare import TraceScene, parallel_parts, prepare_scene, rejoined
 from .rng import pixel_key
 from .rows import take_row
 from .sampler import (
@@ -207,16 +207,20 @@ def row_step(height):
 
 
 @nb.njit(**PARALLEL_JIT)
-def path_pass(ks, cam, settings, sampler, cands, s_begin, s_end, sums, done):
+def path_pass(
+    scene_fields, aggregate_fields, convex, cam, settings, sampler, cands, s_begin, s_end, sums, done
+):
     """Add path-traced samples s_begin .. s_end - 1 of every pixel of the window to ``sums``
     (:class:`Accumulators`), the window's rows spread over the threads (settings :
     :class:`PassSettings`, sampler : SamplerData, cands : the candidate table, see :func:`path_row`);
     then set done[0] = s_end. done : int64 (2,); done[1] is the pass's row counter
-    (:mod:`shadelab.trace.rows`: each thread takes the next row until none is left)."""
+    (:mod:`shadelab.trace.rows`: each thread takes the next row until none is left). The scene comes as
+    :func:`~shadelab.trace.prepare.parallel_parts`."""
     rows = settings.y1 - settings.y0
     step = row_step(rows)
     done[1] = 0
     for _ in nb.prange(settings.threads):
+        ks = rejoined(scene_fields, aggregate_fields, convex)
         stack, scratch, table = row_scratch(ks, settings, sampler)
         while True:
             k = take_row(done, 1, rows)
@@ -228,12 +232,15 @@ def path_pass(ks, cam, settings, sampler, cands, s_begin, s_end, sums, done):
 
 
 @nb.njit(**PARALLEL_JIT)
-def whitted_pass(ks, cam, settings, sampler, cands, s_begin, s_end, sums, done):
+def whitted_pass(
+    scene_fields, aggregate_fields, convex, cam, settings, sampler, cands, s_begin, s_end, sums, done
+):
     """:func:`path_pass` for the Whitted integrator."""
     rows = settings.y1 - settings.y0
     step = row_step(rows)
     done[1] = 0
     for _ in nb.prange(settings.threads):
+        ks = rejoined(scene_fields, aggregate_fields, convex)
         stack, scratch, table = row_scratch(ks, settings, sampler)
         while True:
             k = take_row(done, 1, rows)
@@ -250,7 +257,7 @@ def render_pass(
     """One pass of the integrator ``settings.integrator`` names. Two compiled passes, not one that
     branches on the integrator, so that a render compiles only the integrator it uses."""
     kernel = whitted_pass if settings.integrator == WHITTED else path_pass
-    kernel(ks, cam, settings, sampler, cands, s_begin, s_end, sums, done)
+    kernel(*parallel_parts(ks), cam, settings, sampler, cands, s_begin, s_end, sums, done)
 
 
 def _written_zeros(shape: tuple[int, ...]) -> np.ndarray:
@@ -365,7 +372,7 @@ def render_trace(
     sums = Accumulators(_written_zeros(shape), *(_written_zeros(aux_shape) for _ in Accumulators._fields[1:]))
     done = np.array([s_begin, 0], np.int64)  # samples finished, and the pass's row counter
     kernel = whitted_pass if pass_settings.integrator == WHITTED else path_pass
-    args = (ks, cam, pass_settings, sampler, cands, 0, 1, sums, done)
+    args = (*parallel_parts(ks), cam, pass_settings, sampler, cands, 0, 1, sums, done)
     if not runnable(kernel, args):
         raise KernelsCompiling(f"the {settings.integrator} tracer's kernels are compiling (first use)")
     compile_for(kernel, *args)  # before the progress bar starts: its rate never counts compilation

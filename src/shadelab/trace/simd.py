@@ -1,19 +1,19 @@
 """Four slab tests of a BVH traversal row, and four ray-triangle tests of a leaf group, as SIMD sequences.
 
-LLVM does not vectorise the four slab tests of a row (:func:`shadelab.trace.bvh.child_entry`, one child
+LLVM does not vectorise the four slab tests of a row (:func:`~.bvh_traversal.child_entry`, one child
 at a time) in any form they were written in, so :func:`box_entries` emits the vector instructions
 itself, through a Numba intrinsic: per axis, the four near and the four far planes are one load each
-(the row stores them plane by plane, see :func:`~shadelab.trace.bvh.pack_nodes`), widened to float64
+(the row stores them plane by plane, see :func:`~shadelab.trace.bvh_layout.pack_nodes`), widened to float64
 and met at ``p i - o i`` with one fused multiply-add for all four boxes. The arithmetic is the same as
 the scalar test's, so the entries are bit-identical to it (which the tests check through
-:func:`shadelab.trace.bvh.row_entries`); the scalar test stays as the reference path. Where the planes
-lie in a row is the business of :mod:`shadelab.trace.bvh`, which passes their slot offsets.
+:func:`~.bvh_traversal.row_entries`); the scalar test stays as the reference path. Where the planes
+lie in a row is the business of :mod:`shadelab.trace.bvh_layout`, which passes their slot offsets.
 
 :func:`nearest_triangle_hit` does the same for the triangles of a leaf: a leaf's triangles lie in groups
-of LANES, component by component (:func:`shadelab.trace.bvh.pack_triangles`), so each of the twelve
+of LANES, component by component (:func:`shadelab.trace.bvh_layout.pack_triangles`), so each of the twelve
 components (v0, e1 = v1 - v0, e2 = v2 - v0, n = e1 x e2) of four triangles is one load, and the test of
-:func:`shadelab.trace.bvh.triangle_test` runs on all four at once. Its scalar reference is
-:func:`shadelab.trace.bvh.group_hit_reference`.
+:func:`shadelab.trace.bvh_traversal.triangle_test` runs on all four at once. Its scalar reference is
+:func:`shadelab.trace.bvh_traversal.group_hit_reference`.
 """
 
 from __future__ import annotations
@@ -94,7 +94,7 @@ def box_entries(typingctx, nodes, nx, ny, nz, fx, fy, fz, oix, oiy, oiz, ix, iy,
 
 
 def _triangle_lanes(context, builder, sig, args):
-    """The arithmetic of :func:`shadelab.trace.bvh.triangle_test` on LANES triangles.
+    """The arithmetic of :func:`shadelab.trace.bvh_traversal.triangle_test` on LANES triangles.
     Returns (inside <LANES x i1>, t, u, v, det) vectors: the lanes hit, and their distances and
     barycentric weights still scaled by the determinant."""
     ary = context.make_array(sig.args[0])(context, builder, args[0])
@@ -160,7 +160,7 @@ def nearest_triangle_hit(typingctx, groups, base, ox, oy, oz, dx, dy, dz, t_max)
     o, d : the ray (world, metres; d need not be unit); t_max : only hits with 0 < t < t_max count.
     Returns (t, lane, u, v): the smallest hit distance (+inf when no lane is hit), its lane (the first
     one on a tie) and its barycentric weights of v1 and v2. Each lane's arithmetic is that of
-    :func:`shadelab.trace.bvh.triangle_test`, operation for operation and with the same math flags.
+    :func:`shadelab.trace.bvh_traversal.triangle_test`, operation for operation and with the same math flags.
     A group with no lane hit (most of those a ray tests) branches out before the divisions.
     """
 

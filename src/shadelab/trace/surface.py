@@ -16,15 +16,13 @@ import math
 
 import numba as nb
 import numpy as np
-from numba import types
-from numba.extending import overload
 
 from ..brdf.frame import normalize, orthonormal_basis, to_local
 from ..brdf.jit import JIT
 from ..brdf.kernels import brdf_eval, brdf_pdf
 from ..scene.illumination import local_illumination, offset_origin
 from ..scene.texturing import is_textured, textured_record
-from .bvh import BIG, any_hit, any_hit_from, closest_hit, closest_hit_from
+from .aggregate import occluded
 
 # light samples seen at a smaller cosine from the emitter are dropped (their share of the light is as
 # small): a point in the emitter's own plane has a cosine of rounding noise, and the shadow ray's
@@ -85,97 +83,9 @@ def camera_ray(cam, width, height, x, y, jx, jy):
 
 
 @nb.njit(**JIT, inline="always")
-def trace_closest(ks, stack, o, d):
-    """(lane, t, u, v) of the nearest hit along o + t d (lane: the BVH's triangle lane), -1 on a miss."""
-    nodes, links, groups = ks.tree_nodes, ks.tree_links, ks.tree_groups
-    return closest_hit(nodes, links, groups, stack, o[0], o[1], o[2], d[0], d[1], d[2], BIG)
-
-
-@nb.njit(**JIT, inline="always")
-def unoccluded(ks, stack, o, d, t_max):
-    """True when nothing lies on o + t d for 0 < t < t_max."""
-    nodes, links, groups = ks.tree_nodes, ks.tree_links, ks.tree_groups
-    return not any_hit(nodes, links, groups, stack, o[0], o[1], o[2], d[0], d[1], d[2], t_max)
-
-
-def _has_convex_parts(ks) -> bool:
-    """At compile time: does the KernelScene type ``ks`` carry convex parts (convex_face_part is int32,
-    not the uint8 of a scene without them)?"""
-    return ks.types[ks.fields.index("convex_face_part")].dtype == types.int32
-
-
-@nb.njit(**JIT, inline="always")
-def _leaves_outward(ks, face, d):
-    """Part of the face's convex mesh (KernelScene.convex_*) when direction d leaves the face outward,
-    else -1."""
-    part = ks.convex_face_part[face]
-    if part >= 0:
-        n = ks.face_normals[face]
-        if ks.convex_face_outward[face] * (n[0] * d[0] + n[1] * d[1] + n[2] * d[2]) > 0.0:
-            return part
-    return -1
-
-
-def next_hit(ks, stack, face, o, d):
-    """(lane, t, u, v) of the nearest hit of a ray o + t d that leaves a point of face ``face``
-    (:func:`trace_closest`). A ray leaving a large convex mesh outward traces the tree of everything
-    else (:class:`shadelab.trace.occluders.ConvexKernel`); a scene without such meshes is compiled
-    with trace_closest alone (KernelScene.convex_face_part of dtype uint8)."""
-
-
-@overload(next_hit, inline="always", jit_options=JIT)
-def _next_hit(ks, stack, face, o, d):
-    if not _has_convex_parts(ks):
-        return lambda ks, stack, face, o, d: trace_closest(ks, stack, o, d)
-
-    def impl(ks, stack, face, o, d):
-        part = _leaves_outward(ks, face, d)
-        if part < 0:
-            return trace_closest(ks, stack, o, d)
-        nodes, links, root = ks.convex_nodes, ks.convex_links, ks.convex_roots[part]
-        return closest_hit_from(
-            nodes, links, ks.tree_groups, root, stack, o[0], o[1], o[2], d[0], d[1], d[2], BIG
-        )
-
-    return impl
-
-
-def unoccluded_to_emitter(ks, stack, face, o, seg):
-    """True when nothing lies on o + t seg, 0 < t < 1: the shadow ray of a light sample on an emissive
-    triangle seen from a point of face ``face``, both ends offset off their surfaces. It tests only the
-    triangles that can block such a ray (:mod:`shadelab.trace.occluders`), and not the point's own
-    convex mesh when it leaves it outward (as :func:`next_hit`)."""
-
-
-@nb.njit(**JIT, inline="always")
-def _unoccluded_in_shadow_tree(ks, stack, o, seg):
-    """:func:`unoccluded_to_emitter` through the light samples' shadow tree (KernelScene.shadow_*)."""
-    nodes, links, groups, root = ks.shadow_nodes, ks.shadow_links, ks.shadow_groups, ks.shadow_root
-    return not any_hit_from(nodes, links, groups, root, stack, o[0], o[1], o[2], seg[0], seg[1], seg[2], 1.0)
-
-
-@overload(unoccluded_to_emitter, inline="always", jit_options=JIT)
-def _unoccluded_to_emitter(ks, stack, face, o, seg):
-    if not _has_convex_parts(ks):
-        return lambda ks, stack, face, o, seg: _unoccluded_in_shadow_tree(ks, stack, o, seg)
-
-    def impl(ks, stack, face, o, seg):
-        part = _leaves_outward(ks, face, seg)
-        if part < 0:
-            return _unoccluded_in_shadow_tree(ks, stack, o, seg)
-        nodes, links, groups = ks.convex_shadow_nodes, ks.convex_shadow_links, ks.convex_shadow_groups
-        root = ks.convex_shadow_roots[part]
-        return not any_hit_from(
-            nodes, links, groups, root, stack, o[0], o[1], o[2], seg[0], seg[1], seg[2], 1.0
-        )
-
-    return impl
-
-
-@nb.njit(**JIT, inline="always")
 def hit_point(ks, lane, u, v):
     """Face index, position, geometric normal (front side) and shading normal (same side) of a hit."""
-    f = ks.tri_face[lane]
+    f = ks.aggregate.lane_face[lane]
     i0, i1, i2 = ks.faces[f, 0], ks.faces[f, 1], ks.faces[f, 2]
     w = 1.0 - u - v
     P, N = ks.positions, ks.normals
@@ -227,7 +137,7 @@ def material_record(ks, m, f, u, v, scratch):
 def blocked(ks, stack, o, d, t_max):
     """The tracer's shadow query for :func:`~shadelab.scene.illumination.local_illumination`: True when
     something lies on o + t d for 0 < t < t_max (inf: a directional light)."""
-    return not unoccluded(ks, stack, o, d, min(t_max, BIG))
+    return occluded(ks.aggregate, stack, -1, o, d, t_max, False)
 
 
 @nb.njit(**JIT, inline="always")
@@ -301,7 +211,7 @@ def area_light_sample(ks, stack, face, rec, p, ng, frame, wo_local, u):
     o = offset_origin(p, ng, (dx, dy, dz))
     qo = offset_origin(q, nl, (-dx, -dy, -dz))
     seg = (qo[0] - o[0], qo[1] - o[1], qo[2] - o[2])
-    if not unoccluded_to_emitter(ks, stack, face, o, seg):
+    if occluded(ks.aggregate, stack, face, o, seg, 1.0, True):
         return (0.0, 0.0, 0.0), pdf_light, 0.0
     pdf_brdf = brdf_pdf(rec, ks.blob, wo_local, wi_local)
     s = abs(wi_local[2]) / pdf_light

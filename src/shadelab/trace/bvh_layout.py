@@ -1,0 +1,205 @@
+"""The BVH's layouts for traversal: 4-wide rows of child boxes and groups of triangles.
+
+Traversal reads a second layout of the binary tree, made for it (:func:`pack_nodes`): a 4-wide tree.
+Each binary interior node whose children are not already grouped into a row becomes one 128-byte
+row (two cache lines) of up to four children: its two children, with the interior child of largest
+surface replaced by its two children until four are there. A row holds the four child boxes plane by
+plane (float32, rounded outward) and their links, so a visit tests four boxes from adjacent slots, a
+leaf child is intersected from its parent's row without a visit of its own, and a ray makes about half
+as many visits as in the binary tree. A leaf's triangles lie in groups of LANES
+(:func:`pack_triangles`, component by component, padded with triangles nothing hits), and one SIMD
+sequence tests a group.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from .bvh_build import half_area
+from .simd import LANES, TRIANGLE_COMPONENTS
+
+WIDTH = LANES  # children per traversal row: the boxes one SIMD box test takes
+LO, HI, REF, COUNT = 0, 3 * WIDTH, 6 * WIDTH, 7 * WIDTH  # slot bases in a row (see pack_nodes)
+ROW_SLOTS = 8 * WIDTH
+GROUP_SLOTS = TRIANGLE_COMPONENTS * LANES  # float64 slots of a leaf group of LANES triangles
+FAR_X, FAR_Y, FAR_Z = LO + HI, LO + HI + 2 * WIDTH, LO + HI + 4 * WIDTH  # far plane base = FAR_a - near base
+
+
+@nb.njit(cache=True)
+def subset_bounds(first, count, slot_lo, slot_hi, slot_in):
+    """The binary tree's boxes around only the triangles whose leaf-order slots have slot_in set
+    ((N, 6), inverted (+inf, -inf) for a node with none), and each node's number of them (N,).
+    first, count : the tree's node arrays; slot_lo, slot_hi : (F, 3) the triangles' boxes in leaf
+    order. Children are numbered after their parents, so one backward sweep suffices."""
+    n = count.shape[0]
+    out = np.empty((n, 6))
+    out[:, :3] = np.inf
+    out[:, 3:] = -np.inf
+    inside = np.zeros(n, np.int64)
+    for i in range(n - 1, -1, -1):
+        if count[i] > 0:
+            for s in range(first[i], first[i] + count[i]):
+                if slot_in[s]:
+                    inside[i] += 1
+                    for a in range(3):
+                        out[i, a] = min(out[i, a], slot_lo[s, a])
+                        out[i, 3 + a] = max(out[i, 3 + a], slot_hi[s, a])
+        else:
+            for c in range(first[i], first[i] + 2):
+                inside[i] += inside[c]
+                for a in range(3):
+                    out[i, a] = min(out[i, a], out[c, a])
+                    out[i, 3 + a] = max(out[i, 3 + a], out[c, 3 + a])
+    return out, inside
+
+
+def _aligned_empty(shape: tuple[int, ...], dtype) -> np.ndarray:
+    """An uninitialised C-contiguous array whose data starts on a 64-byte (cache line) boundary."""
+    dtype = np.dtype(dtype)
+    n = int(np.prod(shape))
+    raw = np.empty(n + 64 // dtype.itemsize, dtype)
+    skip = (-raw.ctypes.data % 64) // dtype.itemsize
+    return raw[skip : skip + n].reshape(shape)
+
+
+def pack_triangles(tri_verts: np.ndarray, first: np.ndarray, count: np.ndarray):
+    """The leaves' triangles in groups of LANES for the SIMD test (:func:`group_hit`).
+
+    tri_verts : (F, TRIANGLE_COMPONENTS) leaf-order rows v0, e1 = v1 - v0, e2 = v2 - v0 (world, metres) and
+    the unnormalised normal n = e1 x e2 (m^2); first, count : the binary tree's node arrays.
+    Each leaf of n triangles gets ceil(n / LANES) consecutive groups; lane j of group g holds, as
+    groups[g, k, j], component k of one of its triangles, in leaf order. Unused lanes hold a triangle
+    with zero edges, which no ray hits (its determinant is 0).
+    Returns (groups (G, TRIANGLE_COMPONENTS, LANES) float64 64-byte aligned, lane_slot (G LANES,)
+    int32 leaf-order slot of each lane or -1, group_first (N,) int32 first group of each leaf node).
+    """
+    n_nodes = count.shape[0]
+    leaves = np.flatnonzero(count > 0)
+    leaves = leaves[np.argsort(first[leaves], kind="stable")]
+    n_groups = -(-count[leaves].astype(np.int64) // LANES)
+    starts = np.concatenate([[0], np.cumsum(n_groups)[:-1]]).astype(np.int64)
+    group_first = np.zeros(n_nodes, np.int32)
+    group_first[leaves] = starts
+    total = int(n_groups.sum())
+    lane_slot = np.full(total * LANES, -1, np.int32)
+    lane = np.repeat(starts * LANES - first[leaves].astype(np.int64), count[leaves]) + np.arange(
+        len(tri_verts)
+    )
+    lane_slot[lane] = np.arange(len(tri_verts), dtype=np.int32)
+    by_lane = np.zeros((total * LANES, TRIANGLE_COMPONENTS))
+    by_lane[lane] = tri_verts
+    groups = _aligned_empty((total, TRIANGLE_COMPONENTS, LANES), np.float64)
+    groups[...] = by_lane.reshape(total, LANES, TRIANGLE_COMPONENTS).transpose(0, 2, 1)
+    return groups, lane_slot, group_first
+
+
+def _outward_float32(bounds: np.ndarray) -> np.ndarray:
+    """(N, 6) boxes (min xyz, max xyz) as float32, each side rounded outward (never smaller)."""
+    out = bounds.astype(np.float32)
+    lo, hi = out[:, :3], out[:, 3:]
+    lo[...] = np.where(lo > bounds[:, :3], np.nextafter(lo, np.float32(-np.inf)), lo)
+    hi[...] = np.where(hi < bounds[:, 3:], np.nextafter(hi, np.float32(np.inf)), hi)
+    return out
+
+
+@nb.njit(cache=True)
+def _collapse(bounds, first, count):
+    """Group the binary tree into rows of up to WIDTH children (the root's row first).
+
+    A row starts from an interior node's two children; while it has fewer than WIDTH, the interior
+    child with the largest box surface is replaced by its own two children. Rows are numbered as they
+    are met (depth first). Returns child (R, WIDTH) binary node ids (-1: empty) and child_row
+    (R, WIDTH): the row of each interior child (-1 for leaves and empty slots).
+    """
+    n = count.shape[0]
+    child = np.full((n, WIDTH), -1, np.int64)
+    child_row = np.full((n, WIDTH), -1, np.int64)
+    row_node = np.empty(n, np.int64)
+    pending = np.empty(n, np.int64)
+    kids = np.empty(WIDTH, np.int64)
+    row_node[0] = 0
+    n_rows = 1
+    pending[0] = 0
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        r = pending[sp]
+        b = row_node[r]
+        kids[0], kids[1] = first[b], first[b] + 1
+        k = 2
+        while k < WIDTH:
+            widest, widest_area = -1, -1.0
+            for q in range(k):
+                c = kids[q]
+                if count[c] == 0:
+                    area = half_area(
+                        bounds[c, 0], bounds[c, 1], bounds[c, 2], bounds[c, 3], bounds[c, 4], bounds[c, 5]
+                    )
+                    if area > widest_area:
+                        widest, widest_area = q, area
+            if widest < 0:
+                break
+            c = kids[widest]
+            kids[widest], kids[k] = first[c], first[c] + 1
+            k += 1
+        for q in range(k):
+            c = kids[q]
+            child[r, q] = c
+            if count[c] == 0:
+                row_node[n_rows] = c
+                child_row[r, q] = n_rows
+                pending[sp] = n_rows
+                sp += 1
+                n_rows += 1
+    return child[:n_rows].copy(), child_row[:n_rows].copy()
+
+
+def row_children(bounds: np.ndarray, first: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of the traversal layout of a built tree (the root's first): child (R, WIDTH) the binary
+    node in each slot (-1: empty) and child_row (R, WIDTH) the row of each interior child (-1 for
+    leaves and empty slots); see :func:`_collapse`."""
+    if count[0] > 0:  # the root is a leaf: one row with the leaf in slot 0
+        child = np.full((1, WIDTH), -1, np.int64)
+        child[0, 0] = 0
+        return child, np.full((1, WIDTH), -1, np.int64)
+    return _collapse(bounds, first.astype(np.int64), count.astype(np.int64))
+
+
+def pack_nodes(bounds: np.ndarray, first: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The traversal layout of a built tree: rows of WIDTH children, ROW_SLOTS four-byte slots each.
+
+    bounds, count : the binary tree's node boxes and triangle counts; first : each interior node's first
+    child, and each leaf's first triangle group (:func:`pack_triangles`).
+
+    Row r (the root's is row 0) holds, for its children c = 0..WIDTH-1, the boxes as planes in
+    structure-of-arrays order (float32, rounded outward): slot LO + WIDTH a + c is the min and
+    HI + WIDTH a + c the max along axis a; then, read as int32, REF + c the child's link and COUNT + c
+    its number of triangle groups. A link >= 0 is the row of an interior child; < 0 a leaf whose
+    ``count`` groups start at group -link - 1. An empty slot has an inverted box (min +inf, max -inf)
+    that no ray enters. Returns (nodes (M, ROW_SLOTS) float32, links (M, ROW_SLOTS) int32), two views of one
+    64-byte-aligned buffer.
+    """
+    child, child_row = row_children(bounds, first, count)
+    return pack_rows(child, child_row, bounds, first, -(-count // LANES))
+
+
+def pack_rows(child, child_row, bounds, first, leaf_groups) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`pack_nodes` for the rows ``child``, ``child_row`` of :func:`row_children`, with the boxes
+    ``bounds`` (N, 6) and each leaf's number of groups ``leaf_groups`` (N,) (0 for interior nodes);
+    the rows of one tree can so be packed with the boxes and groups of a subset of its triangles."""
+    m = child.shape[0]
+    nodes = _aligned_empty((m, ROW_SLOTS), np.float32)
+    links = nodes.view(np.int32)
+    boxes = _outward_float32(bounds)
+    for c in range(WIDTH):
+        node = child[:, c]
+        present = node >= 0
+        node = np.maximum(node, 0)
+        for a in range(3):
+            nodes[:, LO + WIDTH * a + c] = np.where(present, boxes[node, a], np.inf)
+            nodes[:, HI + WIDTH * a + c] = np.where(present, boxes[node, 3 + a], -np.inf)
+        leaf = present & (child_row[:, c] < 0)
+        links[:, REF + c] = np.where(leaf, -first[node].astype(np.int64) - 1, child_row[:, c])
+        links[:, COUNT + c] = np.where(leaf, leaf_groups[node], 0)
+    return nodes, links
