@@ -15,7 +15,7 @@ from shadelab.scene.types import Camera, Light, Material, Mesh, RenderSettings, 
 from shadelab.trace import occluders as occluders_module
 from shadelab.trace import prepare as prepare_module
 from shadelab.trace import render_trace
-from shadelab.trace.aggregate import NoConvexParts, closest_hit, occluded
+from shadelab.trace.aggregate import closest_hit, occluded
 from shadelab.trace.bvh_traversal import BIG, any_hit, any_hit_from
 from shadelab.trace.bvh_traversal import closest_hit as bvh_closest_hit
 from shadelab.trace.occluders import emitter_occluders
@@ -313,7 +313,7 @@ def test_rays_leaving_a_large_convex_mesh_skip_it_and_get_the_same_hits():
 
 def test_a_mesh_that_is_not_convex_is_no_part():
     ks = prepare_scene(cornell_with_sphere(noise=0.05)).kernel
-    assert isinstance(ks.aggregate.convex, NoConvexParts)  # compiled without the test
+    assert len(ks.aggregate.convex.face_part) == 0 and ks.aggregate.convex.face_part.dtype == np.int32
 
 
 def test_the_image_is_the_same_without_the_convex_part(monkeypatch):

@@ -63,34 +63,10 @@ def warmup_scene(spec=None):
     return Scene(camera, materials, meshes, (light,), RenderSettings())
 
 
-def _render(integrator: str, convex: bool = False, **overrides) -> None:
+def _render(integrator: str, **overrides) -> None:
     from .api import render
 
-    scene = warmup_scene(overrides.pop("spec", None))
-    if convex:
-        scene = with_convex_mesh(scene)
-    render(scene, integrator=integrator, **overrides)
-
-
-def with_convex_mesh(scene):
-    """``scene`` with a 5120-face icosphere on its floor: a large convex mesh, whose rays skip it
-    (:func:`shadelab.trace.occluders.convex_parts`), which the tracers compile a kernel of their own for."""
-    import dataclasses
-
-    import trimesh
-
-    from .scene.types import Mesh
-
-    sphere = trimesh.creation.icosphere(subdivisions=4, radius=0.3)
-    unit = np.asarray(sphere.vertices, np.float64) / 0.3
-    mesh = Mesh(
-        "sphere",
-        unit * 0.3 + [0.5, -0.7, 0.5],
-        unit,
-        np.asarray(sphere.faces, np.int64),
-        np.zeros(len(sphere.faces), np.int32),
-    )
-    return dataclasses.replace(scene, meshes=(*scene.meshes, mesh))
+    render(warmup_scene(overrides.pop("spec", None)), integrator=integrator, **overrides)
 
 
 def _brdf_analysis() -> None:
@@ -116,7 +92,6 @@ def _brdf_analysis() -> None:
 
 JOBS = {
     "path tracer": lambda: _render("path", spp=16),  # both samplers share the kernel
-    "path tracer, large convex mesh": lambda: _render("path", convex=True, spp=2),
     "Whitted tracer": lambda: _render("whitted", spp=2),  # no frustum table: the path job compiles it
     "rasterizer": lambda: [_render("raster", shading=s, shadows=True) for s in ("flat", "gouraud", "phong")],
     **{

@@ -5,15 +5,15 @@ An :class:`Aggregate` holds the BVH's traversal arrays and the culling structure
 queries cheaper without changing their answers:
 
 - the light samples' shadow tree (:func:`~.occluders.shadow_rows`): only the triangles that can block
-  a segment ending on an emitter (what lies behind every emitter, or on the scene's hull facing away
-  from them, cannot: :func:`~.occluders.emitter_occluders`);
+  a segment ending on an emitter (faces on the scene's convex hull, and those behind every emitter,
+  cannot: :func:`~.occluders.emitter_occluders`);
 - the convex parts (:class:`~.occluders.ConvexKernel`): a ray leaving a large convex mesh outward stays
   beyond that face's plane and cannot meet the mesh again, so it traverses a tree of everything else.
 
-The type of ``Aggregate.convex`` decides at compile time whether the queries make the convex test: a
-scene without large convex meshes carries :class:`NoConvexParts`, and its kernels are compiled
-without it. Camera rays have a culling structure of their own, the candidate groups of each pixel's
-frustum (:mod:`.frustum`); it depends on the camera, so it lives with the render, not the scene.
+A scene without large convex meshes carries empty convex parts, and the queries skip the test after one
+length check, so that one compiled tracer serves every scene. Camera rays have a culling structure of
+their own, the candidate groups of each pixel's frustum (:mod:`.frustum`); it depends on the camera, so
+it lives with the render, not the scene.
 
 Directions are world-space 3-tuples of float64, positions metres; ``stack`` is the caller's float64
 work space of at least the scene's stack size (so that a loop of queries allocates nothing).
@@ -25,15 +25,11 @@ from typing import NamedTuple
 
 import numba as nb
 import numpy as np
-from numba.extending import overload
 
 from ..brdf.jit import JIT
 from .bvh import BVH
 from .bvh_traversal import BIG, any_hit_from, closest_hit_from
-
-
-class NoConvexParts(NamedTuple):
-    """The convex parts of a scene without large convex meshes."""
+from .occluders import ConvexKernel
 
 
 class Aggregate(NamedTuple):
@@ -47,8 +43,8 @@ class Aggregate(NamedTuple):
         a hit's lane names
     shadow_nodes, shadow_links, shadow_groups, shadow_root : the light samples' shadow tree, traversed
         from row shadow_root (the BVH's own arrays and row 0 when every triangle can block them)
-    convex : the large convex meshes and the trees without each (:class:`~.occluders.ConvexKernel`),
-        or :class:`NoConvexParts`
+    convex : the large convex meshes and the trees without each (:class:`~.occluders.ConvexKernel`;
+        its arrays empty in a scene without them, :func:`~.occluders.no_convex_parts`)
     """
 
     nodes: np.ndarray
@@ -71,23 +67,26 @@ def plain_aggregate(bvh: BVH) -> Aggregate:
 @nb.njit(**JIT, inline="always")
 def aggregate_of_bvh(nodes, links, groups, lane_face):
     """:func:`plain_aggregate` of a BVH's traversal arrays and lane faces, also inside a kernel (a
-    parallel loop's body receives tuples one level deep, so a kernel may take these four arrays
-    and build the aggregate where it queries it)."""
-    return Aggregate(nodes, links, groups, lane_face, nodes, links, groups, 0, NoConvexParts())
-
-
-def _has_convex_parts(aggregate) -> bool:
-    """At compile time: does the Aggregate type ``aggregate`` carry convex parts?"""
-    return aggregate.types[aggregate.fields.index("convex")].instance_class is not NoConvexParts
+    parallel loop's body receives tuples one level deep, so a kernel may take these four arrays and
+    build the aggregate where it queries it; the convex parts are empty views of them, no copy)."""
+    none = lane_face[:0]
+    convex = ConvexKernel(
+        none, none, groups[0, :0, :3], nodes[:0], links[:0], none, nodes[:0], links[:0], groups[:0], none
+    )
+    return Aggregate(nodes, links, groups, lane_face, nodes, links, groups, 0, convex)
 
 
 @nb.njit(**JIT, inline="always")
 def _leaves_outward(aggregate, face, d):
-    """The convex part of face ``face`` when direction d leaves the face outward, else -1."""
-    part = aggregate.convex.face_part[face]
+    """The convex part of face ``face`` when direction d leaves the face outward, else -1 (also for
+    face -1 and in a scene without parts)."""
+    convex = aggregate.convex
+    if face < 0 or convex.face_part.shape[0] == 0:
+        return -1
+    part = convex.face_part[face]
     if part >= 0:
-        n = aggregate.convex.face_normals[face]
-        if aggregate.convex.face_outward[face] * (n[0] * d[0] + n[1] * d[1] + n[2] * d[2]) > 0.0:
+        n = convex.face_normals[face]
+        if convex.face_outward[face] * (n[0] * d[0] + n[1] * d[1] + n[2] * d[2]) > 0.0:
             return part
     return -1
 
@@ -102,64 +101,32 @@ def _any_in_tree(nodes, links, groups, root, stack, o, d, t_max):
     return any_hit_from(nodes, links, groups, root, stack, o[0], o[1], o[2], d[0], d[1], d[2], t_max)
 
 
+@nb.njit(**JIT, inline="always")
 def closest_hit(aggregate, stack, face, o, d):
     """(lane, t, u, v) of the nearest hit along o + t d, t > 0: lane is the triangle lane of
     ``aggregate.groups`` (its face ``aggregate.lane_face[lane]``), (u, v) the barycentrics of the
     hit's second and third corners; lane -1 on a miss. ``face`` is the face the ray leaves (-1 for
     none, as a camera ray): leaving a convex part outward, the ray traces the tree without it."""
-
-
-@overload(closest_hit, inline="always", jit_options=JIT)
-def _closest_hit(aggregate, stack, face, o, d):
-    if not _has_convex_parts(aggregate):
-        return lambda aggregate, stack, face, o, d: _closest_in_tree(
-            aggregate.nodes, aggregate.links, aggregate.groups, 0, stack, o, d
-        )
-
-    def impl(aggregate, stack, face, o, d):
-        part = _leaves_outward(aggregate, face, d) if face >= 0 else -1
-        if part < 0:
-            return _closest_in_tree(aggregate.nodes, aggregate.links, aggregate.groups, 0, stack, o, d)
-        convex = aggregate.convex
-        return _closest_in_tree(convex.nodes, convex.links, aggregate.groups, convex.roots[part], stack, o, d)
-
-    return impl
+    part = _leaves_outward(aggregate, face, d)
+    if part < 0:
+        return _closest_in_tree(aggregate.nodes, aggregate.links, aggregate.groups, 0, stack, o, d)
+    convex = aggregate.convex
+    return _closest_in_tree(convex.nodes, convex.links, aggregate.groups, convex.roots[part], stack, o, d)
 
 
 @nb.njit(**JIT, inline="always")
-def _occluded_toward_emitter(aggregate, stack, o, d, t_max):
-    nodes, links, groups = aggregate.shadow_nodes, aggregate.shadow_links, aggregate.shadow_groups
-    return _any_in_tree(nodes, links, groups, aggregate.shadow_root, stack, o, d, t_max)
-
-
 def occluded(aggregate, stack, face, o, d, t_max, to_emitter):
     """True when a triangle lies on o + t d for 0 < t < t_max (inf: to infinity, as toward a
     directional light). ``to_emitter``: the segment ends on an emissive triangle (a light sample),
     so only the triangles that can block such a segment are tested, and, when it leaves face
     ``face``'s convex part outward, not that part. Other segments test every triangle."""
-
-
-@overload(occluded, inline="always", jit_options=JIT)
-def _occluded(aggregate, stack, face, o, d, t_max, to_emitter):
-    if not _has_convex_parts(aggregate):
-
-        def plain(aggregate, stack, face, o, d, t_max, to_emitter):
-            if to_emitter:
-                return _occluded_toward_emitter(aggregate, stack, o, d, t_max)
-            nodes, links, groups = aggregate.nodes, aggregate.links, aggregate.groups
-            return _any_in_tree(nodes, links, groups, 0, stack, o, d, min(t_max, BIG))
-
-        return plain
-
-    def impl(aggregate, stack, face, o, d, t_max, to_emitter):
-        if not to_emitter:
-            nodes, links, groups = aggregate.nodes, aggregate.links, aggregate.groups
-            return _any_in_tree(nodes, links, groups, 0, stack, o, d, min(t_max, BIG))
-        part = _leaves_outward(aggregate, face, d) if face >= 0 else -1
-        if part < 0:
-            return _occluded_toward_emitter(aggregate, stack, o, d, t_max)
-        convex = aggregate.convex
-        nodes, links, groups = convex.shadow_nodes, convex.shadow_links, convex.shadow_groups
-        return _any_in_tree(nodes, links, groups, convex.shadow_roots[part], stack, o, d, t_max)
-
-    return impl
+    if not to_emitter:
+        nodes, links, groups = aggregate.nodes, aggregate.links, aggregate.groups
+        return _any_in_tree(nodes, links, groups, 0, stack, o, d, min(t_max, BIG))
+    part = _leaves_outward(aggregate, face, d)
+    if part < 0:
+        nodes, links, groups = aggregate.shadow_nodes, aggregate.shadow_links, aggregate.shadow_groups
+        return _any_in_tree(nodes, links, groups, aggregate.shadow_root, stack, o, d, t_max)
+    convex = aggregate.convex
+    nodes, links, groups = convex.shadow_nodes, convex.shadow_links, convex.shadow_groups
+    return _any_in_tree(nodes, links, groups, convex.shadow_roots[part], stack, o, d, t_max)

@@ -64,9 +64,10 @@ def build_tree(tri_lo, tri_hi, keys):
     count = np.zeros(max_nodes, np.int32)
     order = np.arange(n_tris).astype(np.int32)
 
-    bin_lo = np.empty((N_BINS, 3))
-    bin_hi = np.empty((N_BINS, 3))
-    bin_n = np.empty(N_BINS, np.int64)
+    bin_lo = np.empty((SPLIT_KEYS, N_BINS, 3))
+    bin_hi = np.empty((SPLIT_KEYS, N_BINS, 3))
+    bin_n = np.empty((SPLIT_KEYS, N_BINS), np.int64)
+    axis_scale = np.empty(SPLIT_KEYS)
     right_area = np.empty(N_BINS)
     right_n = np.empty(N_BINS, np.int64)
     lo, hi, clo, chi = np.empty(3), np.empty(3), np.empty(SPLIT_KEYS), np.empty(SPLIT_KEYS)
@@ -107,40 +108,72 @@ def build_tree(tri_lo, tri_hi, keys):
         best_split = 0
         n_bins = min(N_BINS, 4 + n // 4)  # small nodes need fewer candidate planes
         if n > 1:
+            # one pass bins the node's triangles along every axis that can part them
+            active = 0
             for axis in range(SPLIT_KEYS):
                 extent = chi[axis] - clo[axis]
                 if extent <= 0.0 or (axis == SIZE_KEY and extent < SIZE_SPLIT_MIN_LOG2):
+                    axis_scale[axis] = -1.0
                     continue
-                scale = n_bins * (1.0 - 1e-9) / extent
+                active += 1
+                axis_scale[axis] = n_bins * (1.0 - 1e-9) / extent
                 for b in range(n_bins):
-                    bin_n[b] = 0
+                    bin_n[axis, b] = 0
                     for k in range(3):
-                        bin_lo[b, k] = np.inf
-                        bin_hi[b, k] = -np.inf
+                        bin_lo[axis, b, k] = np.inf
+                        bin_hi[axis, b, k] = -np.inf
+            if active > 0:
                 for i in range(start, end):
                     t = order[i]
-                    b = _bin_of(keys[t, axis], clo[axis], scale, n_bins)
-                    bin_n[b] += 1
-                    for k in range(3):
-                        bin_lo[b, k] = min(bin_lo[b, k], tri_lo[t, k])
-                        bin_hi[b, k] = max(bin_hi[b, k], tri_hi[t, k])
+                    t_lo0, t_lo1, t_lo2 = tri_lo[t, 0], tri_lo[t, 1], tri_lo[t, 2]
+                    t_hi0, t_hi1, t_hi2 = tri_hi[t, 0], tri_hi[t, 1], tri_hi[t, 2]
+                    for axis in range(SPLIT_KEYS):
+                        if axis_scale[axis] < 0.0:
+                            continue
+                        b = _bin_of(keys[t, axis], clo[axis], axis_scale[axis], n_bins)
+                        bin_n[axis, b] += 1
+                        bin_lo[axis, b, 0] = min(bin_lo[axis, b, 0], t_lo0)
+                        bin_lo[axis, b, 1] = min(bin_lo[axis, b, 1], t_lo1)
+                        bin_lo[axis, b, 2] = min(bin_lo[axis, b, 2], t_lo2)
+                        bin_hi[axis, b, 0] = max(bin_hi[axis, b, 0], t_hi0)
+                        bin_hi[axis, b, 1] = max(bin_hi[axis, b, 1], t_hi1)
+                        bin_hi[axis, b, 2] = max(bin_hi[axis, b, 2], t_hi2)
+            for axis in range(SPLIT_KEYS):
+                if axis_scale[axis] < 0.0:
+                    continue
                 # sweep from the right: area and count of bins b .. n_bins-1
                 r0, r1, r2 = np.inf, np.inf, np.inf
                 s0, s1, s2 = -np.inf, -np.inf, -np.inf
                 rn = 0
                 for b in range(n_bins - 1, 0, -1):
-                    r0, r1, r2 = min(r0, bin_lo[b, 0]), min(r1, bin_lo[b, 1]), min(r2, bin_lo[b, 2])
-                    s0, s1, s2 = max(s0, bin_hi[b, 0]), max(s1, bin_hi[b, 1]), max(s2, bin_hi[b, 2])
-                    rn += bin_n[b]
+                    r0, r1, r2 = (
+                        min(r0, bin_lo[axis, b, 0]),
+                        min(r1, bin_lo[axis, b, 1]),
+                        min(r2, bin_lo[axis, b, 2]),
+                    )
+                    s0, s1, s2 = (
+                        max(s0, bin_hi[axis, b, 0]),
+                        max(s1, bin_hi[axis, b, 1]),
+                        max(s2, bin_hi[axis, b, 2]),
+                    )
+                    rn += bin_n[axis, b]
                     right_area[b] = half_area(r0, r1, r2, s0, s1, s2)
                     right_n[b] = rn
                 l0, l1, l2 = np.inf, np.inf, np.inf
                 m0, m1, m2 = -np.inf, -np.inf, -np.inf
                 ln = 0
                 for b in range(n_bins - 1):  # split between bin b and b + 1
-                    l0, l1, l2 = min(l0, bin_lo[b, 0]), min(l1, bin_lo[b, 1]), min(l2, bin_lo[b, 2])
-                    m0, m1, m2 = max(m0, bin_hi[b, 0]), max(m1, bin_hi[b, 1]), max(m2, bin_hi[b, 2])
-                    ln += bin_n[b]
+                    l0, l1, l2 = (
+                        min(l0, bin_lo[axis, b, 0]),
+                        min(l1, bin_lo[axis, b, 1]),
+                        min(l2, bin_lo[axis, b, 2]),
+                    )
+                    m0, m1, m2 = (
+                        max(m0, bin_hi[axis, b, 0]),
+                        max(m1, bin_hi[axis, b, 1]),
+                        max(m2, bin_hi[axis, b, 2]),
+                    )
+                    ln += bin_n[axis, b]
                     if ln == 0 or right_n[b + 1] == 0:
                         continue
                     cost = half_area(l0, l1, l2, m0, m1, m2) * _groups(ln) + right_area[b + 1] * _groups(

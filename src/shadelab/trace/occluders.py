@@ -410,6 +410,18 @@ class ConvexKernel(NamedTuple):
     shadow_roots: np.ndarray
 
 
+def no_convex_parts() -> ConvexKernel:
+    """The ConvexKernel of a scene without large convex meshes: empty arrays of the same dtypes, so
+    that one compiled tracer serves scenes with and without parts (the queries test the length of
+    ``face_part``)."""
+    rows = _aligned_empty((0, ROW_SLOTS), np.float32)
+    return ConvexKernel(
+        np.zeros(0, np.int32), np.zeros(0, np.int8), np.zeros((0, 3)), rows, rows.view(np.int32),
+        np.zeros(0, np.int64), rows, rows.view(np.int32),
+        _aligned_empty((0, TRIANGLE_COMPONENTS, LANES), np.float64), np.zeros(0, np.int64),
+    )  # fmt: skip
+
+
 class ConvexMesh(NamedTuple):
     """A large convex mesh of the scene (:func:`convex_meshes`): faces (P,) int64 its faces, sides
     (P,) int8 their :func:`hull_sides`, others (F - P,) int64 every other face, tree the BVH over the

@@ -21,7 +21,7 @@ from ..scene.geometry import MergedMeshes, merge_face_materials, merge_mesh_geom
 from ..scene.lights import ambient_radiance, pack_lights
 from ..scene.types import Scene
 from . import preparation_cache
-from .aggregate import Aggregate, NoConvexParts
+from .aggregate import Aggregate
 from .bvh import BVH, build_bvh
 from .occluders import (
     ConvexKernel,
@@ -29,6 +29,7 @@ from .occluders import (
     convex_meshes,
     convex_parts,
     emitter_occluders,
+    no_convex_parts,
     scene_hull_faces,
     shadow_rows,
 )
@@ -294,7 +295,7 @@ def prepare_scene(scene: Scene) -> TraceScene:
             shadow_links=shadow.shadow_links,
             shadow_groups=shadow.shadow_groups,
             shadow_root=shadow.shadow_root,
-            convex=NoConvexParts() if light.convex is None else light.convex,
+            convex=no_convex_parts() if light.convex is None else light.convex,
         ),
     )
     return TraceScene(kernel, bvh, max(bvh.stack_size, shadow.stack_size, light.convex_stack))
