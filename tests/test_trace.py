@@ -466,6 +466,30 @@ def test_shadelab_render_dispatches_to_the_tracer():
     assert image.shape == (8, 8, 3) and image.dtype == np.float32 and image.mean() > 0
 
 
+def test_the_one_pass_preparation_steps_equal_their_references():
+    """first_use_order against the sort it replaces, flat_faces_of against flat_faces, on a mesh
+    with unused vertices, flat, flipped and smooth faces."""
+    from shadelab.trace.prepare import (
+        first_use_order,
+        first_use_order_by_sorting,
+        flat_faces,
+        flat_faces_of,
+    )
+
+    rng = np.random.default_rng(5)
+    faces = rng.integers(0, 900, (2000, 3))  # vertices 900..999 unused
+    for a, b in zip(first_use_order(faces, 1000), first_use_order_by_sorting(faces, 1000), strict=True):
+        np.testing.assert_array_equal(a, b)
+    face_normals = rng.normal(size=(2000, 3))
+    face_normals /= np.linalg.norm(face_normals, axis=1, keepdims=True)
+    normals = rng.normal(size=(1000, 3))
+    normals[faces[:500].ravel()] = np.repeat(face_normals[:500], 3, axis=0)  # some faces flat
+    normals[faces[500:700].ravel()] = -np.repeat(face_normals[500:700], 3, axis=0)  # flat, flipped
+    expected = flat_faces(normals[faces], face_normals)
+    assert expected.any() and not expected.all()
+    np.testing.assert_array_equal(flat_faces_of(normals, faces, face_normals), expected)
+
+
 def test_flat_faces_take_the_face_normal_and_smooth_ones_interpolate():
     from shadelab.trace.prepare import prepare_scene
     from shadelab.trace.surface import hit_point

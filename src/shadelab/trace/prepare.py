@@ -119,9 +119,51 @@ def flat_faces(corner_normals: np.ndarray, face_normals: np.ndarray) -> np.ndarr
     return np.ascontiguousarray(same | opposite)
 
 
-def _first_use_order(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices renumbered in the order faces (F, 3) first use them (unused ones last). Returns
-    (vertex_order (V,): the old index of each new vertex; faces (F, 3) in the new numbering)."""
+@nb.njit(cache=True)
+def flat_faces_of(normals, faces, face_normals):
+    """:func:`flat_faces` of the corner normals ``normals[faces]`` (normals (V, 3), faces (F, 3),
+    face_normals (F, 3)), in one pass without gathering them; flat_faces is the reference."""
+    flat = np.empty(faces.shape[0], np.bool_)
+    for f in range(faces.shape[0]):
+        same, opposite = True, True
+        for k in range(3):
+            v = faces[f, k]
+            for a in range(3):
+                c, n = normals[v, a], face_normals[f, a]
+                same &= abs(c - n) <= FLAT_TOLERANCE
+                opposite &= abs(c + n) <= FLAT_TOLERANCE
+        flat[f] = same or opposite
+    return flat
+
+
+@nb.njit(cache=True)
+def _first_use_numbering(corners, n_vertices):
+    order = np.empty(n_vertices, np.int64)
+    new_index = np.full(n_vertices, -1, np.int64)
+    k = 0
+    for v in corners:
+        if new_index[v] < 0:
+            new_index[v] = k
+            order[k] = v
+            k += 1
+    for v in range(n_vertices):  # the unused, in their order
+        if new_index[v] < 0:
+            new_index[v] = k
+            order[k] = v
+            k += 1
+    return order, new_index
+
+
+def first_use_order(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices renumbered in the order faces (F, 3) first use them (unused ones last), in one pass.
+    Returns (vertex_order (V,): the old index of each new vertex; faces (F, 3) in the new numbering);
+    :func:`first_use_order_by_sorting` is the reference."""
+    order, new_index = _first_use_numbering(np.ascontiguousarray(faces, np.int64).ravel(), n_vertices)
+    return order, new_index[faces]
+
+
+def first_use_order_by_sorting(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`first_use_order` by sorting (the reference)."""
     flat = faces.ravel()
     used, first = np.unique(flat, return_index=True)
     by_first_use = used[np.argsort(first, kind="stable")]
@@ -172,7 +214,7 @@ def prepare_geometry(meshes) -> GeometryPrep:
     new_face = np.empty_like(order)
     new_face[order] = np.arange(len(order))
     face_normals = g.face_normals[order]
-    vertex_order, faces = _first_use_order(g.faces[order], len(g.positions))
+    vertex_order, faces = first_use_order(g.faces[order], len(g.positions))
     positions, normals, uvs = g.positions[vertex_order], g.normals[vertex_order], g.uvs[vertex_order]
     face_mesh = g.face_mesh[order]
     c = np.ascontiguousarray
@@ -187,7 +229,7 @@ def prepare_geometry(meshes) -> GeometryPrep:
         uvs=c(uvs, f64),
         faces=c(faces, np.int64),
         face_normals=c(face_normals, f64),
-        face_flat=flat_faces(normals[faces], face_normals),
+        face_flat=flat_faces_of(normals, faces, face_normals),
         face_mesh=face_mesh,
         convex=convex_meshes(positions, faces, face_normals, face_mesh),
     )
