@@ -682,3 +682,19 @@ def test_the_render_choice_names_are_one_list():
     assert tuple(SHADING_MODES) == RENDER_CHOICES["shading"] == commands.SHADINGS == state.SHADINGS
     assert tuple(TONEMAPS) == RENDER_CHOICES["tonemap"]
     assert api.INTEGRATORS == commands.INTEGRATORS == state.INTEGRATORS == RENDER_CHOICES["integrator"]
+
+
+def test_face_geometry_equals_its_numpy_reference_bit_for_bit():
+    """The one-pass normals and areas against the NumPy reference, over scales from 1e-8 to 1e3 m and
+    with degenerate faces (a repeated corner: zero normal, zero area)."""
+    from shadelab.scene.normals import face_geometry, face_geometry_reference
+
+    rng = np.random.default_rng(8)
+    positions = rng.normal(size=(500, 3)) * 10 ** rng.uniform(-8, 3, (500, 1))
+    faces = rng.integers(0, 500, (5000, 3))
+    faces[:50, 1] = faces[:50, 0]
+    normals, areas = face_geometry(positions, faces)
+    expected_normals, expected_areas = face_geometry_reference(positions, faces)
+    np.testing.assert_array_equal(normals, expected_normals)
+    np.testing.assert_array_equal(areas, expected_areas)
+    assert (areas[:50] == 0).all() and (normals[:50] == 0).all()

@@ -13,12 +13,45 @@ stay.
 
 from __future__ import annotations
 
+import math
+
+import numba as nb
 import numpy as np
+
+
+@nb.njit(cache=True)
+def _face_geometry(positions, faces):
+    normals = np.empty((faces.shape[0], 3))
+    areas = np.empty(faces.shape[0])
+    for f in range(faces.shape[0]):
+        i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+        ax, ay, az = (
+            positions[i1, 0] - positions[i0, 0],
+            positions[i1, 1] - positions[i0, 1],
+            positions[i1, 2] - positions[i0, 2],
+        )
+        bx, by, bz = (
+            positions[i2, 0] - positions[i0, 0],
+            positions[i2, 1] - positions[i0, 1],
+            positions[i2, 2] - positions[i0, 2],
+        )
+        cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+        double_area = math.sqrt(cx * cx + cy * cy + cz * cz)
+        d = double_area if double_area > 0 else 1.0
+        normals[f, 0], normals[f, 1], normals[f, 2] = cx / d, cy / d, cz / d
+        areas[f] = 0.5 * double_area
+    return normals, areas
 
 
 def face_geometry(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit geometric normals (F, 3) (counter-clockwise = front; zero for degenerate faces) and areas
-    (F,) in m^2 of triangles ``faces`` (F, 3) int over ``positions`` (V, 3)."""
+    (F,) in m^2 of triangles ``faces`` (F, 3) int over ``positions`` (V, 3), in one pass; the same
+    numbers as :func:`face_geometry_reference`."""
+    return _face_geometry(np.ascontiguousarray(positions, np.float64), np.ascontiguousarray(faces, np.int64))
+
+
+def face_geometry_reference(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`face_geometry` in NumPy (the reference)."""
     p0, p1, p2 = (positions[faces[:, k]] for k in range(3))
     cross = np.cross(p1 - p0, p2 - p0)
     double_area = np.linalg.norm(cross, axis=1)
