@@ -59,6 +59,22 @@ def test_bvh_matches_brute_force_on_random_triangles():
     assert np.all(np.isinf(t[~hit]))
 
 
+def test_triangle_groups_hold_each_leaf_slots_corner_and_edges_as_numpy_computes_them(bunny):
+    """groups[g, :, j] is v0, e1, e2, e1 x e2 (NumPy's arithmetic, bit for bit) of the face in the leaf
+    slot of lane g LANES + j, and zeros in padding lanes."""
+    positions, faces = bunny
+    bvh = build_bvh(positions, faces)
+    v0, v1, v2 = (positions[faces[bvh.tri_face, k]] for k in range(3))
+    e1, e2 = v1 - v0, v2 - v0
+    rows = np.concatenate([v0, e1, e2, np.cross(e1, e2)], axis=1)  # (F, 12) in leaf order
+    by_lane = np.zeros((len(bvh.lane_slot), rows.shape[1]))
+    used = bvh.lane_slot >= 0
+    by_lane[used] = rows[bvh.lane_slot[used]]
+    expected = by_lane.reshape(len(bvh.groups), LANES, -1).transpose(0, 2, 1)
+    np.testing.assert_array_equal(bvh.groups, expected)
+    assert (~used).any()  # padding lanes are there and zero
+
+
 def test_bvh_structure_covers_every_face_once(bunny):
     positions, faces = bunny
     bvh = build_bvh(positions, faces)

@@ -89,9 +89,7 @@ def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
     pad = 1e-9 * (1.0 + np.abs(bounds).max(axis=1, keepdims=True))
     bounds[:, :3] -= pad
     bounds[:, 3:] += pad
-    e1, e2 = v1 - v0, v2 - v0
-    tri_verts = np.concatenate([v0, e1, e2, np.cross(e1, e2)], axis=1)[order]
-    groups, lane_slot, group_first = pack_triangles(tri_verts, first, count)
+    groups, lane_slot, group_first = pack_triangles(positions, faces, order, first, count)
     nodes, links = pack_nodes(bounds, np.where(count > 0, group_first, first), count)
     return BVH(bounds, first, count, order.astype(np.int32), int(depth), nodes, links, groups, lane_slot)
 

@@ -63,14 +63,16 @@ def _aligned_empty(shape: tuple[int, ...], dtype) -> np.ndarray:
     return raw[skip : skip + n].reshape(shape)
 
 
-def pack_triangles(tri_verts: np.ndarray, first: np.ndarray, count: np.ndarray):
+def pack_triangles(
+    positions: np.ndarray, faces: np.ndarray, order: np.ndarray, first: np.ndarray, count: np.ndarray
+):
     """The leaves' triangles in groups of LANES for the SIMD test (:func:`group_hit`).
 
-    tri_verts : (F, TRIANGLE_COMPONENTS) leaf-order rows v0, e1 = v1 - v0, e2 = v2 - v0 (world, metres) and
-    the unnormalised normal n = e1 x e2 (m^2); first, count : the binary tree's node arrays.
-    Each leaf of n triangles gets ceil(n / LANES) consecutive groups; lane j of group g holds, as
-    groups[g, k, j], component k of one of its triangles, in leaf order. Unused lanes hold a triangle
-    with zero edges, which no ray hits (its determinant is 0).
+    positions (V, 3) float64 world, metres; faces (F, 3) int64; order (F,) the face of each leaf-order
+    slot; first, count : the binary tree's node arrays. Each leaf of n triangles gets ceil(n / LANES)
+    consecutive groups; lane j of group g holds, as groups[g, k, j], component k of the rows v0,
+    e1 = v1 - v0, e2 = v2 - v0 and the unnormalised normal n = e1 x e2 (m^2) of one of its triangles, in
+    leaf order. Unused lanes hold a triangle with zero edges, which no ray hits (its determinant is 0).
     Returns (groups (G, TRIANGLE_COMPONENTS, LANES) float64 64-byte aligned, lane_slot (G LANES,)
     int32 leaf-order slot of each lane or -1, group_first (N,) int32 first group of each leaf node).
     """
@@ -83,15 +85,44 @@ def pack_triangles(tri_verts: np.ndarray, first: np.ndarray, count: np.ndarray):
     group_first[leaves] = starts
     total = int(n_groups.sum())
     lane_slot = np.full(total * LANES, -1, np.int32)
-    lane = np.repeat(starts * LANES - first[leaves].astype(np.int64), count[leaves]) + np.arange(
-        len(tri_verts)
-    )
-    lane_slot[lane] = np.arange(len(tri_verts), dtype=np.int32)
-    by_lane = np.zeros((total * LANES, TRIANGLE_COMPONENTS))
-    by_lane[lane] = tri_verts
+    lane = np.repeat(starts * LANES - first[leaves].astype(np.int64), count[leaves]) + np.arange(len(order))
+    lane_slot[lane] = np.arange(len(order), dtype=np.int32)
     groups = _aligned_empty((total, TRIANGLE_COMPONENTS, LANES), np.float64)
-    groups[...] = by_lane.reshape(total, LANES, TRIANGLE_COMPONENTS).transpose(0, 2, 1)
+    _fill_groups(positions, faces, order, lane_slot, groups)
     return groups, lane_slot, group_first
+
+
+@nb.njit(cache=True)
+def _fill_groups(positions, faces, order, lane_slot, groups):
+    """groups[g, :, j]: v0, e1, e2, e1 x e2 of the face in the leaf slot of lane g LANES + j, zeros for
+    a padding lane (the arithmetic of NumPy's subtraction and ``np.cross``, no fused operations)."""
+    for lane in range(lane_slot.shape[0]):
+        g, j = lane // LANES, lane % LANES
+        slot = lane_slot[lane]
+        if slot < 0:
+            for k in range(TRIANGLE_COMPONENTS):
+                groups[g, k, j] = 0.0
+            continue
+        f = order[slot]
+        p0, p1, p2 = positions[faces[f, 0]], positions[faces[f, 1]], positions[faces[f, 2]]
+        ax, ay, az = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
+        bx, by, bz = p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]
+        row = (
+            p0[0],
+            p0[1],
+            p0[2],
+            ax,
+            ay,
+            az,
+            bx,
+            by,
+            bz,
+            ay * bz - az * by,
+            az * bx - ax * bz,
+            ax * by - ay * bx,
+        )
+        for k in range(TRIANGLE_COMPONENTS):
+            groups[g, k, j] = row[k]
 
 
 def _outward_float32(bounds: np.ndarray) -> np.ndarray:
