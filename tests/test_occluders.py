@@ -319,7 +319,11 @@ def test_a_mesh_that_is_not_convex_is_no_part():
 def test_the_image_is_the_same_without_the_convex_part(monkeypatch):
     scene = cornell_with_sphere()
     with_part = render_trace(scene).image
-    monkeypatch.setattr(prepare_module, "convex_parts", lambda *args: (None, args[5], args[6], 0))
+    monkeypatch.setattr(
+        prepare_module,
+        "convex_parts",
+        lambda *args: (occluders_module.no_convex_parts(), args[5], args[6], 0),
+    )
     without = render_trace(scene).image
     np.testing.assert_array_equal(with_part, without)
 

@@ -68,10 +68,7 @@ def to_display(image, tonemap: str = "clamp", exposure: float = 1.0) -> np.ndarr
 def to_display8(image, tonemap: str = "clamp", exposure: float = 1.0) -> np.ndarray:
     """Linear (H, W, 3) -> 8-bit sRGB codes (H, W, 3) uint8: exactly ``round(255 to_display(...))``,
     the pixels of an 8-bit PNG (:func:`~shadelab.image.srgb.srgb_encode_8bit`)."""
-    linear = _finite(image, 4)
-    if tonemap == "clamp" and exposure == 1.0:  # exact in the input's own precision
-        return srgb_encode_8bit(np.clip(linear, 0.0, 1.0))
-    return srgb_encode_8bit(apply_tonemap(linear, tonemap, exposure))
+    return srgb_encode_8bit(apply_tonemap(_finite(image, 4), tonemap, exposure))
 
 
 def encode_image(

@@ -13,8 +13,12 @@ from ..errors import ShadelabError
 
 
 def clamp(linear, exposure: float = 1.0) -> np.ndarray:
-    """min(max(exposure * x, 0), 1): identity on [0, 1], clips the rest."""
-    return np.clip(exposure * np.asarray(linear, dtype=np.float64), 0.0, 1.0)
+    """min(max(exposure * x, 0), 1): identity on [0, 1], clips the rest. At exposure 1 float32 input
+    stays float32 (nothing is rounded, so the values are those float64 gives)."""
+    x = np.asarray(linear)
+    if exposure == 1.0 and x.dtype == np.float32:
+        return np.clip(x, 0.0, 1.0)
+    return np.clip(exposure * x.astype(np.float64, copy=False), 0.0, 1.0)
 
 
 def reinhard(linear, exposure: float = 1.0) -> np.ndarray:
@@ -34,7 +38,8 @@ TONEMAPS = {"clamp": clamp, "reinhard": reinhard, "aces": aces}
 
 
 def tonemap(linear, name: str = "clamp", exposure: float = 1.0) -> np.ndarray:
-    """Apply the operator ``name`` (clamp | reinhard | aces); float64 of the input's shape in [0, 1]."""
+    """Apply the operator ``name`` (clamp | reinhard | aces): values in [0, 1] of the input's shape,
+    float64 (float32 from :func:`clamp` at exposure 1 on float32 input)."""
     if name not in TONEMAPS:
         raise ShadelabError(f"tonemap = {name!r}: expected one of {', '.join(TONEMAPS)}")
     if not np.isfinite(exposure) or exposure <= 0:

@@ -225,9 +225,9 @@ def lighting_inputs(inputs: RasterInputs, scene: Scene, occ) -> LightingInputs:
         inputs.lights,
         inputs.ambient,
         bool(scene.render.shadows),
-        *occ.bvh.arrays(),
-        occ.bvh.lane_face,
-        occ.bvh.stack_size,
+        *occ.arrays(),
+        occ.lane_face,
+        occ.stack_size,
         view_axes(scene.camera),
         scene.camera.projection == "orthographic",
     )

@@ -137,13 +137,10 @@ def shadow_blocked(env, stack, o, d, t_max):
     o + t d for 0 < t < t_max (world, metres); stack : (env.shadow_stack,) float64."""
     if not env.shadows:
         return False
-    nodes, links, groups, lanes = (
-        env.occluder_nodes,
-        env.occluder_links,
-        env.occluder_groups,
-        env.occluder_lane_face,
+    aggregate = aggregate_of_bvh(
+        env.occluder_nodes, env.occluder_links, env.occluder_groups, env.occluder_lane_face
     )
-    return occluded(aggregate_of_bvh(nodes, links, groups, lanes), stack, -1, o, d, t_max, False)
+    return occluded(aggregate, stack, -1, o, d, t_max, False)
 
 
 @nb.njit(inline="always", **JIT)  # inlined into the shading loops: no call per sample

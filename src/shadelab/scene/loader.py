@@ -79,19 +79,17 @@ class MeshCache:
 
     files: dict = dataclasses.field(default_factory=dict)
     meshes: dict = dataclasses.field(default_factory=dict)
-    framings: dict = dataclasses.field(default_factory=dict)
+    framed: tuple | None = None  # (meshes, their positions, resolution -> framing camera keywords)
 
     def positions_and_framing(self, meshes: list, resolution: tuple[int, int]) -> tuple[np.ndarray, dict]:
         """The meshes' positions, concatenated (N, 3) world metres, and the framing camera's keyword
         arguments at ``resolution`` (:func:`~shadelab.scene.framing.framing_camera`), computed once for
         the same mesh objects in the same order (the last list of meshes only)."""
-        key = tuple(map(id, meshes))
-        held = self.framings.get(key)
-        if held is None or any(a is not b for a, b in zip(held[0], meshes, strict=True)):
+        held = self.framed
+        same = held is not None and len(held[0]) == len(meshes)
+        if not (same and all(a is b for a, b in zip(held[0], meshes, strict=True))):
             positions = np.concatenate([m.positions for m in meshes]) if meshes else np.zeros((1, 3))
-            held = (tuple(meshes), positions, {})
-            self.framings.clear()
-            self.framings[key] = held
+            held = self.framed = (tuple(meshes), positions, {})
         _, positions, by_resolution = held
         resolution = tuple(resolution)
         if resolution not in by_resolution:

@@ -22,7 +22,7 @@ from .executors import use_task_threads
 from .jobs import Job
 
 # zlib level of a sweep's PNGs: the encoding is on every task's path, and the linear file holds the data
-PNG_COMPRESS_LEVEL = 1
+SWEEP_PNG_COMPRESS_LEVEL = 1
 _CACHES: dict = {}  # scene path -> MeshCache of this worker process; only the last scene's is kept
 
 
@@ -55,11 +55,11 @@ def _mesh_cache(scene_path: str):
 
 
 def _encoded(image: np.ndarray, tonemap: str, linear: str) -> tuple[bytes, bytes]:
-    """The PNG bytes (tone mapped with ``tonemap``, zlib level PNG_COMPRESS_LEVEL) and the linear
+    """The PNG bytes (tone mapped with ``tonemap``, zlib level SWEEP_PNG_COMPRESS_LEVEL) and the linear
     file's (``linear``: "exr" or "npy")."""
     from ..image.io import encode_image
 
-    png = encode_image(image, ".png", tonemap=tonemap, compress_level=PNG_COMPRESS_LEVEL)
+    png = encode_image(image, ".png", tonemap=tonemap, compress_level=SWEEP_PNG_COMPRESS_LEVEL)
     return png, encode_image(image, f".{linear}")
 
 

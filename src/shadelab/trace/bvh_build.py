@@ -47,6 +47,19 @@ def half_area(lo0, lo1, lo2, hi0, hi1, hi2):
 
 
 @nb.njit(cache=True, inline="always")
+def _grown(lo0, lo1, lo2, hi0, hi1, hi2, lo, hi):
+    """The box (lo0, lo1, lo2, hi0, hi1, hi2) grown to hold the box lo (3,), hi (3,)."""
+    return (
+        min(lo0, lo[0]),
+        min(lo1, lo[1]),
+        min(lo2, lo[2]),
+        max(hi0, hi[0]),
+        max(hi1, hi[1]),
+        max(hi2, hi[2]),
+    )
+
+
+@nb.njit(cache=True, inline="always")
 def _groups(n):
     """SIMD groups a leaf of n triangles takes: the SAH's unit of intersection cost, since one group test
     costs what one triangle test does (:func:`group_hit`)."""
@@ -142,37 +155,17 @@ def build_tree(tri_lo, tri_hi, keys):
                 if axis_scale[axis] < 0.0:
                     continue
                 # sweep from the right: area and count of bins b .. n_bins-1
-                r0, r1, r2 = np.inf, np.inf, np.inf
-                s0, s1, s2 = -np.inf, -np.inf, -np.inf
+                r0, r1, r2, s0, s1, s2 = np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf
                 rn = 0
                 for b in range(n_bins - 1, 0, -1):
-                    r0, r1, r2 = (
-                        min(r0, bin_lo[axis, b, 0]),
-                        min(r1, bin_lo[axis, b, 1]),
-                        min(r2, bin_lo[axis, b, 2]),
-                    )
-                    s0, s1, s2 = (
-                        max(s0, bin_hi[axis, b, 0]),
-                        max(s1, bin_hi[axis, b, 1]),
-                        max(s2, bin_hi[axis, b, 2]),
-                    )
+                    r0, r1, r2, s0, s1, s2 = _grown(r0, r1, r2, s0, s1, s2, bin_lo[axis, b], bin_hi[axis, b])
                     rn += bin_n[axis, b]
                     right_area[b] = half_area(r0, r1, r2, s0, s1, s2)
                     right_n[b] = rn
-                l0, l1, l2 = np.inf, np.inf, np.inf
-                m0, m1, m2 = -np.inf, -np.inf, -np.inf
+                l0, l1, l2, m0, m1, m2 = np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf
                 ln = 0
                 for b in range(n_bins - 1):  # split between bin b and b + 1
-                    l0, l1, l2 = (
-                        min(l0, bin_lo[axis, b, 0]),
-                        min(l1, bin_lo[axis, b, 1]),
-                        min(l2, bin_lo[axis, b, 2]),
-                    )
-                    m0, m1, m2 = (
-                        max(m0, bin_hi[axis, b, 0]),
-                        max(m1, bin_hi[axis, b, 1]),
-                        max(m2, bin_hi[axis, b, 2]),
-                    )
+                    l0, l1, l2, m0, m1, m2 = _grown(l0, l1, l2, m0, m1, m2, bin_lo[axis, b], bin_hi[axis, b])
                     ln += bin_n[axis, b]
                     if ln == 0 or right_n[b + 1] == 0:
                         continue

@@ -461,9 +461,9 @@ def convex_parts(positions, faces, face_normals, face_mesh, occluders, groups, l
     """The scene's large convex meshes (:func:`convex_meshes`) as the kernels read them; occluders :
     (F,) bool the light samples' occluders (:func:`emitter_occluders`); groups, lane_face : the BVH's
     triangle groups and each lane's face; meshes : ``convex_meshes(positions, faces, face_normals,
-    face_mesh)`` when the caller keeps it, else None. Returns (ConvexKernel or None when there is no
-    such mesh, the triangle groups with the parts' appended, each lane's face, the stack entries the
-    deepest tree needs).
+    face_mesh)`` when the caller keeps it, else None. Returns (the ConvexKernel, :func:`no_convex_parts`
+    when there is no such mesh, the triangle groups with the parts' appended, each lane's face, the
+    stack entries the deepest tree needs).
 
     With both bounds at 4096 a scene has one part at most (two only when each mesh has exactly
     4096 faces and nothing else is there); the trees are kept per part all the same, so that the
@@ -476,7 +476,7 @@ def convex_parts(positions, faces, face_normals, face_mesh, occluders, groups, l
     if meshes is None:
         meshes = convex_meshes(positions, faces, face_normals, face_mesh)
     if not meshes:
-        return None, groups, lane_face, 0
+        return no_convex_parts(), groups, lane_face, 0
     face_part = np.full(len(faces), -1, np.int32)
     face_outward = np.zeros(len(faces), np.int8)
     for k, part in enumerate(meshes):

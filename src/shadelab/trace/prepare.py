@@ -29,7 +29,6 @@ from .occluders import (
     convex_meshes,
     convex_parts,
     emitter_occluders,
-    no_convex_parts,
     scene_hull_faces,
     shadow_rows,
 )
@@ -242,7 +241,7 @@ class LightPrep(NamedTuple):
 
     occluders: np.ndarray
     shadow: ShadowRows
-    convex: ConvexKernel | None
+    convex: ConvexKernel
     groups: np.ndarray
     lane_face: np.ndarray
     convex_stack: int
@@ -337,7 +336,7 @@ def prepare_scene(scene: Scene) -> TraceScene:
             shadow_links=shadow.shadow_links,
             shadow_groups=shadow.shadow_groups,
             shadow_root=shadow.shadow_root,
-            convex=no_convex_parts() if light.convex is None else light.convex,
+            convex=light.convex,
         ),
     )
     return TraceScene(kernel, bvh, max(bvh.stack_size, shadow.stack_size, light.convex_stack))
