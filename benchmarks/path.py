@@ -34,10 +34,12 @@ SCENES = (
     ROOT.parent / "shared" / "scenes" / "cornell-box" / "scene.toml",
     ROOT / "tests" / "data" / "trace" / "cornell-box" / "scene.toml",
 )
-LLVM_CANDIDATES = (
-    "/usr/lib/x86_64-linux-gnu/libLLVM-19.so.1",
-    "/usr/lib/x86_64-linux-gnu/libLLVM-19.so",
-    "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1",
+# the newest libLLVM first; Mitsuba 3.9's LLVM variant needs LLVM 17 or newer ("Cannot select" fminimum
+# with Debian 12's LLVM 15 and 16), Mitsuba 3.8 runs on 15 and 16
+LLVM_CANDIDATES = tuple(
+    f"/usr/lib/x86_64-linux-gnu/{name}"
+    for version in (19, 18, 17, 16, 15)
+    for name in (f"libLLVM-{version}.so.1", f"libLLVM-{version}.so", f"libLLVM.so.{version}.1")
 )
 
 
@@ -128,13 +130,21 @@ def mitsuba_cornell(mi, resolution: int, spp: int, max_depth: int, sampler: str 
 
 
 def mitsuba_render(
-    mi, variant: str, resolution: int, spp: int, max_depth: int, seed: int = 0, sampler: str = "independent"
+    mi,
+    variant: str,
+    resolution: int,
+    spp: int,
+    max_depth: int,
+    seed: int = 0,
+    sampler: str = "independent",
+    renders: int = 2,
 ):
-    """(image (H, W, 3) float32, seconds of the second of two renders) for Mitsuba's own Cornell box."""
+    """(image (H, W, 3) float32, seconds of the last of ``renders`` renders) for Mitsuba's own Cornell
+    box (the first of two compiles its kernels)."""
     mi.set_variant(variant)
     scene = mi.load_dict(mitsuba_cornell(mi, resolution, spp, max_depth, sampler))
     times = []
-    for _ in range(2):
+    for _ in range(renders):
         t0 = time.perf_counter()
         image = np.array(mi.render(scene, spp=spp, seed=seed))
         times.append(time.perf_counter() - t0)
@@ -185,7 +195,9 @@ def reference_image(args, mi):
     print(f"rendering the {args.ref_spp}-spp reference with {tag} (cached in {path}) ...", flush=True)
     if mi is not None:
         variant = "llvm_ad_rgb" if "llvm_ad_rgb" in mi.variants() else "scalar_rgb"
-        image, _ = mitsuba_render(mi, variant, args.resolution, args.ref_spp, args.max_depth, seed=987)
+        image, _ = mitsuba_render(
+            mi, variant, args.resolution, args.ref_spp, args.max_depth, seed=987, renders=1
+        )
     else:
         image = timed_render(cornell_scene(args.resolution, args.ref_spp, args.max_depth, seed=987))[0].image
     tmp = path.with_suffix(".tmp.npy")

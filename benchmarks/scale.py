@@ -12,13 +12,19 @@ columns and 2561 bands (10,485,760 triangles; an icosphere has 5.2M or 21M). All
 Each figure comes from a fresh process (the kernels already compiled on disk: an untimed first round
 on the smallest size makes sure of it, for both renderers):
 
-- shadelab path: ``load_scene`` of the scene file, the preparation for the tracers (BVH, occluders,
-  convex parts) and the first 64 x 64, 1-spp path-traced image;
-- shadelab raster: ``load_scene`` and the first 64 x 64 rasterized frame;
-- Mitsuba 3 (llvm_ad_rgb): ``load_dict`` of its own Cornell box plus the same PLY with the same
-  transform (reads the PLY, builds its acceleration structure) and its first 64 x 64, 1-spp render;
+- shadelab path: importing shadelab's scene and trace modules (and through them NumPy, Numba,
+  SciPy, trimesh), ``load_scene`` of the scene file, the preparation for the tracers (BVH,
+  occluders, convex parts) and the first 64 x 64, 1-spp path-traced image; twice: a first process,
+  whose preparation is computed and written to a store folder of the benchmark's own
+  (:mod:`shadelab.trace.preparation_store`), and a second that reads it there;
+- shadelab raster: the imports, ``load_scene`` and the first 64 x 64 rasterized frame;
+- Mitsuba 3 (llvm_ad_rgb): ``import mitsuba`` and ``set_variant``, ``load_dict`` of its own Cornell box
+  plus the same PLY with the same transform (reads the PLY, builds its acceleration structure) and
+  its first 64 x 64, 1-spp render;
 
 with wall seconds, CPU seconds (user + sys of all threads) and the peak resident memory (ru_maxrss).
+The totals count from the end of the imports (``load_scene`` / ``load_dict`` to the first image);
+"with imports" adds them.
 """
 
 from __future__ import annotations
@@ -125,8 +131,11 @@ def _peak_mb() -> float:
 
 
 def measure_shadelab(scene_file: str, integrator: str) -> dict:
-    """One fresh process's figures: load, preparation (path only) and first image, wall and CPU."""
+    """One fresh process's figures: imports, load, preparation (path only) and first image, wall and CPU."""
+    start = _clock()
     import shadelab
+    import shadelab.scene
+    import shadelab.trace  # noqa: F401
     from shadelab.api import with_overrides
 
     marks = [_clock()]
@@ -144,11 +153,13 @@ def measure_shadelab(scene_file: str, integrator: str) -> dict:
         image = shadelab.render(scene)
     marks.append(_clock())
     assert np.asarray(image).mean() > 0
-    return _figures(marks)
+    return _figures(start, marks)
 
 
 def measure_mitsuba(ply: str) -> dict:
-    """One fresh process's figures for Mitsuba 3 LLVM: load_dict (PLY read and build), first render."""
+    """One fresh process's figures for Mitsuba 3 LLVM: import, load_dict (PLY read and build), first
+    render."""
+    start = _clock()
     mi = mitsuba_module()
     mi.set_variant("llvm_ad_rgb")
     from path import mitsuba_cornell
@@ -166,12 +177,13 @@ def measure_mitsuba(ply: str) -> dict:
     image = np.array(mi.render(scene, spp=1))
     marks.append(_clock())
     assert image.mean() > 0
-    return _figures(marks)
+    return _figures(start, marks)
 
 
-def _figures(marks) -> dict:
+def _figures(start, marks) -> dict:
     steps = [(b[0] - a[0], b[1] - a[1]) for a, b in zip(marks, marks[1:], strict=False)]
     return {
+        "import": (marks[0][0] - start[0], marks[0][1] - start[1]),
         "steps": steps,
         "wall": marks[-1][0] - marks[0][0],
         "cpu": marks[-1][1] - marks[0][1],
@@ -179,10 +191,16 @@ def _figures(marks) -> dict:
     }
 
 
-def run_fresh(kind: str, target: str) -> dict | None:
-    """Run one measurement in a fresh interpreter; None when it failed (its error is printed)."""
+def run_fresh(kind: str, target: str, store: str | None = None) -> dict | None:
+    """Run one measurement in a fresh interpreter (shadelab's preparations kept in the folder
+    ``store``, else not kept); None when it failed (its error is printed)."""
+    env = {**os.environ, "SHADELAB_PREPARATION_STORE": store or "0"}
     done = subprocess.run(
-        [sys.executable, __file__, "--measure", kind, target], capture_output=True, text=True, check=False
+        [sys.executable, __file__, "--measure", kind, target],
+        capture_output=True,
+        text=True,
+        check=False,
+        env=env,
     )
     lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
     if done.returncode != 0 or not lines:
@@ -195,7 +213,11 @@ def run_fresh(kind: str, target: str) -> dict | None:
 def _cell(fig: dict | None) -> str:
     if fig is None:
         return "-"
-    return f"{fig['wall']:.2f} s ({fig['cpu']:.2f} CPU), {fig['peak_mb']:.0f} MB"
+    iw, ic = fig["import"]
+    return (
+        f"{fig['wall']:.2f} s ({fig['cpu']:.2f} CPU), {fig['peak_mb']:.0f} MB; with imports"
+        f" {fig['wall'] + iw:.2f} s (import {iw:.2f} s, {ic:.2f} CPU)"
+    )
 
 
 def main(argv=None) -> int:
@@ -240,29 +262,35 @@ def main(argv=None) -> int:
         _, ply, scene = cases[WARM_UP]
         for kind in kinds:  # compiled kernels on disk for both renderers before anything is timed
             run_fresh(kind, ply if kind == "mitsuba" else scene)
+        stores = {size: os.path.join(tmp, size, "store") for size in sizes}
         load = os.getloadavg()[0]
         print(f"{os.cpu_count()} CPUs, load average {load:.1f}; {RESOLUTION} x {RESOLUTION}, 1 spp")
         print("wall s (CPU s), peak MB; each a fresh process, load_scene / load_dict to the first image")
         for size in sizes:
             n, ply, scene = cases[size]
-            figs = {kind: run_fresh(kind, ply if kind == "mitsuba" else scene) for kind in kinds}
+            figs = {
+                kind: run_fresh(kind, ply if kind == "mitsuba" else scene, stores[size]) for kind in kinds
+            }
+            figs["path, stored"] = run_fresh("path", scene, stores[size])  # reads what "path" wrote
             print(f"{size} ({n:,} triangles + the box's 36)")
-            path = figs["path"]
-            if path is not None:
-                (lw, lc), (pw, pc), (rw, rc) = path["steps"]
-                print(
-                    f"  shadelab path   {_cell(path)}: load {lw:.2f} ({lc:.2f}), prepare {pw:.2f} ({pc:.2f}),"
-                    f" first image {rw:.2f} ({rc:.2f})"
-                )
-            print(f"  shadelab raster {_cell(figs['raster'])}")
+            for name in ("path", "path, stored"):
+                path = figs[name]
+                if path is not None:
+                    (lw, lc), (pw, pc), (rw, rc) = path["steps"]
+                    print(
+                        f"  shadelab {name:13s} {_cell(path)}: load {lw:.2f} ({lc:.2f}), prepare {pw:.2f}"
+                        f" ({pc:.2f}), first image {rw:.2f} ({rc:.2f})"
+                    )
+            print(f"  shadelab raster        {_cell(figs['raster'])}")
             if mitsuba:
                 mit = figs["mitsuba"]
-                line = f"  mitsuba llvm    {_cell(mit)}"
+                line = f"  mitsuba llvm           {_cell(mit)}"
                 if mit is not None:
                     (bw, bc), (rw, rc) = mit["steps"]
                     line += f": load + build {bw:.2f} ({bc:.2f}), first image {rw:.2f} ({rc:.2f})"
-                    if path is not None:
-                        line += f"; shadelab path / mitsuba {path['wall'] / mit['wall']:.1f}x wall"
+                    for name in ("path", "path, stored"):
+                        if figs[name] is not None:
+                            line += f"; shadelab {name} / mitsuba {figs[name]['wall'] / mit['wall']:.1f}x"
                 print(line)
     return 0
 

@@ -1,7 +1,13 @@
 """Shared fixtures."""
 
+import os
+
 import numpy as np
 import pytest
+
+# Preparations are not kept on disk between tests (tests/test_preparation_store.py turns it on in a
+# folder of its own): a test that swaps a preparation step sees its own step run.
+os.environ["SHADELAB_PREPARATION_STORE"] = "0"
 
 
 @pytest.fixture(scope="session")

@@ -377,3 +377,80 @@ def test_meshes_the_edges_cannot_decide_are_left_to_the_hull():
     pillow = np.concatenate([faces[:1], faces[:1, [0, 2, 1]]])
     (decided, _), _ = _sides_both_ways(positions, pillow)
     assert not decided  # two faces back to back: closed, nothing strictly convex
+
+
+def _cluttered_scenes():
+    """(positions, faces) of scenes whose hulls have points inside, on and off their facets: the
+    Cornell box, the box with an icosphere, random triangles in a cube with the cube's own faces, and
+    a bumpy icosphere (every vertex near the hull, few inside the extreme points' hull)."""
+    from shadelab.scene.geometry import merge_mesh_geometry
+
+    scenes = []
+    for scene in (load_scene(str(CORNELL)), cornell_with_sphere()):
+        g = merge_mesh_geometry(scene.meshes)
+        scenes.append((g.positions, g.faces))
+    rng = np.random.default_rng(11)
+    corners = np.array([[x, y, z] for x in (-1.0, 1) for y in (-1.0, 1) for z in (-1.0, 1)])
+    import trimesh
+
+    cube = trimesh.convex.convex_hull(corners)
+    inner = rng.uniform(-0.9, 0.9, (300, 3))
+    scenes.append(
+        (
+            np.concatenate([cube.vertices, inner]),
+            np.concatenate([cube.faces, 8 + np.arange(300).reshape(-1, 3)]),
+        )
+    )
+    positions, faces = _icosphere()
+    scenes.append((positions + 0.02 * rng.uniform(-1.0, 1.0, positions.shape), faces))
+    return scenes
+
+
+def test_points_inside_the_extreme_points_hull_are_no_vertex_of_the_hull():
+    from scipy.spatial import ConvexHull
+
+    for positions, _ in _cluttered_scenes():
+        eps = occluders_module.PLANE_EPS * (1.0 + np.abs(positions).max())
+        inside = occluders_module.inside_extreme_hull(positions, eps)
+        assert not np.isin(np.flatnonzero(inside), ConvexHull(positions).vertices).any()
+    box_and_sphere = _cluttered_scenes()[1][0]
+    inside = occluders_module.inside_extreme_hull(box_and_sphere, 1e-9)
+    assert inside[-2562:].all()  # the icosphere's vertices, all within the box's corners
+    flat = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [0.5, 0.5, 0]])
+    assert not occluders_module.inside_extreme_hull(flat, 1e-9).any()  # no volume: nothing is inside
+
+
+def test_the_hull_sides_are_the_same_with_the_inner_points_left_out_of_qhull(monkeypatch):
+    from shadelab.scene.normals import face_geometry
+
+    sides = []
+    for positions, faces in _cluttered_scenes():
+        normals, _ = face_geometry(positions, faces)
+        used = np.unique(faces)
+        eps = occluders_module.PLANE_EPS * (1.0 + np.abs(positions[used]).max())
+        sides.append(occluders_module.hull_sides(positions, faces, normals, used, eps))
+    assert sides[0].any() and sides[2].any() and not sides[2][12:].any()
+    monkeypatch.setattr(
+        occluders_module, "inside_extreme_hull", lambda points, eps: np.zeros(len(points), bool)
+    )
+    for (positions, faces), fast in zip(_cluttered_scenes(), sides, strict=True):
+        normals, _ = face_geometry(positions, faces)
+        used = np.unique(faces)
+        eps = occluders_module.PLANE_EPS * (1.0 + np.abs(positions[used]).max())
+        np.testing.assert_array_equal(fast, occluders_module.hull_sides(positions, faces, normals, used, eps))
+
+
+def test_faces_behind_the_emitters_and_the_triangle_boxes_are_those_of_every_corner():
+    from shadelab.scene.geometry import merge_mesh_geometry
+
+    g = merge_mesh_geometry(cornell_with_sphere().meshes)
+    emit = np.flatnonzero(g.positions[g.faces].mean(axis=1)[:, 1] > 0.99)[:2]  # two ceiling faces
+    eps = 1e-9 * (1.0 + np.abs(g.positions).max())
+    behind = occluders_module.behind_emitters(g.positions, g.faces, g.face_normals, emit, eps)
+    corners = g.positions[g.faces]
+    n, d = g.face_normals[emit[0]], g.face_normals[emit[0]] @ g.positions[g.faces[emit[0], 0]]
+    np.testing.assert_array_equal(behind, (corners @ n - d).max(axis=1) <= eps)
+    assert 0 < behind.sum() < len(behind)
+    lo, hi = occluders_module.triangle_boxes(g.positions, g.faces)
+    np.testing.assert_array_equal(lo, corners.min(axis=1))
+    np.testing.assert_array_equal(hi, corners.max(axis=1))

@@ -106,6 +106,34 @@ def unique_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return ordered[new], inverse
 
 
+EXTREME_DIRECTIONS = np.array(
+    [(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1) if (x, y, z) != (0, 0, 0)],
+    dtype=np.float64,
+)  # the 26 directions to the faces, edges and corners of a cube
+INSIDE_CHUNK = 1 << 16  # points per (chunk, facets) product in inside_extreme_hull
+
+
+def inside_extreme_hull(points: np.ndarray, eps: float) -> np.ndarray:
+    """(N,) bool: the points (N, 3) more than eps inside the convex hull of the points extreme along
+    EXTREME_DIRECTIONS (Akl and Toussaint's heuristic), which is inside the hull of all: none of them is
+    a vertex of it or within eps of its planes. All False when those few points span no volume."""
+    extreme = np.unique([np.argmax(points @ d) for d in EXTREME_DIRECTIONS]) if len(points) else []
+    inside = np.zeros(len(points), dtype=bool)
+    if len(extreme) < 4:
+        return inside
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        inner = ConvexHull(points[extreme])
+    except (QhullError, ValueError):
+        return inside
+    normals, offsets = inner.equations[:, :3].T.copy(), inner.equations[:, 3]  # n.x + offset <= 0 inside
+    for start in range(0, len(points), INSIDE_CHUNK):
+        chunk = points[start : start + INSIDE_CHUNK]
+        inside[start : start + INSIDE_CHUNK] = (chunk @ normals + offsets).max(axis=1) < -eps
+    return inside
+
+
 def hull_faces(positions, faces, face_normals, used, eps) -> np.ndarray:
     """(F,) bool: faces that lie on a supporting plane of the vertices ``used`` (see module docstring);
     all False when the vertices span no volume (Qhull cannot build a hull of a flat scene)."""
@@ -118,10 +146,13 @@ def hull_sides(positions, faces, face_normals, used, eps) -> np.ndarray:
     vertices span no volume)."""
     from scipy.spatial import ConvexHull, QhullError
 
+    # no vertex more than eps inside the hull of a few extreme points is on the hull of all, nor any
+    # face with such a corner on a supporting plane: they point to a last "point" on no facet
+    candidates = used[~inside_extreme_hull(positions[used], eps)]
     # meshes share corners by position, not index (each file has its own vertices): one point each
-    points, point_of = unique_rows(positions[used])
-    corner_point = np.full(len(positions), -1, np.int64)
-    corner_point[used] = point_of.ravel()
+    points, point_of = unique_rows(positions[candidates])
+    corner_point = np.full(len(positions), len(points), np.int64)
+    corner_point[candidates] = point_of.ravel()
     try:
         hull = ConvexHull(points)
     except (QhullError, ValueError):
@@ -129,7 +160,7 @@ def hull_sides(positions, faces, face_normals, used, eps) -> np.ndarray:
     # the facets at each point (CSR by point index)
     facet_point = hull.simplices.ravel()
     by_point = np.argsort(facet_point, kind="stable")
-    starts = np.searchsorted(facet_point[by_point], np.arange(len(points) + 1))
+    starts = np.searchsorted(facet_point[by_point], np.arange(len(points) + 2))
     return _on_facet_plane(
         np.ascontiguousarray(positions, dtype=np.float64),
         faces,
@@ -284,11 +315,20 @@ def behind_emitters(positions, faces, face_normals, emit_faces, eps) -> np.ndarr
             if len(planes) == MAX_EMITTER_PLANES:
                 return np.zeros(len(faces), dtype=bool)
             planes.append((n, float(d)))
-    corners = positions[faces]  # (F, 3, 3)
     behind = np.ones(len(faces), dtype=bool)
     for n, d in planes:
-        behind &= (corners @ n - d).max(axis=1) <= eps
+        distance = positions[:, 0] * n[0] + positions[:, 1] * n[1] + positions[:, 2] * n[2] - d  # (V,)
+        far = np.maximum(np.maximum(distance[faces[:, 0]], distance[faces[:, 1]]), distance[faces[:, 2]])
+        behind &= far <= eps
     return behind
+
+
+def triangle_boxes(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi), each (F, 3): the corner-wise minimum and maximum of the triangles faces (F, 3) over
+    positions (V, 3), ``positions[faces].min(axis=1)`` and ``.max(axis=1)`` without the (F, 3, 3)
+    gather."""
+    a, b, c = positions[faces[:, 0]], positions[faces[:, 1]], positions[faces[:, 2]]
+    return np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
 
 
 class ShadowRows(NamedTuple):
@@ -327,11 +367,9 @@ def shadow_rows(bvh: BVH, positions: np.ndarray, faces: np.ndarray, occluders: n
     if occluders.sum() <= OWN_TREE_MAX:
         own = build_bvh(positions, faces[occluders])
         return ShadowRows(bvh.nodes, bvh.links, own.nodes, own.links, own.groups, 0, own.stack_size)
-    corners = positions[faces[bvh.tri_face]]  # (F, 3, 3) in leaf order
+    lo, hi = triangle_boxes(positions, faces[bvh.tri_face])  # in leaf order
     pad = 1e-9 * (1.0 + np.abs(bvh.node_bounds).max(axis=1, keepdims=True))
-    bounds, inside = subset_bounds(
-        bvh.node_first, bvh.node_count, corners.min(axis=1), corners.max(axis=1), occluders[bvh.tri_face]
-    )
+    bounds, inside = subset_bounds(bvh.node_first, bvh.node_count, lo, hi, occluders[bvh.tri_face])
     bounds[:, :3] -= pad
     bounds[:, 3:] += pad
     child, child_row = row_children(bvh.node_bounds, bvh.node_first, bvh.node_count)

@@ -20,11 +20,12 @@ from ..brdf.jit import JIT
 from ..scene.geometry import MergedMeshes, merge_face_materials, merge_mesh_geometry, pack_scene_materials
 from ..scene.lights import ambient_radiance, pack_lights
 from ..scene.types import Scene
-from . import preparation_cache
+from . import preparation_cache, preparation_store
 from .aggregate import Aggregate
 from .bvh import BVH, build_bvh
 from .occluders import (
     ConvexKernel,
+    ConvexMesh,
     ShadowRows,
     convex_meshes,
     convex_parts,
@@ -247,6 +248,12 @@ class LightPrep(NamedTuple):
     convex_stack: int
 
 
+STORED_KINDS = {
+    cls.__name__: cls
+    for cls in (GeometryPrep, LightPrep, MergedMeshes, BVH, ConvexMesh, ShadowRows, ConvexKernel)
+}  # what the preparations kept on disk are made of (:mod:`.preparation_store`)
+
+
 def prepare_lights(entry, emit_faces: np.ndarray, emitters_one_sided: bool) -> LightPrep:
     """The occluders and shadow trees of the geometry of ``entry`` (a
     :class:`~.preparation_cache.GeometryEntry` of a :class:`GeometryPrep`) for the emissive faces
@@ -272,10 +279,15 @@ def prepare_scene(scene: Scene) -> TraceScene:
     """Merge, pack and index ``scene`` for the kernels (builds the BVH: O(F log F)). What depends on
     the geometry alone is reused from an earlier preparation of the same geometry in this process
     (:mod:`.preparation_cache`); the materials, the light distribution and the lights are packed
-    each time."""
-    entry = preparation_cache.geometry_entry(
-        preparation_cache.geometry_key(scene.meshes), lambda: prepare_geometry(scene.meshes)
-    )
+    each time. Where the geometry has at least preparation_store.MIN_FACES faces, both are also
+    kept on disk for other processes (:mod:`.preparation_store`)."""
+    key = preparation_cache.geometry_key(scene.meshes)
+    large = sum(len(mesh.faces) for mesh in scene.meshes) >= preparation_store.MIN_FACES
+
+    def stored(name: str, compute, base=None):
+        return preparation_store.kept(key.hex() + name, compute, STORED_KINDS, base) if large else compute()
+
+    entry = preparation_cache.geometry_entry(key, lambda: stored("", lambda: prepare_geometry(scene.meshes)))
     geo = entry.geometry
     m = pack_scene_materials(scene.materials)
     face_material = merge_face_materials(scene.meshes)
@@ -297,9 +309,14 @@ def prepare_scene(scene: Scene) -> TraceScene:
         emit_cdf = np.zeros(0)
 
     emitters_one_sided = not np.any(m.two_sided[face_material[emit_faces]])
+    light_key = preparation_cache.light_key(emit_faces, emitters_one_sided)
     light = entry.light_part(
-        preparation_cache.light_key(emit_faces, emitters_one_sided),
-        lambda: prepare_lights(entry, emit_faces, emitters_one_sided),
+        light_key,
+        lambda: stored(
+            "-" + light_key.hex(),
+            lambda: prepare_lights(entry, emit_faces, emitters_one_sided),
+            entry.geometry,
+        ),
     )
     shadow, bvh = light.shadow, geo.bvh
     order = geo.order

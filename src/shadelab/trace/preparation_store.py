@@ -1,0 +1,244 @@
+"""The tracers' preparation of a geometry kept on disk, for the next process that prepares it.
+
+:mod:`.preparation_cache` keeps a geometry's preparation (BVH, hull faces, occluders, convex parts)
+for the rest of a process; this store keeps it across processes, so that a second render of a large
+mesh in a new process (the CLI run again, a sweep's worker, the lab reopened) reads the arrays
+instead of building them. An entry is one file named after the geometry's SHA-256 key (and the
+light set's, for occluders), in a folder named after the stamp of the preparation's sources
+(:func:`shadelab.kernel_cache.module_stamp` of :mod:`shadelab.trace.prepare`, which covers every
+module it imports), so an edit of the code that computes them never reads an old result:
+
+    ROOT/preparations/<stamp>/<name>.prep      (ROOT: :func:`shadelab.kernel_cache.cache_root`)
+
+A file holds a header (magic, length, JSON) and the arrays, each on a 64-byte boundary. The JSON
+describes the value: NamedTuples and dataclasses of the kinds the caller names, lists, tuples,
+numbers, strings, None, and arrays (dtype, shape, offset); an array that is a reinterpretation of one
+stored before it (``links = nodes.view(np.int32)``) or the same object is stored once and read back
+as a view of it, so the read value shares memory as the computed one did; an occluders file refers
+to the arrays of its geometry's file that it shares (the BVH's triangle groups) instead of holding
+copies. Reading maps the file copy-on-write and returns C-contiguous, writeable views of it, each
+on a 64-byte boundary (the traversal's rows and triangle groups need that alignment): nothing is
+copied, and processes reading the same file share its pages.
+
+Files are written atomically (:func:`shadelab.atomic.write_atomically`); a file that cannot be read
+(truncated, another format) counts as absent. Beyond MAX_BYTES in all, the least recently read or
+written files are removed after each write. ``SHADELAB_PREPARATION_STORE`` set to 0 (off, no) turns
+the store off; set to a folder's path, it puts ROOT/preparations there instead.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import mmap
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import write_atomically
+from ..errors import ShadelabError
+
+MAGIC = b"shadelab-prep-1\n"
+ALIGNMENT = 64
+MAX_BYTES = 8 << 30
+MIN_FACES = 1 << 15  # a smaller geometry is prepared in less time than its file takes to read
+SUFFIX = ".prep"
+
+
+def _setting() -> str:
+    return os.environ.get("SHADELAB_PREPARATION_STORE", "").strip()
+
+
+def enabled() -> bool:
+    """Whether the store is used (``SHADELAB_PREPARATION_STORE`` is not 0, off or no)."""
+    return _setting().lower() not in ("0", "off", "no")
+
+
+def store_root() -> Path:
+    """``ROOT/preparations``: the folders of every source stamp (ROOT the folder
+    ``SHADELAB_PREPARATION_STORE`` names, else :func:`~shadelab.kernel_cache.cache_root`)."""
+    from ..kernel_cache import cache_root
+
+    setting = _setting()
+    root = Path(setting) if setting and setting.lower() not in ("1", "on", "yes") else cache_root()
+    return root / "preparations"
+
+
+def store_folder() -> Path:
+    """The folder of the current preparation sources' entries."""
+    from ..kernel_cache import STAMP_LENGTH, module_stamp
+
+    return store_root() / module_stamp("shadelab.trace.prepare")[:STAMP_LENGTH]
+
+
+def _padded(n: int) -> int:
+    return -(-n // ALIGNMENT) * ALIGNMENT
+
+
+def _flatten(value, arrays: list, by_id: dict, by_memory: dict):
+    """The JSON description of ``value``; its arrays appended to ``arrays`` (each once)."""
+    if isinstance(value, np.ndarray):
+        if id(value) in by_id:
+            return {"array": by_id[id(value)]}
+        if not value.flags.c_contiguous:
+            raise ValueError("the store keeps C-contiguous arrays only")
+        memory = (value.__array_interface__["data"][0], value.nbytes)
+        if value.nbytes and memory in by_memory:
+            return {"view": by_memory[memory], "dtype": value.dtype.str, "shape": list(value.shape)}
+        index = len(arrays)
+        arrays.append(value)
+        by_id[id(value)] = index
+        by_memory[memory] = index
+        return {"array": index}
+    if isinstance(value, tuple) and hasattr(value, "_fields"):
+        return {"kind": type(value).__name__, "items": [_flatten(v, arrays, by_id, by_memory) for v in value]}
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        fields = {
+            f.name: _flatten(getattr(value, f.name), arrays, by_id, by_memory)
+            for f in dataclasses.fields(value)
+        }
+        return {"kind": type(value).__name__, "fields": fields}
+    if isinstance(value, (list, tuple)):
+        items = [_flatten(v, arrays, by_id, by_memory) for v in value]
+        return {"list" if isinstance(value, list) else "tuple": items}
+    if isinstance(value, (np.integer, np.floating, np.bool_)):
+        value = value.item()
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return {"value": value}
+    raise ValueError(f"the store cannot keep a {type(value).__name__}")
+
+
+def _unflatten(node, arrays: list, kinds: dict):
+    if "array" in node:
+        return arrays[node["array"]]
+    if "view" in node:
+        return arrays[node["view"]].view(np.dtype(node["dtype"])).reshape(node["shape"])
+    if "kind" in node:
+        cls = kinds[node["kind"]]
+        if "items" in node:
+            return cls(*(_unflatten(v, arrays, kinds) for v in node["items"]))
+        return cls(**{k: _unflatten(v, arrays, kinds) for k, v in node["fields"].items()})
+    if "list" in node:
+        return [_unflatten(v, arrays, kinds) for v in node["list"]]
+    if "tuple" in node:
+        return tuple(_unflatten(v, arrays, kinds) for v in node["tuple"])
+    return node["value"]
+
+
+def _arrays_of(value) -> list:
+    """The arrays of ``value`` in the order :func:`write` numbers them."""
+    arrays: list = []
+    _flatten(value, arrays, {}, {})
+    return arrays
+
+
+def write(path, value, base=None) -> None:
+    """Write ``value`` (see the module docstring for what it may hold) to the file at ``path``,
+    atomically. Arrays of ``value`` that are arrays of ``base`` (a value kept in another file) are
+    written as references to it: :func:`read` then takes the same ``base``."""
+    arrays: list = []
+    by_id: dict = {}
+    by_memory: dict = {}
+    if base is not None:
+        _flatten(base, arrays, by_id, by_memory)
+    shared = len(arrays)
+    tree = _flatten(value, arrays, by_id, by_memory)
+    offsets, at = [], 0
+    for a in arrays[shared:]:
+        offsets.append(at)
+        at += _padded(a.nbytes)
+    layout = [
+        [offset, a.dtype.str, list(a.shape)] for offset, a in zip(offsets, arrays[shared:], strict=True)
+    ]
+    header = json.dumps({"tree": tree, "shared": shared, "arrays": layout, "bytes": at}).encode()
+    start = _padded(len(MAGIC) + 8 + len(header))
+
+    def write_file(temp: str) -> None:
+        with open(temp, "wb") as f:
+            f.write(MAGIC + len(header).to_bytes(8, "little") + header)
+            f.write(b"\0" * (start - f.tell()))
+            for offset, a in zip(offsets, arrays[shared:], strict=True):
+                if a.nbytes:
+                    f.seek(start + offset)
+                    f.write(memoryview(a.reshape(-1)).cast("B"))
+            f.truncate(start + at)
+
+    write_atomically(path, write_file)
+
+
+def read(path, kinds: dict, base=None):
+    """The value written to ``path`` by :func:`write` (with the same ``base``), its NamedTuples and
+    dataclasses made from ``kinds`` (class name -> class); None when the file is absent or cannot
+    be read as one. The arrays are copy-on-write maps of the file's pages: processes that read the
+    same file share its memory until one writes (the preparations are never written)."""
+    try:
+        with open(path, "rb") as f:
+            if f.read(len(MAGIC)) != MAGIC:
+                return None
+            header = json.loads(f.read(int.from_bytes(f.read(8), "little")))
+            start = _padded(f.tell())
+            total = int(header["bytes"])
+            if os.fstat(f.fileno()).st_size != start + total:
+                return None
+            if total:
+                mapped = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_COPY)
+                buffer = np.frombuffer(mapped, np.uint8, count=total, offset=start)
+            else:
+                buffer = np.zeros(0, np.uint8)
+        arrays = [] if base is None else _arrays_of(base)
+        if len(arrays) != header["shared"]:
+            return None
+        for offset, dtype, shape in header["arrays"]:
+            dtype = np.dtype(dtype)
+            n = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+            arrays.append(buffer[offset : offset + n].view(dtype).reshape(shape))
+        return _unflatten(header["tree"], arrays, kinds)
+    except (OSError, ValueError, KeyError, TypeError, IndexError):
+        return None
+
+
+def kept(name: str, compute, kinds: dict, base=None):
+    """The value stored under ``name`` in :func:`store_folder` (written with the same ``base``, see
+    :func:`write`), else ``compute()``, stored there (when the store is enabled; a folder that
+    refuses the file leaves the value unstored)."""
+    if not enabled():
+        return compute()
+    path = store_folder() / (name + SUFFIX)
+    value = read(path, kinds, base)
+    if value is not None:
+        try:
+            os.utime(path)  # read last: removed last
+        except OSError:
+            pass
+        return value
+    value = compute()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write(path, value, base)
+    except (OSError, ShadelabError):
+        return value
+    trim()
+    return value
+
+
+def trim(max_bytes: int = MAX_BYTES) -> None:
+    """Remove the least recently used entry files, of any stamp, until the rest hold at most max_bytes."""
+    files = []
+    for path in store_root().glob("*/*" + SUFFIX):
+        if path.name.startswith("."):  # a file being written
+            continue
+        try:
+            stat = path.stat()
+        except OSError:
+            continue
+        files.append((stat.st_mtime, stat.st_size, path))
+    total = sum(size for _, size, _ in files)
+    for _, size, path in sorted(files, key=lambda f: f[0]):
+        if total <= max_bytes:
+            break
+        try:
+            path.unlink()
+            total -= size
+        except OSError:
+            pass

@@ -1,0 +1,182 @@
+"""A geometry's preparation kept on disk is read back by the next process as the arrays it computed:
+same bytes, same sharing of memory, same image, nothing computed again."""
+
+import dataclasses
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import pytest
+
+from shadelab.scene import load_scene
+from shadelab.trace import preparation_cache, preparation_store, render_trace
+from shadelab.trace import prepare as prepare_module
+from shadelab.trace.prepare import prepare_scene
+from test_preparation_cache import assert_same_kernel
+
+HERE = Path(__file__).resolve().parent
+CORNELL = HERE / "data" / "trace" / "cornell-box" / "scene.toml"
+
+
+class Pair(NamedTuple):
+    rows: np.ndarray
+    links: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class Holder:
+    pair: Pair
+    again: np.ndarray
+    parts: list
+    depth: int
+    scale: float
+    name: str | None
+
+
+KINDS = {"Pair": Pair, "Holder": Holder}
+
+
+def _holder():
+    raw = np.empty(7 * 16 + 16, np.float32)
+    rows = raw[3 : 3 + 7 * 16].reshape(7, 16)  # not 64-byte aligned on purpose
+    rows[:] = np.arange(rows.size).reshape(rows.shape)
+    lone = np.arange(5, dtype=np.int8)
+    return Holder(Pair(rows, rows.view(np.int32)), rows, [lone, (np.zeros((0, 3)), 2.5)], 12, 0.25, None)
+
+
+@pytest.fixture
+def store(tmp_path, monkeypatch):
+    """The store on, in a folder of the test's own."""
+    monkeypatch.setenv("SHADELAB_PREPARATION_STORE", "1")
+    monkeypatch.setenv("SHADELAB_CACHE_DIR", str(tmp_path))
+    return tmp_path
+
+
+def test_a_value_reads_back_with_its_kinds_bytes_and_shared_memory(tmp_path):
+    value = _holder()
+    preparation_store.write(tmp_path / "v.prep", value)
+    back = preparation_store.read(tmp_path / "v.prep", KINDS)
+    assert type(back) is Holder and type(back.pair) is Pair
+    assert (back.depth, back.scale, back.name) == (12, 0.25, None)
+    for a, b in (
+        (value.pair.rows, back.pair.rows),
+        (value.pair.links, back.pair.links),
+        (value.parts[0], back.parts[0]),
+    ):
+        assert a.dtype == b.dtype and a.shape == b.shape
+        np.testing.assert_array_equal(a, b)
+        assert b.flags.c_contiguous and b.flags.writeable
+    assert back.pair.rows.ctypes.data % 64 == 0 and back.parts[0].ctypes.data % 64 == 0
+    assert np.shares_memory(back.pair.rows, back.pair.links)  # a view stays a view
+    assert back.again is back.pair.rows  # the same object stays the same object
+    assert isinstance(back.parts[1], tuple) and back.parts[1][0].shape == (0, 3) and back.parts[1][1] == 2.5
+
+
+def test_arrays_of_a_base_value_are_references_to_it_not_copies(tmp_path):
+    base = _holder()
+    extra = np.arange(1000.0)
+    value = Pair(base.pair.rows, extra)
+    preparation_store.write(tmp_path / "base.prep", base)
+    preparation_store.write(tmp_path / "v.prep", value, base)
+    alone = tmp_path / "alone.prep"
+    preparation_store.write(alone, value)
+    assert (tmp_path / "v.prep").stat().st_size < alone.stat().st_size - base.pair.rows.nbytes + 64
+    base_back = preparation_store.read(tmp_path / "base.prep", KINDS)
+    back = preparation_store.read(tmp_path / "v.prep", KINDS, base_back)
+    assert back.rows is base_back.pair.rows
+    np.testing.assert_array_equal(back.links, extra)
+    assert preparation_store.read(tmp_path / "v.prep", KINDS) is None  # without its base it is not read
+
+
+def test_a_damaged_or_foreign_file_reads_as_absent(tmp_path):
+    path = tmp_path / "v.prep"
+    preparation_store.write(path, _holder())
+    whole = path.read_bytes()
+    path.write_bytes(whole[:-1])
+    assert preparation_store.read(path, KINDS) is None
+    path.write_bytes(b"PK\x03\x04" + whole[4:])
+    assert preparation_store.read(path, KINDS) is None
+    assert preparation_store.read(tmp_path / "absent.prep", KINDS) is None
+    with pytest.raises(ValueError, match="cannot keep a set"):
+        preparation_store.write(
+            path, Holder(Pair(np.zeros(1), np.zeros(1)), np.zeros(1), [{1}], 0, 0.0, None)
+        )
+    assert path.read_bytes()[:4] == b"PK\x03\x04"  # a value it cannot keep leaves the file as it was
+
+
+def _refusing(*_args, **_kwargs):
+    raise AssertionError("computed again, not read from the store")
+
+
+def test_a_new_process_reads_the_preparation_and_renders_the_same_image(store, monkeypatch):
+    monkeypatch.setattr(preparation_store, "MIN_FACES", 0)
+    scene = load_scene(str(CORNELL))
+    first = prepare_scene(scene)
+    files = sorted(p.name for p in preparation_store.store_folder().glob("*.prep"))
+    assert len(files) == 2  # the geometry, and its occluders for the scene's emitters
+    image = render_trace(scene, prepared=first).image
+    preparation_cache.clear()  # as a new process finds it
+    monkeypatch.setattr(prepare_module, "prepare_geometry", _refusing)
+    monkeypatch.setattr(prepare_module, "prepare_lights", _refusing)
+    second = prepare_scene(scene)
+    assert_same_kernel(first.kernel, second.kernel)
+    assert second.stack_size == first.stack_size
+    agg = second.kernel.aggregate
+    assert np.shares_memory(agg.nodes, agg.links) and agg.groups.ctypes.data % 64 == 0
+    assert agg.groups is second.bvh.groups  # the occluders' file refers to the geometry's groups
+    np.testing.assert_array_equal(render_trace(scene, prepared=second).image, image)
+
+
+def test_another_process_reads_what_one_wrote(store):
+    code = (
+        "import sys; from shadelab.scene import load_scene; from shadelab.trace import preparation_store;"
+        "from shadelab.trace.prepare import prepare_scene; preparation_store.MIN_FACES = 0;"
+        "prepare_scene(load_scene(sys.argv[1]))"
+    )
+    env = {**os.environ, "SHADELAB_CACHE_DIR": str(store), "SHADELAB_PREPARATION_STORE": "1"}
+    subprocess.run([sys.executable, "-c", code, str(CORNELL)], env=env, check=True, timeout=300)
+    written = list(preparation_store.store_folder().glob("*.prep"))
+    assert len(written) == 2
+    name = written[0].stem.split("-")[0]
+    kinds = prepare_module.STORED_KINDS
+    geometry = preparation_store.read(preparation_store.store_folder() / f"{name}.prep", kinds)
+    expected = prepare_module.prepare_geometry(load_scene(str(CORNELL)).meshes)
+    for field in ("positions", "faces", "face_normals", "order"):
+        np.testing.assert_array_equal(getattr(geometry, field), getattr(expected, field))
+    np.testing.assert_array_equal(geometry.bvh.groups, expected.bvh.groups)
+
+
+def test_small_geometry_and_a_store_turned_off_write_nothing(store, monkeypatch):
+    scene = load_scene(str(CORNELL))
+    prepare_scene(scene)  # 36 faces: below MIN_FACES
+    assert not preparation_store.store_root().exists()
+    monkeypatch.setattr(preparation_store, "MIN_FACES", 0)
+    monkeypatch.setenv("SHADELAB_PREPARATION_STORE", "0")
+    preparation_cache.clear()
+    prepare_scene(scene)
+    assert not preparation_store.store_root().exists()
+    monkeypatch.setenv("SHADELAB_PREPARATION_STORE", str(store / "elsewhere"))
+    preparation_cache.clear()
+    prepare_scene(scene)
+    assert preparation_store.store_root() == store / "elsewhere" / "preparations"
+    assert len(list(preparation_store.store_folder().glob("*.prep"))) == 2
+
+
+def test_the_least_recently_used_files_go_beyond_the_byte_bound(store):
+    folder = preparation_store.store_folder()
+    folder.mkdir(parents=True)
+    old_folder = preparation_store.store_root() / ("0" * 20)
+    old_folder.mkdir()
+    paths = [old_folder / "a.prep", folder / "b.prep", folder / "c.prep"]
+    for k, path in enumerate(paths):
+        path.write_bytes(b"x" * 1000)
+        os.utime(path, (1000.0 + k, 1000.0 + k))
+    (folder / ".c.prep.tmp.prep").write_bytes(b"x" * 5000)  # being written: never removed
+    preparation_store.trim(2000)
+    assert [p.exists() for p in paths] == [False, True, True]
+    preparation_store.trim(1000)
+    assert [p.exists() for p in paths] == [False, False, True]
+    assert (folder / ".c.prep.tmp.prep").exists()
