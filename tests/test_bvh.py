@@ -378,3 +378,52 @@ def _both_tests(v0, e1, e2, nrm, o, d, t_max):
             a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], ox, oy, oz, dx, dy, dz, tm
         )
     return out, ref
+
+
+def _tree_inputs(positions, faces):
+    v0, v1, v2 = (positions[faces[:, k]] for k in range(3))
+    lo, hi = np.minimum(np.minimum(v0, v1), v2), np.maximum(np.maximum(v0, v1), v2)
+    return lo, hi, bvh_build.split_keys((v0 + v1 + v2) / 3.0, lo, hi)
+
+
+@pytest.mark.parametrize("grain", [1, 300, 5000, 10**9])
+def test_the_parallel_build_makes_the_serial_build_s_tree_bit_for_bit(bunny, grain):
+    room, room_faces, _ = room_with_fine_sphere()
+    cases = [bunny, (room, room_faces), (np.zeros((3, 3)), np.array([[0, 1, 2]]))]
+    rng = np.random.default_rng(2)
+    corners = rng.uniform(-1.0, 1.0, (3 * 2000, 3))
+    corners[:1500] = corners[0]  # a pile of coincident triangles: keys alike, halved lists
+    cases.append((corners, np.arange(len(corners)).reshape(-1, 3)))
+    for positions, faces in cases:
+        lo, hi, keys = _tree_inputs(positions, faces)
+        serial = bvh_build.build_tree(lo, hi, keys)
+        parallel = bvh_build.build_tree_parallel(lo, hi, keys, grain, 2)
+        for a, b in zip(serial[:4], parallel[:4], strict=True):
+            assert a.dtype == b.dtype
+            np.testing.assert_array_equal(a, b)
+        assert serial[4] == parallel[4]
+
+
+def test_a_large_mesh_is_built_on_every_thread_into_the_same_bvh(bunny, monkeypatch):
+    from shadelab.trace import bvh as bvh_module
+
+    positions, faces = bunny
+    serial = build_bvh(positions, faces)
+    calls = []
+    parallel_build = bvh_module.build_tree_parallel
+    monkeypatch.setattr(bvh_module, "PARALLEL_MIN_FACES", 1)
+    monkeypatch.setattr(
+        bvh_module, "build_tree_parallel", lambda *a: calls.append(a[3]) or parallel_build(*a)
+    )
+    if nb.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("one Numba thread: build_bvh builds on it alone")
+    previous = nb.get_num_threads()
+    nb.set_num_threads(2)
+    try:
+        parallel = build_bvh(positions, faces)
+    finally:
+        nb.set_num_threads(previous)
+    assert calls and calls[0] >= 1024
+    for field in ("node_bounds", "node_first", "node_count", "tri_face", "nodes", "groups", "lane_slot"):
+        np.testing.assert_array_equal(getattr(serial, field), getattr(parallel, field), err_msg=field)
+    assert serial.depth == parallel.depth

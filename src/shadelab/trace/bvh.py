@@ -19,9 +19,12 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import PARALLEL_JIT
-from .bvh_build import build_tree, split_keys
+from .bvh_build import build_tree, build_tree_parallel, split_keys
 from .bvh_layout import WIDTH, pack_nodes, pack_triangles
 from .bvh_traversal import BIG, any_hit, closest_hit
+
+PARALLEL_MIN_FACES = 1 << 17  # a smaller mesh is built on one thread (build_tree)
+TASKS_PER_THREAD = 8  # subtrees per thread in the parallel build, for an even share
 
 
 @dataclass(frozen=True)
@@ -84,7 +87,12 @@ def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
     tri_lo = np.minimum(np.minimum(v0, v1), v2)
     tri_hi = np.maximum(np.maximum(v0, v1), v2)
     keys = split_keys((v0 + v1 + v2) / 3.0, tri_lo, tri_hi)
-    bounds, first, count, order, depth = build_tree(tri_lo, tri_hi, keys)
+    threads = nb.get_num_threads()
+    if len(faces) >= PARALLEL_MIN_FACES and threads > 1:  # the same tree (build_tree_parallel)
+        grain = max(len(faces) // (TASKS_PER_THREAD * threads), 1024)
+        bounds, first, count, order, depth = build_tree_parallel(tri_lo, tri_hi, keys, grain, threads)
+    else:
+        bounds, first, count, order, depth = build_tree(tri_lo, tri_hi, keys)
     # enlarge boxes by a relative epsilon so flat boxes and rounding never lose a hit
     pad = 1e-9 * (1.0 + np.abs(bounds).max(axis=1, keepdims=True))
     bounds[:, :3] -= pad

@@ -17,6 +17,7 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import JIT
+from .rows import take_row
 from .simd import LANES
 
 N_BINS = 16
@@ -66,150 +67,297 @@ def _groups(n):
     return (n + LANES - 1) // LANES
 
 
+@nb.njit(cache=True, inline="always")
+def _scratch():
+    """The working arrays of :func:`_split_node` (one set per subtree built)."""
+    return (
+        np.empty((SPLIT_KEYS, N_BINS, 3)),
+        np.empty((SPLIT_KEYS, N_BINS, 3)),
+        np.empty((SPLIT_KEYS, N_BINS), np.int64),
+        np.empty(SPLIT_KEYS),
+        np.empty(N_BINS),
+        np.empty(N_BINS, np.int64),
+        np.empty(3),
+        np.empty(3),
+        np.empty(SPLIT_KEYS),
+        np.empty(SPLIT_KEYS),
+    )
+
+
+@nb.njit(cache=True, inline="always")
+def _split_node(node, start, end, depth, tri_lo, tri_hi, keys, order, bounds, scratch):
+    """The SAH decision for the node over the triangles order[start:end] at ``depth``: writes its box
+    to bounds[node] and returns -1 for a leaf, else mid, with order[start:end] partitioned so that
+    order[start:mid] is the left child's (the decision reads that range alone)."""
+    bin_lo, bin_hi, bin_n, axis_scale, right_area, right_n, lo, hi, clo, chi = scratch
+    for k in range(3):
+        lo[k], hi[k] = np.inf, -np.inf
+    for k in range(SPLIT_KEYS):
+        clo[k], chi[k] = np.inf, -np.inf
+    for i in range(start, end):
+        t = order[i]
+        for k in range(3):
+            lo[k] = min(lo[k], tri_lo[t, k])
+            hi[k] = max(hi[k], tri_hi[t, k])
+        for k in range(SPLIT_KEYS):
+            clo[k] = min(clo[k], keys[t, k])
+            chi[k] = max(chi[k], keys[t, k])
+    for k in range(3):
+        bounds[node, k] = lo[k]
+        bounds[node, 3 + k] = hi[k]
+    n = end - start
+    parent_area = half_area(lo[0], lo[1], lo[2], hi[0], hi[1], hi[2])
+
+    best_cost = np.inf
+    best_axis = -1
+    best_split = 0
+    n_bins = min(N_BINS, 4 + n // 4)  # small nodes need fewer candidate planes
+    if n > 1:
+        # one pass bins the node's triangles along every axis that can part them
+        active = 0
+        for axis in range(SPLIT_KEYS):
+            extent = chi[axis] - clo[axis]
+            if extent <= 0.0 or (axis == SIZE_KEY and extent < SIZE_SPLIT_MIN_LOG2):
+                axis_scale[axis] = -1.0
+                continue
+            active += 1
+            axis_scale[axis] = n_bins * (1.0 - 1e-9) / extent
+            for b in range(n_bins):
+                bin_n[axis, b] = 0
+                for k in range(3):
+                    bin_lo[axis, b, k] = np.inf
+                    bin_hi[axis, b, k] = -np.inf
+        if active > 0:
+            for i in range(start, end):
+                t = order[i]
+                t_lo0, t_lo1, t_lo2 = tri_lo[t, 0], tri_lo[t, 1], tri_lo[t, 2]
+                t_hi0, t_hi1, t_hi2 = tri_hi[t, 0], tri_hi[t, 1], tri_hi[t, 2]
+                for axis in range(SPLIT_KEYS):
+                    if axis_scale[axis] < 0.0:
+                        continue
+                    b = _bin_of(keys[t, axis], clo[axis], axis_scale[axis], n_bins)
+                    bin_n[axis, b] += 1
+                    bin_lo[axis, b, 0] = min(bin_lo[axis, b, 0], t_lo0)
+                    bin_lo[axis, b, 1] = min(bin_lo[axis, b, 1], t_lo1)
+                    bin_lo[axis, b, 2] = min(bin_lo[axis, b, 2], t_lo2)
+                    bin_hi[axis, b, 0] = max(bin_hi[axis, b, 0], t_hi0)
+                    bin_hi[axis, b, 1] = max(bin_hi[axis, b, 1], t_hi1)
+                    bin_hi[axis, b, 2] = max(bin_hi[axis, b, 2], t_hi2)
+        for axis in range(SPLIT_KEYS):
+            if axis_scale[axis] < 0.0:
+                continue
+            # sweep from the right: area and count of bins b .. n_bins-1
+            r0, r1, r2, s0, s1, s2 = np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf
+            rn = 0
+            for b in range(n_bins - 1, 0, -1):
+                r0, r1, r2, s0, s1, s2 = _grown(r0, r1, r2, s0, s1, s2, bin_lo[axis, b], bin_hi[axis, b])
+                rn += bin_n[axis, b]
+                right_area[b] = half_area(r0, r1, r2, s0, s1, s2)
+                right_n[b] = rn
+            l0, l1, l2, m0, m1, m2 = np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf
+            ln = 0
+            for b in range(n_bins - 1):  # split between bin b and b + 1
+                l0, l1, l2, m0, m1, m2 = _grown(l0, l1, l2, m0, m1, m2, bin_lo[axis, b], bin_hi[axis, b])
+                ln += bin_n[axis, b]
+                if ln == 0 or right_n[b + 1] == 0:
+                    continue
+                cost = half_area(l0, l1, l2, m0, m1, m2) * _groups(ln) + right_area[b + 1] * _groups(
+                    right_n[b + 1]
+                )
+                if cost < best_cost:
+                    best_cost = cost
+                    best_axis = axis
+                    best_split = b
+    leaf_cost = COST_TRIANGLE * _groups(n)
+    split_cost = np.inf
+    if best_axis >= 0:
+        split_cost = COST_TRAVERSAL + COST_TRIANGLE * best_cost / max(parent_area, 1e-300)
+    make_leaf = n == 1 or (n <= MAX_LEAF and leaf_cost <= split_cost) or depth >= 250
+    if make_leaf and n <= 255:
+        return -1
+
+    mid = start
+    if best_axis >= 0:
+        extent = chi[best_axis] - clo[best_axis]
+        scale = n_bins * (1.0 - 1e-9) / extent
+        i, j = start, end - 1
+        while i <= j:
+            b = _bin_of(keys[order[i], best_axis], clo[best_axis], scale, n_bins)
+            if b <= best_split:
+                i += 1
+            else:
+                order[i], order[j] = order[j], order[i]
+                j -= 1
+        mid = i
+    if mid == start or mid == end:  # all keys coincide: split the list in half
+        mid = start + n // 2
+    return mid
+
+
 @nb.njit(cache=True)
-def build_tree(tri_lo, tri_hi, keys):
-    """Binned SAH build. tri_lo, tri_hi : (F, 3) triangle boxes; keys : (F, SPLIT_KEYS) what triangles are
-    binned by (:func:`split_keys`). Returns the node arrays, order, depth."""
-    n_tris = tri_lo.shape[0]
-    max_nodes = max(1, 2 * n_tris - 1)
-    bounds = np.empty((max_nodes, 6))
-    first = np.zeros(max_nodes, np.int32)
-    count = np.zeros(max_nodes, np.int32)
-    order = np.arange(n_tris).astype(np.int32)
-
-    bin_lo = np.empty((SPLIT_KEYS, N_BINS, 3))
-    bin_hi = np.empty((SPLIT_KEYS, N_BINS, 3))
-    bin_n = np.empty((SPLIT_KEYS, N_BINS), np.int64)
-    axis_scale = np.empty(SPLIT_KEYS)
-    right_area = np.empty(N_BINS)
-    right_n = np.empty(N_BINS, np.int64)
-    lo, hi, clo, chi = np.empty(3), np.empty(3), np.empty(SPLIT_KEYS), np.empty(SPLIT_KEYS)
-
+def _build_below(root, start, end, depth, tri_lo, tri_hi, keys, order, bounds, first, count, next_node):
+    """The subtree of node ``root`` over order[start:end] at ``depth``, depth first and left first, its
+    new nodes numbered in pairs from next_node up (a subtree over n triangles adds at most 2 n - 2).
+    Returns (the next free number, the depth of its deepest leaf)."""
+    scratch = _scratch()
     stack_node = np.empty(256, np.int64)
     stack_start = np.empty(256, np.int64)
     stack_end = np.empty(256, np.int64)
     stack_depth = np.empty(256, np.int64)
-    sp = 0
-    stack_node[0], stack_start[0], stack_end[0], stack_depth[0] = 0, 0, n_tris, 0
+    stack_node[0], stack_start[0], stack_end[0], stack_depth[0] = root, start, end, depth
     sp = 1
-    n_nodes = 1
-    max_depth = 0
+    max_depth = depth
     while sp > 0:
         sp -= 1
         node, start, end, depth = stack_node[sp], stack_start[sp], stack_end[sp], stack_depth[sp]
         max_depth = max(max_depth, depth)
-        for k in range(3):
-            lo[k], hi[k] = np.inf, -np.inf
-        for k in range(SPLIT_KEYS):
-            clo[k], chi[k] = np.inf, -np.inf
-        for i in range(start, end):
-            t = order[i]
-            for k in range(3):
-                lo[k] = min(lo[k], tri_lo[t, k])
-                hi[k] = max(hi[k], tri_hi[t, k])
-            for k in range(SPLIT_KEYS):
-                clo[k] = min(clo[k], keys[t, k])
-                chi[k] = max(chi[k], keys[t, k])
-        for k in range(3):
-            bounds[node, k] = lo[k]
-            bounds[node, 3 + k] = hi[k]
-        n = end - start
-        parent_area = half_area(lo[0], lo[1], lo[2], hi[0], hi[1], hi[2])
-
-        best_cost = np.inf
-        best_axis = -1
-        best_split = 0
-        n_bins = min(N_BINS, 4 + n // 4)  # small nodes need fewer candidate planes
-        if n > 1:
-            # one pass bins the node's triangles along every axis that can part them
-            active = 0
-            for axis in range(SPLIT_KEYS):
-                extent = chi[axis] - clo[axis]
-                if extent <= 0.0 or (axis == SIZE_KEY and extent < SIZE_SPLIT_MIN_LOG2):
-                    axis_scale[axis] = -1.0
-                    continue
-                active += 1
-                axis_scale[axis] = n_bins * (1.0 - 1e-9) / extent
-                for b in range(n_bins):
-                    bin_n[axis, b] = 0
-                    for k in range(3):
-                        bin_lo[axis, b, k] = np.inf
-                        bin_hi[axis, b, k] = -np.inf
-            if active > 0:
-                for i in range(start, end):
-                    t = order[i]
-                    t_lo0, t_lo1, t_lo2 = tri_lo[t, 0], tri_lo[t, 1], tri_lo[t, 2]
-                    t_hi0, t_hi1, t_hi2 = tri_hi[t, 0], tri_hi[t, 1], tri_hi[t, 2]
-                    for axis in range(SPLIT_KEYS):
-                        if axis_scale[axis] < 0.0:
-                            continue
-                        b = _bin_of(keys[t, axis], clo[axis], axis_scale[axis], n_bins)
-                        bin_n[axis, b] += 1
-                        bin_lo[axis, b, 0] = min(bin_lo[axis, b, 0], t_lo0)
-                        bin_lo[axis, b, 1] = min(bin_lo[axis, b, 1], t_lo1)
-                        bin_lo[axis, b, 2] = min(bin_lo[axis, b, 2], t_lo2)
-                        bin_hi[axis, b, 0] = max(bin_hi[axis, b, 0], t_hi0)
-                        bin_hi[axis, b, 1] = max(bin_hi[axis, b, 1], t_hi1)
-                        bin_hi[axis, b, 2] = max(bin_hi[axis, b, 2], t_hi2)
-            for axis in range(SPLIT_KEYS):
-                if axis_scale[axis] < 0.0:
-                    continue
-                # sweep from the right: area and count of bins b .. n_bins-1
-                r0, r1, r2, s0, s1, s2 = np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf
-                rn = 0
-                for b in range(n_bins - 1, 0, -1):
-                    r0, r1, r2, s0, s1, s2 = _grown(r0, r1, r2, s0, s1, s2, bin_lo[axis, b], bin_hi[axis, b])
-                    rn += bin_n[axis, b]
-                    right_area[b] = half_area(r0, r1, r2, s0, s1, s2)
-                    right_n[b] = rn
-                l0, l1, l2, m0, m1, m2 = np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf
-                ln = 0
-                for b in range(n_bins - 1):  # split between bin b and b + 1
-                    l0, l1, l2, m0, m1, m2 = _grown(l0, l1, l2, m0, m1, m2, bin_lo[axis, b], bin_hi[axis, b])
-                    ln += bin_n[axis, b]
-                    if ln == 0 or right_n[b + 1] == 0:
-                        continue
-                    cost = half_area(l0, l1, l2, m0, m1, m2) * _groups(ln) + right_area[b + 1] * _groups(
-                        right_n[b + 1]
-                    )
-                    if cost < best_cost:
-                        best_cost = cost
-                        best_axis = axis
-                        best_split = b
-        leaf_cost = COST_TRIANGLE * _groups(n)
-        split_cost = np.inf
-        if best_axis >= 0:
-            split_cost = COST_TRAVERSAL + COST_TRIANGLE * best_cost / max(parent_area, 1e-300)
-        make_leaf = n == 1 or (n <= MAX_LEAF and leaf_cost <= split_cost) or depth >= 250
-        if make_leaf and n <= 255:
+        mid = _split_node(node, start, end, depth, tri_lo, tri_hi, keys, order, bounds, scratch)
+        if mid < 0:
             first[node] = start
-            count[node] = n
+            count[node] = end - start
             continue
-
-        mid = start
-        if best_axis >= 0:
-            extent = chi[best_axis] - clo[best_axis]
-            scale = n_bins * (1.0 - 1e-9) / extent
-            i, j = start, end - 1
-            while i <= j:
-                b = _bin_of(keys[order[i], best_axis], clo[best_axis], scale, n_bins)
-                if b <= best_split:
-                    i += 1
-                else:
-                    order[i], order[j] = order[j], order[i]
-                    j -= 1
-            mid = i
-        if mid == start or mid == end:  # all keys coincide: split the list in half
-            mid = start + n // 2
-        left = n_nodes
-        n_nodes += 2
+        left = next_node
+        next_node += 2
         first[node] = left
         count[node] = 0
         stack_node[sp], stack_start[sp], stack_end[sp], stack_depth[sp] = left + 1, mid, end, depth + 1
         sp += 1
         stack_node[sp], stack_start[sp], stack_end[sp], stack_depth[sp] = left, start, mid, depth + 1
         sp += 1
+    return next_node, max_depth
+
+
+@nb.njit(cache=True)
+def build_tree(tri_lo, tri_hi, keys):
+    """Binned SAH build. tri_lo, tri_hi : (F, 3) triangle boxes; keys : (F, SPLIT_KEYS) what triangles are
+    binned by (:func:`split_keys`). Returns the node arrays (nodes numbered as a depth-first, left-first
+    build allocates them: the root 0, each split's children the next two numbers), order, depth."""
+    n_tris = tri_lo.shape[0]
+    max_nodes = max(1, 2 * n_tris - 1)
+    bounds = np.empty((max_nodes, 6))
+    first = np.zeros(max_nodes, np.int32)
+    count = np.zeros(max_nodes, np.int32)
+    order = np.arange(n_tris).astype(np.int32)
+    n_nodes, max_depth = _build_below(0, 0, n_tris, 0, tri_lo, tri_hi, keys, order, bounds, first, count, 1)
     return bounds[:n_nodes].copy(), first[:n_nodes].copy(), count[:n_nodes].copy(), order, max_depth
+
+
+@nb.njit(cache=True)
+def _grown_rows(rows):
+    grown = np.empty((2 * rows.shape[0], rows.shape[1]), rows.dtype)
+    grown[: rows.shape[0]] = rows
+    return grown
+
+
+@nb.njit(cache=True, parallel=True)
+def build_tree_parallel(tri_lo, tri_hi, keys, grain, n_threads):
+    """:func:`build_tree`'s tree (the same arrays, bit for bit: each node's decision reads its own
+    range of triangles alone), built on all threads: the nodes over more than ``grain`` triangles are
+    split first, one after another; the subtrees below them are built side by side on n_threads
+    threads, largest first, each thread taking the next from a shared counter; a last pass numbers the
+    nodes as build_tree does."""
+    n_tris = tri_lo.shape[0]
+    capacity = max(1, 2 * n_tris)
+    bounds = np.empty((capacity, 6))
+    first = np.zeros(capacity, np.int32)
+    count = np.zeros(capacity, np.int32)
+    order = np.arange(n_tris).astype(np.int32)
+    # the top, breadth first: a node over at most grain triangles becomes a task
+    queue = np.empty((64, 4), np.int64)  # (node, start, end, depth), grown as needed
+    tasks = np.empty((64, 4), np.int64)
+    queue[0, 0], queue[0, 1], queue[0, 2], queue[0, 3] = 0, 0, n_tris, 0
+    head, tail, n_tasks, next_node, max_depth = 0, 1, 0, 1, 0
+    scratch = _scratch()
+    while head < tail:
+        node, start, end, depth = queue[head, 0], queue[head, 1], queue[head, 2], queue[head, 3]
+        head += 1
+        if end - start <= grain:
+            if n_tasks == tasks.shape[0]:
+                tasks = _grown_rows(tasks)
+            tasks[n_tasks, 0], tasks[n_tasks, 1], tasks[n_tasks, 2], tasks[n_tasks, 3] = (
+                node,
+                start,
+                end,
+                depth,
+            )
+            n_tasks += 1
+            continue
+        max_depth = max(max_depth, depth)
+        mid = _split_node(node, start, end, depth, tri_lo, tri_hi, keys, order, bounds, scratch)
+        if mid < 0:
+            first[node] = start
+            count[node] = end - start
+            continue
+        first[node] = next_node
+        count[node] = 0
+        if tail + 2 > queue.shape[0]:
+            queue = _grown_rows(queue)
+        queue[tail, 0], queue[tail, 1], queue[tail, 2], queue[tail, 3] = next_node, start, mid, depth + 1
+        queue[tail + 1, 0], queue[tail + 1, 1], queue[tail + 1, 2], queue[tail + 1, 3] = (
+            next_node + 1,
+            mid,
+            end,
+            depth + 1,
+        )
+        tail += 2
+        next_node += 2
+    # each task's numbers: 2 n - 2 of its own after the top's
+    sizes = np.empty(n_tasks, np.int64)  # (loops: Numba's parallel lowering of the array expression
+    for t in range(n_tasks):  # tasks[:n][np.argsort(...)] indexed out of bounds)
+        sizes[t] = tasks[t, 1] - tasks[t, 2]
+    by_size = np.argsort(sizes, kind="mergesort")
+    largest_first = np.empty((n_tasks, 4), np.int64)
+    for t in range(n_tasks):
+        for c in range(4):
+            largest_first[t, c] = tasks[by_size[t], c]
+    tasks = largest_first
+    base = np.empty(n_tasks + 1, np.int64)
+    base[0] = next_node
+    for k in range(n_tasks):
+        base[k + 1] = base[k] + max(0, 2 * (tasks[k, 2] - tasks[k, 1]) - 2)
+    deepest = np.zeros(n_tasks, np.int64)
+    counter = np.zeros(1, np.int64)
+    for _ in nb.prange(n_threads):  # (names of its own: Numba's parallel loops share outer ones)
+        task = take_row(counter, 0, n_tasks)
+        while task >= 0:
+            subtree = _build_below(
+                tasks[task, 0], tasks[task, 1], tasks[task, 2], tasks[task, 3], tri_lo, tri_hi, keys, order,
+                bounds, first, count, base[task],
+            )  # fmt: skip
+            deepest[task] = subtree[1]
+            task = take_row(counter, 0, n_tasks)
+    for k in range(n_tasks):
+        max_depth = max(max_depth, deepest[k])
+    # build_tree's numbers: depth first, left first, each split's children the next two
+    number = np.full(capacity, -1, np.int64)
+    number[0] = 0
+    n_nodes = 1
+    stack = np.empty(max_depth + 3, np.int64)
+    stack[0] = 0
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        node = stack[sp]
+        if count[node] == 0 and n_tris > 0:
+            left = first[node]
+            number[left] = n_nodes
+            number[left + 1] = n_nodes + 1
+            n_nodes += 2
+            stack[sp] = left + 1
+            stack[sp + 1] = left
+            sp += 2
+    out_bounds = np.empty((n_nodes, 6))
+    out_first = np.empty(n_nodes, np.int32)
+    out_count = np.empty(n_nodes, np.int32)
+    for node in range(capacity):
+        m = number[node]
+        if m < 0:
+            continue
+        for k in range(6):
+            out_bounds[m, k] = bounds[node, k]
+        out_count[m] = count[node]
+        out_first[m] = first[node] if count[node] > 0 or n_tris == 0 else number[first[node]]
+    return out_bounds, out_first, out_count, order, max_depth
 
 
 def split_keys(centroid: np.ndarray, tri_lo: np.ndarray, tri_hi: np.ndarray) -> np.ndarray:
