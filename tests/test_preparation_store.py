@@ -5,6 +5,7 @@ import dataclasses
 import os
 import subprocess
 import sys
+import threading
 from pathlib import Path
 from typing import NamedTuple
 
@@ -115,6 +116,7 @@ def test_a_new_process_reads_the_preparation_and_renders_the_same_image(store, m
     monkeypatch.setattr(preparation_store, "MIN_FACES", 0)
     scene = load_scene(str(CORNELL))
     first = prepare_scene(scene)
+    preparation_store.wait()
     files = sorted(p.name for p in preparation_store.store_folder().glob("*.prep"))
     assert len(files) == 2  # the geometry, and its occluders for the scene's emitters
     image = render_trace(scene, prepared=first).image
@@ -149,6 +151,25 @@ def test_another_process_reads_what_one_wrote(store):
     np.testing.assert_array_equal(geometry.bvh.groups, expected.bvh.groups)
 
 
+def test_the_files_are_written_while_the_render_goes_on(store, monkeypatch):
+    monkeypatch.setattr(preparation_store, "MIN_FACES", 0)
+    started, release = threading.Event(), threading.Event()
+    write = preparation_store.write
+
+    def slow_write(*args):
+        started.set()
+        release.wait(60)
+        write(*args)
+
+    monkeypatch.setattr(preparation_store, "write", slow_write)
+    scene = load_scene(str(CORNELL))
+    prepare_scene(scene)  # returns with its files still being written
+    assert started.wait(60) and not list(preparation_store.store_folder().glob("*.prep"))
+    release.set()
+    preparation_store.wait()
+    assert len(list(preparation_store.store_folder().glob("*.prep"))) == 2
+
+
 def test_small_geometry_and_a_store_turned_off_write_nothing(store, monkeypatch):
     scene = load_scene(str(CORNELL))
     prepare_scene(scene)  # 36 faces: below MIN_FACES
@@ -161,6 +182,7 @@ def test_small_geometry_and_a_store_turned_off_write_nothing(store, monkeypatch)
     monkeypatch.setenv("SHADELAB_PREPARATION_STORE", str(store / "elsewhere"))
     preparation_cache.clear()
     prepare_scene(scene)
+    preparation_store.wait()
     assert preparation_store.store_root() == store / "elsewhere" / "preparations"
     assert len(list(preparation_store.store_folder().glob("*.prep"))) == 2
 
@@ -174,9 +196,12 @@ def test_the_least_recently_used_files_go_beyond_the_byte_bound(store):
     for k, path in enumerate(paths):
         path.write_bytes(b"x" * 1000)
         os.utime(path, (1000.0 + k, 1000.0 + k))
-    (folder / ".c.prep.tmp.prep").write_bytes(b"x" * 5000)  # being written: never removed
+    (folder / ".c.prep.tmp.prep").write_bytes(b"x" * 5000)  # being written: not counted, kept
+    left = folder / ".d.prep.tmp.prep"  # left by a process that died writing it
+    left.write_bytes(b"x")
+    os.utime(left, (1000.0, 1000.0))
     preparation_store.trim(2000)
     assert [p.exists() for p in paths] == [False, True, True]
     preparation_store.trim(1000)
     assert [p.exists() for p in paths] == [False, False, True]
-    assert (folder / ".c.prep.tmp.prep").exists()
+    assert (folder / ".c.prep.tmp.prep").exists() and not left.exists()

@@ -473,6 +473,33 @@ def test_mesh_without_toml_is_framed_as_seen_from_the_view_direction(mesh):
     assert scene.render.integrator == "raster" and scene.render.shading == "phong"
 
 
+def test_the_framing_camera_is_the_same_with_the_hull_s_input_pruned(monkeypatch):
+    import trimesh
+    from scipy.spatial import ConvexHull
+
+    from shadelab.scene import framing
+
+    rng = np.random.default_rng(4)
+    sphere = np.asarray(trimesh.creation.icosphere(subdivisions=5).vertices)
+    clouds = [
+        np.concatenate([m.positions for m in load_scene(DATA / "meshes/bun_zipper_res4.ply").meshes]),
+        sphere * [1.0, 0.5, 2.0] + [3.0, 0.0, -1.0],
+        rng.normal(size=(5000, 3)),
+        np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [0.5, 0.5, 0]] * 3),  # flat, repeated
+    ]
+    for cloud in clouds[:3]:  # no hull vertex is pruned
+        a, b = cloud[:, 2] + 10.0, cloud[:, 0]
+        kept = framing.outline_candidates(a, b)
+        assert np.isin(ConvexHull(np.column_stack([a, b])).vertices, kept).all()
+        assert len(kept) < len(a) / 2
+    pruned = [framing.framing_camera(cloud) for cloud in clouds]
+    monkeypatch.setattr(framing, "outline_candidates", lambda a, b: np.arange(len(a)))
+    for cloud, camera in zip(clouds, pruned, strict=True):
+        whole = framing.framing_camera(cloud)
+        for key, value in whole.items():
+            np.testing.assert_array_equal(camera[key], value, err_msg=key)
+
+
 def test_toml_without_camera_frames_the_scene(tmp_path):
     path = write_scene(tmp_path, minimal(), {"tri.obj": TRIANGLE_OBJ})
     cam = load_scene(path).camera

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from .transforms import row_lengths
 from .types import Light
 
 DEFAULT_FOV_Y = 40.0
@@ -18,8 +19,34 @@ def bounding_sphere(positions: np.ndarray) -> tuple[np.ndarray, float]:
     """Centre (3,) (of the bounding box) and radius (metres) of a sphere holding all (N, 3) positions."""
     lo, hi = positions.min(axis=0), positions.max(axis=0)
     centre = 0.5 * (lo + hi)
-    radius = float(np.linalg.norm(positions - centre, axis=1).max())
+    radius = float(row_lengths(positions - centre).max())
     return centre, max(radius, 1e-6)
+
+
+OUTLINE_DIRECTIONS = 16  # directions of the extreme points whose polygon prunes a 2D hull's input
+
+
+def outline_candidates(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Indices of the 2D points (a_k, b_k) (N,) that may be vertices of their convex hull: all but those
+    strictly inside the polygon of the points extreme along OUTLINE_DIRECTIONS directions (Akl and
+    Toussaint's heuristic; a point inside a polygon of the points is a vertex of no hull of them)."""
+    if len(a) < 8:
+        return np.arange(len(a))
+    angles = 2.0 * np.pi * np.arange(OUTLINE_DIRECTIONS) / OUTLINE_DIRECTIONS
+    corners = []
+    for c, s in zip(np.cos(angles), np.sin(angles), strict=True):  # counter-clockwise
+        k = int(np.argmax(a * c + b * s))
+        if not corners or (k != corners[-1] and k != corners[0]):
+            corners.append(k)
+    if len(corners) < 3:
+        return np.arange(len(a))
+    scale = max(float(np.ptp(a)), float(np.ptp(b)))
+    margin = 1e-9 * scale * scale  # of the cross products: points that near an edge are kept
+    inside = np.ones(len(a), dtype=bool)
+    for i, j in zip(corners, corners[1:] + corners[:1], strict=True):
+        ea, eb = a[j] - a[i], b[j] - b[i]
+        inside &= ea * (b - b[i]) - eb * (a - a[i]) > margin  # strictly left of the edge
+    return np.flatnonzero(~inside)
 
 
 def _centred(x: np.ndarray, depth: np.ndarray) -> float:
@@ -30,7 +57,8 @@ def _centred(x: np.ndarray, depth: np.ndarray) -> float:
 
     lo, hi = float(x.min()), float(x.max())
     try:  # the extreme (x - a) / depth for any a is a vertex of the hull of the (depth, x) points
-        keep = ConvexHull(np.column_stack([depth, x])).vertices
+        candidates = outline_candidates(depth, x)
+        keep = candidates[ConvexHull(np.column_stack([depth[candidates], x[candidates]])).vertices]
         x, depth = x[keep], depth[keep]
     except QhullError:  # all on one line
         pass

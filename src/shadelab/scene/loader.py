@@ -186,33 +186,39 @@ class _Builder:
 
     def _build_object_mesh(self, mf: MeshFile, matrix: np.ndarray, materials: tuple, name: str):
         positions, normals, uvs, faces, face_material = [], [], [], [], []
-        offset, any_uv, skipped = 0, False, 0
+        offset, skipped = 0, 0
+        any_uv = any(part.uvs is not None for part in mf.parts)
         flip = np.linalg.det(matrix[:3, :3]) < 0
         for part, material in zip(mf.parts, materials, strict=True):
             p = transform_points(matrix, part.positions)
             validate.coordinates(p, f"{self.file}: {name}")
             f = part.faces[:, [0, 2, 1]] if flip else part.faces
             bad = degenerate_faces(p, f)
-            skipped += int(bad.sum())
-            f = f[~bad]
+            if bad.any():
+                skipped += int(bad.sum())
+                f = f[~bad]
             if part.normals is not None:
                 n = transform_normals(matrix, part.normals)
             else:
                 n = smooth_vertex_normals(p, f)
             positions.append(p)
             normals.append(n)
-            any_uv |= part.uvs is not None
-            uvs.append(part.uvs if part.uvs is not None else np.zeros((len(p), 2)))
-            faces.append(f + offset)
+            if any_uv:
+                uvs.append(part.uvs if part.uvs is not None else np.zeros((len(p), 2)))
+            faces.append(f + offset if offset else f)
             face_material.append(np.full(len(f), material, dtype=np.int32))
             offset += len(p)
+
+        def joined(arrays):  # one part's array as it is (no copy)
+            return arrays[0] if len(arrays) == 1 else np.concatenate(arrays)
+
         mesh = Mesh(
             name=name,
-            positions=np.concatenate(positions),
-            normals=np.concatenate(normals),
-            faces=np.concatenate(faces).astype(np.int64),
-            face_material=np.concatenate(face_material),
-            uvs=np.concatenate(uvs) if any_uv else None,
+            positions=joined(positions),
+            normals=joined(normals),
+            faces=joined(faces).astype(np.int64, copy=False),
+            face_material=joined(face_material),
+            uvs=joined(uvs) if any_uv else None,
         )
         return mesh, skipped
 

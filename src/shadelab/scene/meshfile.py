@@ -18,7 +18,7 @@ from .. import validate
 from . import gltf
 from .schema import Where
 from .textures import texture_from_pil
-from .transforms import transform_normals, transform_points
+from .transforms import row_lengths, transform_normals, transform_points
 from .types import Camera
 
 MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
@@ -143,7 +143,7 @@ def _file_normals(mesh) -> np.ndarray | None:
     if cached is None or len(cached) != len(mesh.vertices):
         return None
     n = np.asarray(cached, dtype=np.float64)
-    length = np.linalg.norm(n, axis=1)
+    length = row_lengths(n)
     if not np.all(np.isfinite(n)) or np.any(length < 1e-8):
         return None
     return n / length[:, None]

@@ -87,5 +87,12 @@ def transform_points(m: np.ndarray, points: np.ndarray) -> np.ndarray:
 def transform_normals(m: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """(N, 3) unit normals -> unit normals (M^-1)^T n: they stay perpendicular to transformed surfaces."""
     n = normals @ np.linalg.inv(m[:3, :3])  # row-vector form of (M^-1)^T n
-    length = np.linalg.norm(n, axis=1, keepdims=True)
+    length = row_lengths(n)[:, None]
     return n / np.where(length > 0, length, 1.0)
+
+
+def row_lengths(v: np.ndarray) -> np.ndarray:
+    """(N,) Euclidean lengths of the rows of v (N, 3): ``np.linalg.norm(v, axis=1)``, bit for bit (the
+    same three squares summed in the same order), without its strided reduction."""
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    return np.sqrt(x * x + y * y + z * z)

@@ -20,10 +20,12 @@ copies. Reading maps the file copy-on-write and returns C-contiguous, writeable 
 on a 64-byte boundary (the traversal's rows and triangle groups need that alignment): nothing is
 copied, and processes reading the same file share its pages.
 
-Files are written atomically (:func:`shadelab.atomic.write_atomically`); a file that cannot be read
-(truncated, another format) counts as absent. Beyond MAX_BYTES in all, the least recently read or
-written files are removed after each write. ``SHADELAB_PREPARATION_STORE`` set to 0 (off, no) turns
-the store off; set to a folder's path, it puts ROOT/preparations there instead.
+Files are written atomically (:func:`shadelab.atomic.write_atomically`), in a background thread so
+that the render does not wait for them (the interpreter waits for it before it exits; :func:`wait`
+waits for it at once); a file that cannot be read (truncated, another format) counts as absent.
+Beyond MAX_BYTES in all, the least recently read or written files are removed after each write.
+``SHADELAB_PREPARATION_STORE`` set to 0 (off, no) turns the store off; set to a folder's path, it
+puts ROOT/preparations there instead.
 """
 
 from __future__ import annotations
@@ -32,6 +34,8 @@ import dataclasses
 import json
 import mmap
 import os
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +48,9 @@ ALIGNMENT = 64
 MAX_BYTES = 8 << 30
 MIN_FACES = 1 << 15  # a smaller geometry is prepared in less time than its file takes to read
 SUFFIX = ".prep"
+STALE_SECONDS = 3600.0  # a temporary file older than this was left by a process that died writing it
+
+_writing: list[threading.Thread] = []  # the files being written in the background
 
 
 def _setting() -> str:
@@ -213,23 +220,38 @@ def kept(name: str, compute, kinds: dict, base=None):
             pass
         return value
     value = compute()
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write(path, value, base)
-    except (OSError, ShadelabError):
-        return value
-    trim()
+
+    def write_then_trim() -> None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            write(path, value, base)
+        except (OSError, ShadelabError, ValueError):
+            return
+        trim()
+
+    thread = threading.Thread(target=write_then_trim, name="shadelab-preparation-store")
+    thread.start()
+    _writing.append(thread)
     return value
 
 
+def wait() -> None:
+    """Wait until the files :func:`kept` is writing are written."""
+    while _writing:
+        _writing.pop().join()
+
+
 def trim(max_bytes: int = MAX_BYTES) -> None:
-    """Remove the least recently used entry files, of any stamp, until the rest hold at most max_bytes."""
+    """Remove the least recently used entry files, of any stamp, until the rest hold at most max_bytes
+    (and temporary files older than STALE_SECONDS)."""
     files = []
     for path in store_root().glob("*/*" + SUFFIX):
-        if path.name.startswith("."):  # a file being written
-            continue
         try:
             stat = path.stat()
+            if path.name.startswith("."):  # a file being written, or left by a process that died
+                if stat.st_mtime < time.time() - STALE_SECONDS:
+                    path.unlink()
+                continue
         except OSError:
             continue
         files.append((stat.st_mtime, stat.st_size, path))
