@@ -170,7 +170,11 @@ def test_variants_are_cached_on_disk_under_their_own_names():
     ids = batch.fixed_ids(from_spec({"brdf": "lambert"}).record)
     kernel = specialize.variant(batch.eval_batch_soa, np.float32, ids)
     assert not isinstance(kernel._cache, NullCache)
-    assert kernel.py_func.__qualname__ == "eval_batch_soa__float32_FIXED_MODEL0"
+    assert kernel.py_func.__qualname__ == "eval_batch_soa__f32_MO0"
+    ggx = batch.fixed_ids(from_spec({"brdf": "microfacet", "distribution": "ggx", "alpha": 0.3}).record)
+    assert specialize.variant_tag(np.float64, ggx) == "f64_" + "".join(
+        f"{short}{ggx[name]}" for short, name in zip(("D", "F", "MO", "MU", "S"), sorted(ggx), strict=True)
+    )
     assert specialize.variant(batch.eval_batch_soa, np.float32, ids) is kernel
 
 

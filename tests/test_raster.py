@@ -458,15 +458,24 @@ def test_normals_facing_away_from_the_viewer_are_still_lit(mode):
     np.testing.assert_allclose(image[16, 16], 0.5 / np.pi * 2.0 * 0.352, rtol=1e-5)
 
 
-def test_the_shading_kernel_compiled_for_the_model_matches_the_generic_one(monkeypatch):
-    """One Blinn-Phong material in PHONG shading: the variant of shade_samples compiled for the model
-    (whose BRDF loop LLVM vectorises) gives the generic kernel's image to rounding. shade_kernel picks a
+@pytest.mark.parametrize(
+    "spec",
+    [
+        {"brdf": "blinn-phong", "kd": [0.5, 0.3, 0.2], "ks": 0.4, "exponent": 30.0},
+        {"brdf": "microfacet", "distribution": "ggx", "alpha": 0.3},  # the deepest chain of inlined callees
+    ],
+    ids=["blinn-phong", "ggx"],
+)
+def test_the_shading_kernel_compiled_for_the_model_matches_the_generic_one(monkeypatch, spec):
+    """One material in PHONG shading: the variant of shade_samples compiled for the model (whose BRDF
+    loop LLVM vectorises) compiles and gives the generic kernel's image to rounding. shade_kernel picks a
     variant only for frames of FIXED_MIN_SAMPLES samples or more, of one material, in PHONG shading."""
+    from shadelab.brdf import specialize
+    from shadelab.brdf.batch import fixed_ids
     from shadelab.raster import shading
 
     s = trimesh.creation.icosphere(subdivisions=2, radius=0.9)
     sphere = mesh(s.vertices, s.faces, normals=s.vertex_normals, material=0)
-    spec = {"brdf": "blinn-phong", "kd": [0.5, 0.3, 0.2], "ks": 0.4, "exponent": 30.0}
     lights = [
         Light("point", np.full(3, 8.0), position=np.array([1.5, 2.0, 3.0])),
         Light("ambient", np.array([0.05, 0.06, 0.07])),
@@ -478,7 +487,7 @@ def test_the_shading_kernel_compiled_for_the_model_matches_the_generic_one(monke
     generic = render_raster(sc).image
     monkeypatch.setattr(shading, "FIXED_MIN_SAMPLES", 0)
     kernel = shading.shade_kernel(shading.PHONG, records, 48 * 40)
-    assert "FIXED_MODEL" in kernel.py_func.__qualname__
+    assert kernel is specialize.variant(shading.shade_samples, np.float64, fixed_ids(records[0]))
     assert shading.shade_kernel(shading.GOURAUD, records, 48 * 40) is shading.shade_samples
     two = np.concatenate([records, records])
     assert shading.shade_kernel(shading.PHONG, two, 48 * 40) is shading.shade_samples

@@ -196,13 +196,31 @@ def _check_constants(kernel: CPUDispatcher, constants: dict[str, int]) -> None:
         )
 
 
+def variant_tag(precision, constants: dict[str, int]) -> str:
+    """What a variant's name adds to its kernel's: the precision (f64, f32) and each constant's value
+    behind the shortest prefix that tells its name (without FIXED_) from the other declared constants',
+    e.g. ``f64_D0F1MO4MU0S0``. Short, because Numba names an inlined callee's variables after the chain
+    of callers' names and LLVM cuts a local name at 1024 characters: long tags made two names of a deep
+    chain (raster shading -> lighting sum -> BRDF -> microfacet lobes -> ...) the same."""
+    names = sorted(name.removeprefix("FIXED_") for name in _constants)
+
+    def short(name: str) -> str:
+        return next(
+            (name[:k] for k in range(1, len(name)) if sum(m.startswith(name[:k]) for m in names) == 1), name
+        )
+
+    ids = "".join(f"{short(k.removeprefix('FIXED_'))}{v}" for k, v in sorted(constants.items()))
+    return "_".join(
+        part for part in ({"float64": "f64", "float32": "f32"}[np.dtype(precision).name], ids) if part
+    )
+
+
 def _compiled(kernel: CPUDispatcher, precision, constants: dict[str, int], inline: bool) -> CPUDispatcher:
     key = (kernel, precision, tuple(constants.items()), inline)
     if key in _variants:
         return _variants[key]
     func = kernel.py_func
-    tag = "_".join([np.dtype(precision).name, *(f"{k}{v}" for k, v in constants.items())])
-    qualname = f"{func.__qualname__}__{tag}"
+    qualname = f"{func.__qualname__}__{variant_tag(precision, constants)}"
     code = func.__code__.replace(
         co_consts=tuple(cast_constant(c, precision) for c in func.__code__.co_consts), co_qualname=qualname
     )
