@@ -12,12 +12,13 @@ columns and 2561 bands (10,485,760 triangles; an icosphere has 5.2M or 21M). All
 Each figure comes from a fresh process (the kernels already compiled on disk: an untimed first round
 on the smallest size makes sure of it, for both renderers):
 
-- shadelab path: importing shadelab's scene and trace modules (and through them NumPy, Numba,
-  SciPy, trimesh), ``load_scene`` of the scene file, the preparation for the tracers (BVH,
-  occluders, convex parts) and the first 64 x 64, 1-spp path-traced image; twice: a first process,
-  whose preparation is computed and written to a store folder of the benchmark's own
-  (:mod:`shadelab.trace.preparation_store`), and a second that reads it there;
-- shadelab raster: the imports, ``load_scene`` and the first 64 x 64 rasterized frame;
+- shadelab path: importing shadelab's scene and trace modules (and through them NumPy and Numba),
+  ``load_scene`` of the scene file (trimesh imported and reading the PLY), the preparation for the
+  tracers (BVH, occluders, convex parts) and the first 64 x 64, 1-spp path-traced image; twice: a
+  first process, whose mesh file and preparation are computed and written to a store folder of the
+  benchmark's own (:mod:`shadelab.preparation_store`), and a second that reads them there;
+- shadelab raster: the imports, ``load_scene`` and the first 64 x 64 rasterized frame; with the
+  store off (trimesh reads the PLY), and again reading the mesh file's entry that "path" wrote;
 - Mitsuba 3 (llvm_ad_rgb): ``import mitsuba`` and ``set_variant``, ``load_dict`` of its own Cornell box
   plus the same PLY with the same transform (reads the PLY, builds its acceleration structure) and
   its first 64 x 64, 1-spp render;
@@ -269,9 +270,14 @@ def main(argv=None) -> int:
         for size in sizes:
             n, ply, scene = cases[size]
             figs = {
-                kind: run_fresh(kind, ply if kind == "mitsuba" else scene, stores[size]) for kind in kinds
+                # store off for raster: its first frame as a new file's, the mesh read by trimesh
+                kind: run_fresh(
+                    kind, ply if kind == "mitsuba" else scene, stores[size] if kind == "path" else None
+                )
+                for kind in kinds
             }
             figs["path, stored"] = run_fresh("path", scene, stores[size])  # reads what "path" wrote
+            figs["raster, stored"] = run_fresh("raster", scene, stores[size])  # the mesh file's part of it
             print(f"{size} ({n:,} triangles + the box's 36)")
             for name in ("path", "path, stored"):
                 path = figs[name]
@@ -282,6 +288,7 @@ def main(argv=None) -> int:
                         f" ({pc:.2f}), first image {rw:.2f} ({rc:.2f})"
                     )
             print(f"  shadelab raster        {_cell(figs['raster'])}")
+            print(f"  shadelab raster, stored {_cell(figs['raster, stored'])}")
             if mitsuba:
                 mit = figs["mitsuba"]
                 line = f"  mitsuba llvm           {_cell(mit)}"

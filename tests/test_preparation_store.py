@@ -12,14 +12,17 @@ from typing import NamedTuple
 import numpy as np
 import pytest
 
+from shadelab import preparation_store
+from shadelab.errors import ShadelabError
 from shadelab.scene import load_scene
-from shadelab.trace import preparation_cache, preparation_store, render_trace
+from shadelab.trace import preparation_cache, render_trace
 from shadelab.trace import prepare as prepare_module
 from shadelab.trace.prepare import prepare_scene
 from test_preparation_cache import assert_same_kernel
 
 HERE = Path(__file__).resolve().parent
 CORNELL = HERE / "data" / "trace" / "cornell-box" / "scene.toml"
+PREPARE = "shadelab.trace.prepare"  # the module whose entries these tests read
 
 
 class Pair(NamedTuple):
@@ -117,7 +120,7 @@ def test_a_new_process_reads_the_preparation_and_renders_the_same_image(store, m
     scene = load_scene(str(CORNELL))
     first = prepare_scene(scene)
     preparation_store.wait()
-    files = sorted(p.name for p in preparation_store.store_folder().glob("*.prep"))
+    files = sorted(p.name for p in preparation_store.store_folder(PREPARE).glob("*.prep"))
     assert len(files) == 2  # the geometry, and its occluders for the scene's emitters
     image = render_trace(scene, prepared=first).image
     preparation_cache.clear()  # as a new process finds it
@@ -134,17 +137,17 @@ def test_a_new_process_reads_the_preparation_and_renders_the_same_image(store, m
 
 def test_another_process_reads_what_one_wrote(store):
     code = (
-        "import sys; from shadelab.scene import load_scene; from shadelab.trace import preparation_store;"
+        "import sys; from shadelab.scene import load_scene; from shadelab import preparation_store;"
         "from shadelab.trace.prepare import prepare_scene; preparation_store.MIN_FACES = 0;"
         "prepare_scene(load_scene(sys.argv[1]))"
     )
     env = {**os.environ, "SHADELAB_CACHE_DIR": str(store), "SHADELAB_PREPARATION_STORE": "1"}
     subprocess.run([sys.executable, "-c", code, str(CORNELL)], env=env, check=True, timeout=300)
-    written = list(preparation_store.store_folder().glob("*.prep"))
+    written = list(preparation_store.store_folder(PREPARE).glob("*.prep"))
     assert len(written) == 2
     name = written[0].stem.split("-")[0]
     kinds = prepare_module.STORED_KINDS
-    geometry = preparation_store.read(preparation_store.store_folder() / f"{name}.prep", kinds)
+    geometry = preparation_store.read(preparation_store.store_folder(PREPARE) / f"{name}.prep", kinds)
     expected = prepare_module.prepare_geometry(load_scene(str(CORNELL)).meshes)
     for field in ("positions", "faces", "face_normals", "order"):
         np.testing.assert_array_equal(getattr(geometry, field), getattr(expected, field))
@@ -164,14 +167,16 @@ def test_the_files_are_written_while_the_render_goes_on(store, monkeypatch):
     monkeypatch.setattr(preparation_store, "write", slow_write)
     scene = load_scene(str(CORNELL))
     prepare_scene(scene)  # returns with its files still being written
-    assert started.wait(60) and not list(preparation_store.store_folder().glob("*.prep"))
+    assert started.wait(60) and not list(preparation_store.store_folder(PREPARE).glob("*.prep"))
     release.set()
     preparation_store.wait()
-    assert len(list(preparation_store.store_folder().glob("*.prep"))) == 2
+    assert len(list(preparation_store.store_folder(PREPARE).glob("*.prep"))) == 2
 
 
 def test_small_geometry_and_a_store_turned_off_write_nothing(store, monkeypatch):
-    scene = load_scene(str(CORNELL))
+    monkeypatch.setenv("SHADELAB_PREPARATION_STORE", "0")
+    scene = load_scene(str(CORNELL))  # its mesh files: not kept either
+    monkeypatch.setenv("SHADELAB_PREPARATION_STORE", "1")
     prepare_scene(scene)  # 36 faces: below MIN_FACES
     assert not preparation_store.store_root().exists()
     monkeypatch.setattr(preparation_store, "MIN_FACES", 0)
@@ -184,11 +189,11 @@ def test_small_geometry_and_a_store_turned_off_write_nothing(store, monkeypatch)
     prepare_scene(scene)
     preparation_store.wait()
     assert preparation_store.store_root() == store / "elsewhere" / "preparations"
-    assert len(list(preparation_store.store_folder().glob("*.prep"))) == 2
+    assert len(list(preparation_store.store_folder(PREPARE).glob("*.prep"))) == 2
 
 
 def test_the_least_recently_used_files_go_beyond_the_byte_bound(store):
-    folder = preparation_store.store_folder()
+    folder = preparation_store.store_folder(PREPARE)
     folder.mkdir(parents=True)
     old_folder = preparation_store.store_root() / ("0" * 20)
     old_folder.mkdir()
@@ -205,3 +210,85 @@ def test_the_least_recently_used_files_go_beyond_the_byte_bound(store):
     preparation_store.trim(1000)
     assert [p.exists() for p in paths] == [False, False, True]
     assert (folder / ".c.prep.tmp.prep").exists() and not left.exists()
+
+
+def _trimesh_refused(*_args, **_kwargs):
+    raise RuntimeError("read by trimesh again")
+
+
+def _sphere_file(folder: Path, ext: str, extra: bytes = b"") -> Path:
+    """An icosphere of 81,920 faces written by trimesh as ``ext`` (plus ``extra``
+    bytes at the end of the file)."""
+    import trimesh
+
+    path = folder / f"sphere{ext}"
+    trimesh.creation.icosphere(subdivisions=6).export(path)
+    with open(path, "ab") as f:
+        f.write(extra)
+    return path
+
+
+@pytest.mark.parametrize("ext", [".ply", ".stl", ".obj"])
+def test_a_large_mesh_file_is_read_once_then_mapped_without_trimesh(store, monkeypatch, tmp_path, ext):
+    import trimesh
+
+    from shadelab.scene.meshfile import load_mesh_file
+    from shadelab.scene.schema import Where
+
+    path = str(_sphere_file(tmp_path, ext))
+    first = load_mesh_file(path, Where("scene.toml", "[[objects]] #1"))
+    preparation_store.wait()
+    assert len(list(preparation_store.store_folder("shadelab.scene.meshfile").glob("*.prep"))) == 1
+    monkeypatch.setattr(trimesh, "load", _trimesh_refused)
+    second = load_mesh_file(path, Where("scene.toml", "[[objects]] #1"))
+    assert second.path == path and len(second.parts) == len(first.parts) == 1
+    a, b = first.parts[0], second.parts[0]
+    assert b.name == a.name and b.material is None and (b.uvs is None) == (a.uvs is None)
+    for name in ("positions", "faces", "normals"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert (x is None) == (y is None)
+        if x is not None:
+            assert y.dtype == x.dtype and y.flags.c_contiguous
+            np.testing.assert_array_equal(y, x)
+    with open(path, "ab") as f:  # other bytes: read by trimesh again
+        f.write(b"\n" if ext != ".stl" else b"")
+    if ext != ".stl":
+        with pytest.raises(ShadelabError, match="read by trimesh again"):
+            load_mesh_file(path, Where("scene.toml", "[[objects]] #1"))
+
+
+def test_a_mesh_file_that_refers_to_other_files_is_not_kept(store, tmp_path):
+    from shadelab.scene.meshfile import load_mesh_file
+    from shadelab.scene.schema import Where
+
+    path = _sphere_file(tmp_path, ".obj", b"\nmtllib absent.mtl\n")  # the MTL may appear later
+    load_mesh_file(str(path), Where("scene.toml", "[[objects]] #1"))
+    preparation_store.wait()
+    assert not preparation_store.store_root().exists()
+
+
+def test_a_process_that_finds_the_mesh_stored_does_not_import_trimesh(tmp_path):
+    path = _sphere_file(tmp_path, ".ply")
+    code = (
+        "import sys; from shadelab.scene import load_scene; from shadelab import preparation_store;"
+        "scene = load_scene(sys.argv[1]); preparation_store.wait();"
+        "print(len(scene.meshes[0].faces), 'trimesh' in sys.modules)"
+    )
+    scene = tmp_path / "scene.toml"
+    scene.write_text(
+        f'[[objects]]\nmesh = "{path.name}"\n'
+        '[[lights]]\ntype = "point"\nposition = [0, 3, 3]\nintensity = 10.0\n'
+    )
+    env = {**os.environ, "SHADELAB_PREPARATION_STORE": str(tmp_path / "store")}  # the kernels as they are
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", code, str(scene)],
+            env=env,
+            check=True,
+            timeout=300,
+            capture_output=True,
+            text=True,
+        ).stdout.split()
+        for _ in range(2)
+    ]
+    assert runs == [["81920", "True"], ["81920", "False"]]

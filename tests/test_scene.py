@@ -699,6 +699,42 @@ def test_a_camera_inside_the_scene_gets_clip_planes_of_its_own(tmp_path):
     assert load_scene(box / "near.toml").camera.near == 0.25  # an explicit near is honoured
 
 
+def test_a_placed_camera_is_not_framed_and_an_orthographic_one_without_height_is(tmp_path, monkeypatch):
+    """The framing camera (a 2D hull and a bisection over every vertex) is computed only where the
+    [camera] table leaves a value that depends on the meshes to it: with position and look_at given,
+    the camera is the table's, clip planes its own."""
+    import shutil
+
+    from shadelab.scene import framing, loader
+
+    box = tmp_path / "box"
+    shutil.copytree(EXAMPLES / "cornell-box", box)
+    framed = load_scene(box / "scene.toml").camera
+    text = (box / "scene.toml").read_text()
+    (box / "ortho.toml").write_text(text.replace("[camera]", '[camera]\nprojection = "orthographic"'))
+    expected_height = framing.framing_camera(
+        np.concatenate([m.positions for m in load_scene(box / "scene.toml").meshes]), (256, 256)
+    )["ortho_height"]
+
+    def refused(*_args, **_kwargs):
+        raise AssertionError("framed")
+
+    monkeypatch.setattr(loader, "framing_camera", refused)
+    cam = load_scene(box / "scene.toml").camera
+    for name in ("position", "look_at", "up"):
+        np.testing.assert_array_equal(getattr(cam, name), getattr(framed, name))
+    assert (cam.fov_y, cam.resolution, cam.near, cam.far) == (
+        framed.fov_y,
+        framed.resolution,
+        framed.near,
+        framed.far,
+    )
+    with pytest.raises(AssertionError, match="framed"):
+        load_scene(box / "ortho.toml")
+    monkeypatch.undo()
+    assert load_scene(box / "ortho.toml").camera.ortho_height == expected_height
+
+
 def test_the_render_choice_names_are_one_list():
     from shadelab import api, commands
     from shadelab.image import TONEMAPS

@@ -16,7 +16,7 @@ import numpy as np
 from .. import validate
 from ..errors import ShadelabError
 from . import schema
-from .framing import clip_planes, default_lights, framing_camera
+from .framing import DEFAULT_FOV_Y, UP, clip_planes, default_lights, framing_camera
 from .meshfile import MESH_EXTENSIONS, FileMaterial, MeshFile, load_mesh_file
 from .normals import degenerate_faces, smooth_vertex_normals
 from .schema import Where, as_bool, as_color, as_float, as_int, as_str, as_vector, check_keys
@@ -81,10 +81,13 @@ class MeshCache:
     meshes: dict = dataclasses.field(default_factory=dict)
     framed: tuple | None = None  # (meshes, their positions, resolution -> framing camera keywords)
 
-    def positions_and_framing(self, meshes: list, resolution: tuple[int, int]) -> tuple[np.ndarray, dict]:
+    def positions_and_framing(
+        self, meshes: list, resolution: tuple[int, int], framed: bool = True
+    ) -> tuple[np.ndarray, dict]:
         """The meshes' positions, concatenated (N, 3) world metres, and the framing camera's keyword
         arguments at ``resolution`` (:func:`~shadelab.scene.framing.framing_camera`), computed once for
-        the same mesh objects in the same order (the last list of meshes only)."""
+        the same mesh objects in the same order (the last list of meshes only). ``framed`` False: a
+        camera that does not depend on the meshes stands for it (up, fov_y and resolution only)."""
         held = self.framed
         same = held is not None and len(held[0]) == len(meshes)
         if not (same and all(a is b for a, b in zip(held[0], meshes, strict=True))):
@@ -92,6 +95,8 @@ class MeshCache:
             held = self.framed = (tuple(meshes), positions, {})
         _, positions, by_resolution = held
         resolution = tuple(resolution)
+        if not framed:
+            return positions, {"up": UP.copy(), "fov_y": DEFAULT_FOV_Y, "resolution": resolution}
         if resolution not in by_resolution:
             by_resolution[resolution] = framing_camera(positions, resolution)
         framing = by_resolution[resolution]
@@ -229,6 +234,15 @@ class _Builder:
             warnings.warn(
                 f"{self.file}: skipped {total} degenerate (zero-area) faces: {detail}", stacklevel=3
             )
+
+
+def _needs_framing(table) -> bool:
+    """Whether the ``[camera]`` table leaves to the framing camera a value that depends on the meshes:
+    position, look_at, or an orthographic view's ortho_height (near and far are clip_planes')."""
+    if not isinstance(table, dict):
+        return True
+    placed = "position" in table and "look_at" in table
+    return not placed or (table.get("projection") == "orthographic" and "ortho_height" not in table)
 
 
 def _camera(table: dict | None, where: Where, framing: dict, positions: np.ndarray) -> Camera:
@@ -442,7 +456,8 @@ def _load_toml(path: str, doc: dict | None = None, cache: MeshCache | None = Non
             r = camera_table["resolution"]
             if len(r) == 2 and all(isinstance(x, int) and x > 0 for x in r):
                 resolution = tuple(r)
-        all_positions, framing = builder.cache.positions_and_framing(meshes, resolution)
+        framed = _needs_framing(camera_table)
+        all_positions, framing = builder.cache.positions_and_framing(meshes, resolution, framed)
         camera = _camera(camera_table, camera_where, framing, all_positions)
 
     if "lights" in doc:

@@ -4,17 +4,25 @@ trimesh is asked not to process the mesh (``process=False``): vertices are neith
 reordered, so the file's own normals and UV seams survive; welding for smooth normals is done later
 (:mod:`shadelab.scene.normals`). A file with several materials (OBJ ``usemtl`` groups, glTF
 primitives) gives one :class:`MeshPart` per material; glTF node transforms are applied.
+
+A file that refers to no other file (PLY without a texture, STL, OFF, OBJ without ``mtllib``) and
+defines no material is read once: its parts are kept in :mod:`shadelab.preparation_store` under the
+SHA-256 of the file's bytes (and the trimesh version that read them), and a later load of the same
+bytes maps them from there without trimesh. Small files are kept too: a scene whose every file is
+found there loads without importing trimesh (about half a second).
 """
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 from dataclasses import dataclass, field
+from importlib import metadata
 
 import numpy as np
 
-from .. import validate
+from .. import preparation_store, validate
 from . import gltf
 from .schema import Where
 from .textures import texture_from_pil
@@ -22,6 +30,7 @@ from .transforms import row_lengths, transform_normals, transform_points
 from .types import Camera
 
 MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
+STORED_EXTENSIONS = (".obj", ".ply", ".stl", ".off")  # the formats that can be read from one file
 
 
 @dataclass(frozen=True)
@@ -151,8 +160,6 @@ def _file_normals(mesh) -> np.ndarray | None:
 
 def load_mesh_file(path: str, where: Where, key: str | None = "mesh") -> MeshFile:
     """Read the mesh file at ``path``; ShadelabError naming ``where`` / ``key`` on any problem."""
-    import trimesh
-
     ext = os.path.splitext(path)[1].lower()
     if ext not in MESH_EXTENSIONS:
         raise where.error(
@@ -160,6 +167,13 @@ def load_mesh_file(path: str, where: Where, key: str | None = "mesh") -> MeshFil
         )
     validate.input_file(path, f"{where.label(key)}: mesh file")
     _check_container(path, ext, where.label(key))
+    stored_name = _stored_name(path, ext)
+    if stored_name is not None:
+        stored = preparation_store.find(_store_folder(), stored_name, {"MeshPart": MeshPart})
+        if stored is not None:
+            return MeshFile(path, tuple(stored))
+    import trimesh
+
     quiet = logging.getLogger("trimesh")
     level = quiet.level
     quiet.setLevel(logging.ERROR)  # e.g. "material file not found": a default material follows
@@ -232,7 +246,41 @@ def load_mesh_file(path: str, where: Where, key: str | None = "mesh") -> MeshFil
         raise where.error(f"mesh {path!r}: bad camera or light ({e})", key) from None
     for i, kw in enumerate(cameras):
         validate.camera(Camera(**kw), f"{where.label(key)}: mesh {path!r} camera #{i + 1}")
+    if stored_name is not None and all(part.material is None for part in parts):
+        preparation_store.keep(_store_folder(), stored_name, [_contiguous(part) for part in parts])
     return MeshFile(path, tuple(parts), cameras, lights)
+
+
+def _store_folder():
+    return preparation_store.store_folder(__name__)
+
+
+def _stored_name(path: str, ext: str) -> str | None:
+    """The store's name for the file at ``path``: the SHA-256 (hex) of its extension, the trimesh
+    version and its bytes; None where the format may refer to other files (an OBJ's ``mtllib``, a
+    PLY's ``TextureFile`` comment), is not one of STORED_EXTENSIONS, or the store is off."""
+    if ext not in STORED_EXTENSIONS or not preparation_store.enabled():
+        return None
+    digest = hashlib.sha256(f"{ext}\0{metadata.version('trimesh')}\0".encode())
+    with open(path, "rb") as f:
+        chunk = f.read(1 << 23)
+        if ext == ".ply" and b"texturefile" in chunk.split(b"end_header", 1)[0].lower():
+            return None
+        tail = b""
+        while chunk:
+            digest.update(chunk)
+            if ext == ".obj" and b"mtllib" in tail + chunk:
+                return None
+            tail = chunk[-5:]
+            chunk = f.read(1 << 23)
+    return digest.hexdigest()
+
+
+def _contiguous(part: MeshPart) -> MeshPart:
+    def plain(a):
+        return None if a is None else np.ascontiguousarray(a)
+
+    return MeshPart(part.name, plain(part.positions), plain(part.faces), plain(part.normals), plain(part.uvs))
 
 
 def _check_container(path: str, ext: str, label: str) -> None:

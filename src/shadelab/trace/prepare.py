@@ -16,11 +16,12 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from .. import preparation_store
 from ..brdf.jit import JIT
 from ..scene.geometry import MergedMeshes, merge_face_materials, merge_mesh_geometry, pack_scene_materials
 from ..scene.lights import ambient_radiance, pack_lights
 from ..scene.types import Scene
-from . import preparation_cache, preparation_store
+from . import preparation_cache
 from .aggregate import Aggregate
 from .bvh import BVH, build_bvh
 from .occluders import (
@@ -251,7 +252,7 @@ class LightPrep(NamedTuple):
 STORED_KINDS = {
     cls.__name__: cls
     for cls in (GeometryPrep, LightPrep, MergedMeshes, BVH, ConvexMesh, ShadowRows, ConvexKernel)
-}  # what the preparations kept on disk are made of (:mod:`.preparation_store`)
+}  # what the preparations kept on disk are made of (:mod:`shadelab.preparation_store`)
 
 
 def prepare_lights(entry, emit_faces: np.ndarray, emitters_one_sided: bool) -> LightPrep:
@@ -280,12 +281,15 @@ def prepare_scene(scene: Scene) -> TraceScene:
     the geometry alone is reused from an earlier preparation of the same geometry in this process
     (:mod:`.preparation_cache`); the materials, the light distribution and the lights are packed
     each time. Where the geometry has at least preparation_store.MIN_FACES faces, both are also
-    kept on disk for other processes (:mod:`.preparation_store`)."""
+    kept on disk for other processes (:mod:`shadelab.preparation_store`)."""
     key = preparation_cache.geometry_key(scene.meshes)
     large = sum(len(mesh.faces) for mesh in scene.meshes) >= preparation_store.MIN_FACES
 
     def stored(name: str, compute, base=None):
-        return preparation_store.kept(key.hex() + name, compute, STORED_KINDS, base) if large else compute()
+        if not large:
+            return compute()
+        folder = preparation_store.store_folder(__name__)
+        return preparation_store.kept(folder, key.hex() + name, compute, STORED_KINDS, base)
 
     entry = preparation_cache.geometry_entry(key, lambda: stored("", lambda: prepare_geometry(scene.meshes)))
     geo = entry.geometry

@@ -1,14 +1,19 @@
-"""The tracers' preparation of a geometry kept on disk, for the next process that prepares it.
+"""What a large scene's preparation computes, kept on disk for the next process that needs it.
 
-:mod:`.preparation_cache` keeps a geometry's preparation (BVH, hull faces, occluders, convex parts)
-for the rest of a process; this store keeps it across processes, so that a second render of a large
-mesh in a new process (the CLI run again, a sweep's worker, the lab reopened) reads the arrays
-instead of building them. An entry is one file named after the geometry's SHA-256 key (and the
-light set's, for occluders), in a folder named after the stamp of the preparation's sources
-(:func:`shadelab.kernel_cache.module_stamp` of :mod:`shadelab.trace.prepare`, which covers every
-module it imports), so an edit of the code that computes them never reads an old result:
+:mod:`shadelab.trace.preparation_cache` keeps a geometry's preparation (BVH, hull faces, occluders,
+convex parts) for the rest of a process; this store keeps it across processes, so that a second
+render of a large mesh in a new process (the CLI run again, a sweep's worker, the lab reopened)
+reads the arrays instead of building them. It keeps two kinds of entries, each in a folder named
+after the module that computes them and the stamp of that module's sources
+(:func:`shadelab.kernel_cache.module_stamp`, which covers every module it imports), so an edit of
+the code that computes them never reads an old result:
 
-    ROOT/preparations/<stamp>/<name>.prep      (ROOT: :func:`shadelab.kernel_cache.cache_root`)
+    ROOT/preparations/prepare-<stamp>/<geometry key>[-<light key>].prep   (shadelab.trace.prepare)
+    ROOT/preparations/meshfile-<stamp>/<file key>.prep                    (shadelab.scene.meshfile)
+
+(ROOT: :func:`shadelab.kernel_cache.cache_root`): the tracers' preparation of a geometry, one file
+named after the geometry's SHA-256 key (and the light set's, for occluders); and a large mesh file's
+triangles as read by trimesh, named after the SHA-256 of the file's bytes.
 
 A file holds a header (magic, length, JSON) and the arrays, each on a 64-byte boundary. The JSON
 describes the value: NamedTuples and dataclasses of the kinds the caller names, lists, tuples,
@@ -40,8 +45,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import write_atomically
-from ..errors import ShadelabError
+from .atomic import write_atomically
+from .errors import ShadelabError
 
 MAGIC = b"shadelab-prep-1\n"
 ALIGNMENT = 64
@@ -65,18 +70,19 @@ def enabled() -> bool:
 def store_root() -> Path:
     """``ROOT/preparations``: the folders of every source stamp (ROOT the folder
     ``SHADELAB_PREPARATION_STORE`` names, else :func:`~shadelab.kernel_cache.cache_root`)."""
-    from ..kernel_cache import cache_root
+    from .kernel_cache import cache_root
 
     setting = _setting()
     root = Path(setting) if setting and setting.lower() not in ("1", "on", "yes") else cache_root()
     return root / "preparations"
 
 
-def store_folder() -> Path:
-    """The folder of the current preparation sources' entries."""
-    from ..kernel_cache import STAMP_LENGTH, module_stamp
+def store_folder(module: str) -> Path:
+    """The folder of the entries that module ``module`` (dotted name) computes with its current
+    sources: ``<last name part>-<stamp>``."""
+    from .kernel_cache import STAMP_LENGTH, module_stamp
 
-    return store_root() / module_stamp("shadelab.trace.prepare")[:STAMP_LENGTH]
+    return store_root() / f"{module.rsplit('.', 1)[-1]}-{module_stamp(module)[:STAMP_LENGTH]}"
 
 
 def _padded(n: int) -> int:
@@ -205,21 +211,27 @@ def read(path, kinds: dict, base=None):
         return None
 
 
-def kept(name: str, compute, kinds: dict, base=None):
-    """The value stored under ``name`` in :func:`store_folder` (written with the same ``base``, see
-    :func:`write`), else ``compute()``, stored there (when the store is enabled; a folder that
-    refuses the file leaves the value unstored)."""
+def find(folder: Path, name: str, kinds: dict, base=None):
+    """The value stored under ``name`` in ``folder`` (written with the same ``base``, see
+    :func:`write`), or None where there is none or the store is off."""
     if not enabled():
-        return compute()
-    path = store_folder() / (name + SUFFIX)
+        return None
+    path = folder / (name + SUFFIX)
     value = read(path, kinds, base)
     if value is not None:
         try:
             os.utime(path)  # read last: removed last
         except OSError:
             pass
-        return value
-    value = compute()
+    return value
+
+
+def keep(folder: Path, name: str, value, base=None) -> None:
+    """Store ``value`` under ``name`` in ``folder`` (see :func:`write` for ``base``), in a background
+    thread (:func:`wait`), when the store is on; a folder that refuses the file leaves it unstored."""
+    if not enabled():
+        return
+    path = folder / (name + SUFFIX)
 
     def write_then_trim() -> None:
         try:
@@ -232,6 +244,15 @@ def kept(name: str, compute, kinds: dict, base=None):
     thread = threading.Thread(target=write_then_trim, name="shadelab-preparation-store")
     thread.start()
     _writing.append(thread)
+
+
+def kept(folder: Path, name: str, compute, kinds: dict, base=None):
+    """The value stored under ``name`` in ``folder`` (:func:`find`), else ``compute()``, stored there
+    (:func:`keep`)."""
+    value = find(folder, name, kinds, base)
+    if value is None:
+        value = compute()
+        keep(folder, name, value, base)
     return value
 
 
