@@ -322,10 +322,22 @@ def test_the_image_is_the_same_without_the_convex_part(monkeypatch):
     monkeypatch.setattr(
         prepare_module,
         "convex_parts",
-        lambda *args: (occluders_module.no_convex_parts(), args[5], args[6], 0),
+        lambda *args: (occluders_module.no_convex_parts(), 0),
     )
     without = render_trace(scene).image
     np.testing.assert_array_equal(with_part, without)
+
+
+def test_the_convex_parts_groups_follow_the_bvh_s_in_the_one_array_both_queries_read():
+    """A scene with a convex part holds one array of triangle groups: the BVH's, then the part's
+    closest-hit tree's (written into room left after the BVH's, not a copy of them), and the light
+    samples' shadow tree reads that same array."""
+    ts = prepare_scene(cornell_with_sphere())
+    agg, bvh = ts.kernel.aggregate, ts.bvh
+    assert len(agg.convex.face_part) > 0 and len(agg.groups) > len(bvh.groups)
+    assert agg.groups.ctypes.data == bvh.groups.ctypes.data and agg.groups.ctypes.data % 64 == 0
+    assert agg.shadow_groups is agg.groups
+    assert len(agg.lane_face) == len(agg.groups) * occluders_module.LANES
 
 
 def _icosphere(subdivisions=3, radius=0.5):
@@ -440,7 +452,7 @@ def test_the_hull_sides_are_the_same_with_the_inner_points_left_out_of_qhull(mon
         np.testing.assert_array_equal(fast, occluders_module.hull_sides(positions, faces, normals, used, eps))
 
 
-def test_faces_behind_the_emitters_and_the_triangle_boxes_are_those_of_every_corner():
+def test_faces_behind_the_emitters_are_those_with_every_corner_behind():
     from shadelab.scene.geometry import merge_mesh_geometry
 
     g = merge_mesh_geometry(cornell_with_sphere().meshes)
@@ -451,6 +463,18 @@ def test_faces_behind_the_emitters_and_the_triangle_boxes_are_those_of_every_cor
     n, d = g.face_normals[emit[0]], g.face_normals[emit[0]] @ g.positions[g.faces[emit[0], 0]]
     np.testing.assert_array_equal(behind, (corners @ n - d).max(axis=1) <= eps)
     assert 0 < behind.sum() < len(behind)
-    lo, hi = occluders_module.triangle_boxes(g.positions, g.faces)
-    np.testing.assert_array_equal(lo, corners.min(axis=1))
-    np.testing.assert_array_equal(hi, corners.max(axis=1))
+
+
+def test_the_boxes_around_a_subset_of_a_tree_s_triangles_are_the_reference_s():
+    from shadelab.scene.geometry import merge_mesh_geometry
+    from shadelab.trace.bvh import build_bvh
+    from shadelab.trace.bvh_layout import subset_bounds, subset_bounds_reference
+
+    g = merge_mesh_geometry(cornell_with_sphere(subdivisions=2).meshes)
+    bvh = build_bvh(g.positions, g.faces)
+    chosen = np.random.default_rng(5).random(len(g.faces)) < 0.3
+    args = (bvh.node_first, bvh.node_count, g.positions, g.faces, bvh.tri_face, chosen[bvh.tri_face])
+    fast, reference = subset_bounds(*args), subset_bounds_reference(*args)
+    np.testing.assert_array_equal(fast[1], reference[1])
+    np.testing.assert_array_equal(fast[0], reference[0])
+    assert 0 < fast[1][0] < len(g.faces) and np.isinf(fast[0][fast[1] == 0]).all()

@@ -2,6 +2,7 @@
 same bytes, same sharing of memory, same image, nothing computed again."""
 
 import dataclasses
+import json
 import os
 import subprocess
 import sys
@@ -133,6 +134,34 @@ def test_a_new_process_reads_the_preparation_and_renders_the_same_image(store, m
     assert np.shares_memory(agg.nodes, agg.links) and agg.groups.ctypes.data % 64 == 0
     assert agg.groups is second.bvh.groups  # the occluders' file refers to the geometry's groups
     np.testing.assert_array_equal(render_trace(scene, prepared=second).image, image)
+
+
+def test_the_bvh_s_groups_are_kept_once_as_the_first_part_of_the_scene_s(store, monkeypatch):
+    from test_occluders import cornell_with_sphere
+
+    monkeypatch.setattr(preparation_store, "MIN_FACES", 0)
+    scene = cornell_with_sphere()
+    first = prepare_scene(scene)
+    preparation_store.wait()
+    preparation_cache.clear()
+    monkeypatch.setattr(prepare_module, "prepare_geometry", _refusing)
+    monkeypatch.setattr(prepare_module, "prepare_lights", _refusing)
+    second = prepare_scene(scene)
+    assert_same_kernel(first.kernel, second.kernel)
+    agg = second.kernel.aggregate
+    assert len(agg.groups) > len(second.bvh.groups) and agg.shadow_groups is agg.groups
+    assert agg.groups.ctypes.data == second.bvh.groups.ctypes.data  # a view of the stored array
+    (geometry,) = [p for p in preparation_store.store_folder(PREPARE).glob("*.prep") if "-" not in p.stem]
+    with open(geometry, "rb") as f:
+        f.read(len(preparation_store.MAGIC))
+        header = json.loads(f.read(int.from_bytes(f.read(8), "little")))
+    big = [
+        shape for _, _, shape in header["arrays"] if len(shape) == 3 and shape[0] >= len(second.bvh.groups)
+    ]
+    assert big == [list(agg.groups.shape)]  # the BVH's groups are not written a second time
+    np.testing.assert_array_equal(
+        render_trace(scene, prepared=second).image, render_trace(scene, prepared=first).image
+    )
 
 
 def test_another_process_reads_what_one_wrote(store):

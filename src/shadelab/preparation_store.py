@@ -17,9 +17,10 @@ triangles as read by trimesh, named after the SHA-256 of the file's bytes.
 
 A file holds a header (magic, length, JSON) and the arrays, each on a 64-byte boundary. The JSON
 describes the value: NamedTuples and dataclasses of the kinds the caller names, lists, tuples,
-numbers, strings, None, and arrays (dtype, shape, offset); an array that is a reinterpretation of one
-stored before it (``links = nodes.view(np.int32)``) or the same object is stored once and read back
-as a view of it, so the read value shares memory as the computed one did; an occluders file refers
+numbers, strings, None, and arrays (dtype, shape, offset); an array whose memory lies within one
+stored before it (the same object, a reinterpretation ``links = nodes.view(np.int32)``, a run of its
+rows ``groups[:n]``) is stored once and read back as a view of it, so the read value shares memory
+as the computed one did; an occluders file refers
 to the arrays of its geometry's file that it shares (the BVH's triangle groups) instead of holding
 copies. Reading maps the file copy-on-write and returns C-contiguous, writeable views of it, each
 on a 64-byte boundary (the traversal's rows and triangle groups need that alignment): nothing is
@@ -96,13 +97,15 @@ def _flatten(value, arrays: list, by_id: dict, by_memory: dict):
             return {"array": by_id[id(value)]}
         if not value.flags.c_contiguous:
             raise ValueError("the store keeps C-contiguous arrays only")
-        memory = (value.__array_interface__["data"][0], value.nbytes)
-        if value.nbytes and memory in by_memory:
-            return {"view": by_memory[memory], "dtype": value.dtype.str, "shape": list(value.shape)}
+        start = value.__array_interface__["data"][0]
+        for (base_start, base_end), index in by_memory.items() if value.nbytes else ():
+            if base_start <= start and start + value.nbytes <= base_end:
+                view = {"view": index, "dtype": value.dtype.str, "shape": list(value.shape)}
+                return {**view, "offset": start - base_start} if start > base_start else view
         index = len(arrays)
         arrays.append(value)
         by_id[id(value)] = index
-        by_memory[memory] = index
+        by_memory[(start, start + value.nbytes)] = index
         return {"array": index}
     if isinstance(value, tuple) and hasattr(value, "_fields"):
         return {"kind": type(value).__name__, "items": [_flatten(v, arrays, by_id, by_memory) for v in value]}
@@ -126,7 +129,11 @@ def _unflatten(node, arrays: list, kinds: dict):
     if "array" in node:
         return arrays[node["array"]]
     if "view" in node:
-        return arrays[node["view"]].view(np.dtype(node["dtype"])).reshape(node["shape"])
+        dtype = np.dtype(node["dtype"])
+        n = int(np.prod(node["shape"], dtype=np.int64)) * dtype.itemsize
+        offset = node.get("offset", 0)
+        whole = arrays[node["view"]].reshape(-1).view(np.uint8)
+        return whole[offset : offset + n].view(dtype).reshape(node["shape"])
     if "kind" in node:
         cls = kinds[node["kind"]]
         if "items" in node:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -72,17 +73,29 @@ class BVH:
         )
 
 
-def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
-    """Build a BVH over a triangle mesh.
+class BinaryTree(NamedTuple):
+    """The binary tree :func:`build_tree` makes over F triangles, N nodes (see :class:`BVH` for the
+    fields), boxes padded; ``order`` (F,) the face of each leaf-order slot."""
 
-    positions : (V, 3) float, world space, metres
-    faces : (F, 3) int vertex indices (F >= 1)
-    """
+    node_bounds: np.ndarray
+    node_first: np.ndarray
+    node_count: np.ndarray
+    order: np.ndarray
+    depth: int
+
+
+def _mesh_arrays(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     positions = np.ascontiguousarray(positions, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     if faces.shape[0] == 0:
         positions = np.zeros((3, 3))
         faces = np.array([[0, 1, 2]])  # a degenerate triangle that nothing hits
+    return positions, faces
+
+
+def build_binary_tree(positions: np.ndarray, faces: np.ndarray) -> BinaryTree:
+    """The binary tree of :func:`build_bvh` (its first step), before the traversal layouts."""
+    positions, faces = _mesh_arrays(positions, faces)
     v0, v1, v2 = positions[faces[:, 0]], positions[faces[:, 1]], positions[faces[:, 2]]
     tri_lo = np.minimum(np.minimum(v0, v1), v2)
     tri_hi = np.maximum(np.maximum(v0, v1), v2)
@@ -97,9 +110,31 @@ def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
     pad = 1e-9 * (1.0 + np.abs(bounds).max(axis=1, keepdims=True))
     bounds[:, :3] -= pad
     bounds[:, 3:] += pad
-    groups, lane_slot, group_first = pack_triangles(positions, faces, order, first, count)
-    nodes, links = pack_nodes(bounds, np.where(count > 0, group_first, first), count)
-    return BVH(bounds, first, count, order.astype(np.int32), int(depth), nodes, links, groups, lane_slot)
+    return BinaryTree(bounds, first, count, order, int(depth))
+
+
+def packed_bvh(positions: np.ndarray, faces: np.ndarray, tree: BinaryTree, spare_groups: int = 0):
+    """The BVH of ``tree`` (built over ``positions``, ``faces`` by :func:`build_binary_tree`), with its
+    traversal layouts. Returns (the BVH, the triangle groups with ``spare_groups`` unwritten groups
+    after the BVH's own, which ``BVH.groups`` is the first part of)."""
+    positions, faces = _mesh_arrays(positions, faces)
+    first, count = tree.node_first, tree.node_count
+    groups, lane_slot, group_first = pack_triangles(positions, faces, tree.order, first, count, spare_groups)
+    nodes, links = pack_nodes(tree.node_bounds, np.where(count > 0, group_first, first), count)
+    own = groups[: len(groups) - spare_groups] if spare_groups else groups
+    bvh = BVH(
+        tree.node_bounds, first, count, tree.order.astype(np.int32), tree.depth, nodes, links, own, lane_slot
+    )
+    return bvh, groups
+
+
+def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
+    """Build a BVH over a triangle mesh.
+
+    positions : (V, 3) float, world space, metres
+    faces : (F, 3) int vertex indices (F >= 1)
+    """
+    return packed_bvh(positions, faces, build_binary_tree(positions, faces))[0]
 
 
 @nb.njit(**PARALLEL_JIT)

@@ -27,11 +27,12 @@ FAR_X, FAR_Y, FAR_Z = LO + HI, LO + HI + 2 * WIDTH, LO + HI + 4 * WIDTH  # far p
 
 
 @nb.njit(cache=True)
-def subset_bounds(first, count, slot_lo, slot_hi, slot_in):
+def subset_bounds(first, count, positions, faces, slot_face, slot_in):
     """The binary tree's boxes around only the triangles whose leaf-order slots have slot_in set
     ((N, 6), inverted (+inf, -inf) for a node with none), and each node's number of them (N,).
-    first, count : the tree's node arrays; slot_lo, slot_hi : (F, 3) the triangles' boxes in leaf
-    order. Children are numbered after their parents, so one backward sweep suffices."""
+    first, count : the tree's node arrays; positions (V, 3), faces (F, 3) the mesh it was built over;
+    slot_face (F,) the face of each leaf-order slot (a triangle's box: its corners' minimum and
+    maximum). Children are numbered after their parents, so one backward sweep suffices."""
     n = count.shape[0]
     out = np.empty((n, 6))
     out[:, :3] = np.inf
@@ -42,15 +43,40 @@ def subset_bounds(first, count, slot_lo, slot_hi, slot_in):
             for s in range(first[i], first[i] + count[i]):
                 if slot_in[s]:
                     inside[i] += 1
-                    for a in range(3):
-                        out[i, a] = min(out[i, a], slot_lo[s, a])
-                        out[i, 3 + a] = max(out[i, 3 + a], slot_hi[s, a])
+                    f = slot_face[s]
+                    for k in range(3):
+                        for a in range(3):
+                            x = positions[faces[f, k], a]
+                            out[i, a] = min(out[i, a], x)
+                            out[i, 3 + a] = max(out[i, 3 + a], x)
         else:
             for c in range(first[i], first[i] + 2):
                 inside[i] += inside[c]
                 for a in range(3):
                     out[i, a] = min(out[i, a], out[c, a])
                     out[i, 3 + a] = max(out[i, 3 + a], out[c, 3 + a])
+    return out, inside
+
+
+def subset_bounds_reference(first, count, positions, faces, slot_face, slot_in):
+    """:func:`subset_bounds` in NumPy, node by node (the reference)."""
+    n = len(count)
+    out = np.empty((n, 6))
+    out[:, :3], out[:, 3:] = np.inf, -np.inf
+    inside = np.zeros(n, np.int64)
+    for i in range(n):
+        pending, slots = [i], []
+        while pending:
+            j = pending.pop()
+            if count[j] > 0:
+                slots.extend(range(first[j], first[j] + count[j]))
+            else:
+                pending += [first[j], first[j] + 1]
+        chosen = [s for s in slots if slot_in[s]]
+        inside[i] = len(chosen)
+        if chosen:
+            corners = positions[faces[slot_face[chosen]]].reshape(-1, 3)
+            out[i, :3], out[i, 3:] = corners.min(axis=0), corners.max(axis=0)
     return out, inside
 
 
@@ -64,7 +90,12 @@ def _aligned_empty(shape: tuple[int, ...], dtype) -> np.ndarray:
 
 
 def pack_triangles(
-    positions: np.ndarray, faces: np.ndarray, order: np.ndarray, first: np.ndarray, count: np.ndarray
+    positions: np.ndarray,
+    faces: np.ndarray,
+    order: np.ndarray,
+    first: np.ndarray,
+    count: np.ndarray,
+    spare_groups: int = 0,
 ):
     """The leaves' triangles in groups of LANES for the SIMD test (:func:`group_hit`).
 
@@ -73,8 +104,9 @@ def pack_triangles(
     consecutive groups; lane j of group g holds, as groups[g, k, j], component k of the rows v0,
     e1 = v1 - v0, e2 = v2 - v0 and the unnormalised normal n = e1 x e2 (m^2) of one of its triangles, in
     leaf order. Unused lanes hold a triangle with zero edges, which no ray hits (its determinant is 0).
-    Returns (groups (G, TRIANGLE_COMPONENTS, LANES) float64 64-byte aligned, lane_slot (G LANES,)
-    int32 leaf-order slot of each lane or -1, group_first (N,) int32 first group of each leaf node).
+    Returns (groups (G + spare_groups, TRIANGLE_COMPONENTS, LANES) float64 64-byte aligned, its last
+    spare_groups groups left unwritten for the caller, lane_slot (G LANES,) int32 leaf-order slot of
+    each lane or -1, group_first (N,) int32 first group of each leaf node).
     """
     n_nodes = count.shape[0]
     leaves = np.flatnonzero(count > 0)
@@ -87,7 +119,7 @@ def pack_triangles(
     lane_slot = np.full(total * LANES, -1, np.int32)
     lane = np.repeat(starts * LANES - first[leaves].astype(np.int64), count[leaves]) + np.arange(len(order))
     lane_slot[lane] = np.arange(len(order), dtype=np.int32)
-    groups = _aligned_empty((total, TRIANGLE_COMPONENTS, LANES), np.float64)
+    groups = _aligned_empty((total + spare_groups, TRIANGLE_COMPONENTS, LANES), np.float64)
     _fill_groups(positions, faces, order, lane_slot, groups)
     return groups, lane_slot, group_first
 

@@ -323,14 +323,6 @@ def behind_emitters(positions, faces, face_normals, emit_faces, eps) -> np.ndarr
     return behind
 
 
-def triangle_boxes(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(lo, hi), each (F, 3): the corner-wise minimum and maximum of the triangles faces (F, 3) over
-    positions (V, 3), ``positions[faces].min(axis=1)`` and ``.max(axis=1)`` without the (F, 3, 3)
-    gather."""
-    a, b, c = positions[faces[:, 0]], positions[faces[:, 1]], positions[faces[:, 2]]
-    return np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
-
-
 class ShadowRows(NamedTuple):
     """The traversal arrays a render reads: nodes, links (M' rows, the BVH's M rows first, so
     closest-hit traversal from row 0 sees the BVH alone) and the tree that light samples' shadow rays
@@ -349,9 +341,17 @@ class ShadowRows(NamedTuple):
 OWN_TREE_MAX = 4096  # occluding triangles for a tree of their own: 768 KiB of groups, in a core's L2
 
 
-def shadow_rows(bvh: BVH, positions: np.ndarray, faces: np.ndarray, occluders: np.ndarray) -> ShadowRows:
+def shadow_rows(
+    bvh: BVH,
+    positions: np.ndarray,
+    faces: np.ndarray,
+    occluders: np.ndarray,
+    groups: np.ndarray | None = None,
+) -> ShadowRows:
     """The tree for light samples' shadow rays over the faces with ``occluders`` set ((F,) bool, see
-    :func:`emitter_occluders`) of the BVH built over ``positions``, ``faces`` (F, 3).
+    :func:`emitter_occluders`) of the BVH built over ``positions``, ``faces`` (F, 3). groups : the
+    scene's triangle groups, whose first part is ``bvh.groups`` (default those): the shadow tree's
+    leaves refer to them, so both queries read one array.
 
     - With every face an occluder, the BVH itself.
     - Up to OWN_TREE_MAX occluding faces get a BVH of their own.
@@ -362,14 +362,16 @@ def shadow_rows(bvh: BVH, positions: np.ndarray, faces: np.ndarray, occluders: n
       traversals read.
     """
     occluders = np.asarray(occluders, dtype=bool)
+    groups = bvh.groups if groups is None else groups
     if occluders.all():
-        return ShadowRows(bvh.nodes, bvh.links, bvh.nodes, bvh.links, bvh.groups, 0, bvh.stack_size)
+        return ShadowRows(bvh.nodes, bvh.links, bvh.nodes, bvh.links, groups, 0, bvh.stack_size)
     if occluders.sum() <= OWN_TREE_MAX:
         own = build_bvh(positions, faces[occluders])
         return ShadowRows(bvh.nodes, bvh.links, own.nodes, own.links, own.groups, 0, own.stack_size)
-    lo, hi = triangle_boxes(positions, faces[bvh.tri_face])  # in leaf order
     pad = 1e-9 * (1.0 + np.abs(bvh.node_bounds).max(axis=1, keepdims=True))
-    bounds, inside = subset_bounds(bvh.node_first, bvh.node_count, lo, hi, occluders[bvh.tri_face])
+    positions, faces = np.ascontiguousarray(positions, np.float64), np.ascontiguousarray(faces, np.int64)
+    slot_in = occluders[bvh.tri_face]
+    bounds, inside = subset_bounds(bvh.node_first, bvh.node_count, positions, faces, bvh.tri_face, slot_in)
     bounds[:, :3] -= pad
     bounds[:, 3:] += pad
     child, child_row = row_children(bvh.node_bounds, bvh.node_first, bvh.node_count)
@@ -391,7 +393,7 @@ def shadow_rows(bvh: BVH, positions: np.ndarray, faces: np.ndarray, occluders: n
     nodes[m:] = extra_nodes
     links = nodes.view(np.int32)
     root = m + int(copy_of[0])
-    return ShadowRows(nodes, links, nodes, links, bvh.groups, root, bvh.stack_size)
+    return ShadowRows(nodes, links, nodes, links, groups, root, bvh.stack_size)
 
 
 @nb.njit(**JIT)
@@ -495,13 +497,53 @@ def convex_meshes(positions, faces, face_normals, face_mesh) -> list[ConvexMesh]
     return found
 
 
-def convex_parts(positions, faces, face_normals, face_mesh, occluders, groups, lane_face, meshes=None):
-    """The scene's large convex meshes (:func:`convex_meshes`) as the kernels read them; occluders :
-    (F,) bool the light samples' occluders (:func:`emitter_occluders`); groups, lane_face : the BVH's
-    triangle groups and each lane's face; meshes : ``convex_meshes(positions, faces, face_normals,
-    face_mesh)`` when the caller keeps it, else None. Returns (the ConvexKernel, :func:`no_convex_parts`
-    when there is no such mesh, the triangle groups with the parts' appended, each lane's face, the
-    stack entries the deepest tree needs).
+class ConvexRows(NamedTuple):
+    """What the large convex meshes' closest-hit trees add to the scene, from its geometry alone
+    (:func:`convex_closest_rows`): face_part (F,) int32 each face's part or -1, face_outward (F,) int8
+    its :func:`hull_sides`, nodes and links the trees' traversal rows one after the other, roots (K,)
+    int64 each tree's root row, stack_size the stack entries the deepest tree needs. The trees'
+    triangle groups follow the BVH's in the scene's groups array."""
+
+    face_part: np.ndarray
+    face_outward: np.ndarray
+    nodes: np.ndarray
+    links: np.ndarray
+    roots: np.ndarray
+    stack_size: int
+
+
+def convex_closest_rows(meshes, n_faces: int, groups: np.ndarray, lane_face: np.ndarray):
+    """The closest-hit trees of the large convex meshes (:func:`convex_meshes`) of a scene of
+    ``n_faces`` faces, their triangle groups written into ``groups`` after the BVH's own (``lane_face``
+    (G LANES,) int32 the BVH's lanes' faces: groups G onward are the trees'; :func:`packed_bvh` leaves
+    them unwritten). Returns (:class:`ConvexRows`, or None without such meshes, and (G' LANES,) int32
+    the face of each lane of ``groups``)."""
+    if not meshes:
+        return None, lane_face
+    face_part = np.full(n_faces, -1, np.int32)
+    face_outward = np.zeros(n_faces, np.int8)
+    for k, part in enumerate(meshes):
+        face_part[part.faces] = k
+        face_outward[part.faces] = part.sides
+    trees = [part.tree for part in meshes]
+    nodes, links, _, roots = _concatenated(trees, group_offset=len(lane_face) // LANES, groups=groups)
+    lanes = [
+        np.where(
+            part.tree.lane_slot >= 0, part.others[part.tree.tri_face[np.maximum(part.tree.lane_slot, 0)]], -1
+        )
+        for part in meshes
+    ]
+    all_lane_face = np.concatenate([lane_face] + lanes).astype(np.int32)
+    rows = ConvexRows(face_part, face_outward, nodes, links, roots, max(t.stack_size for t in trees))
+    return rows, all_lane_face
+
+
+def convex_parts(positions, faces, face_normals, occluders, meshes, rows: ConvexRows | None):
+    """The scene's large convex meshes as the kernels read them: meshes and rows the geometry's
+    :func:`convex_meshes` and :func:`convex_closest_rows`, occluders (F,) bool the light samples'
+    occluders (:func:`emitter_occluders`), positions, faces (F, 3), face_normals in the kernels'
+    numbering. Returns (the ConvexKernel, :func:`no_convex_parts` when there is no such mesh, and the
+    stack entries the deepest of its trees needs).
 
     With both bounds at 4096 a scene has one part at most (two only when each mesh has exactly
     4096 faces and nothing else is there); the trees are kept per part all the same, so that the
@@ -510,44 +552,31 @@ def convex_parts(positions, faces, face_normals, face_mesh, occluders, groups, l
     corners shared by position but not by index), and takes far more than linear time on a mesh
     whose every vertex is on its hull.
     """
-    faces = np.ascontiguousarray(faces, dtype=np.int64)
-    if meshes is None:
-        meshes = convex_meshes(positions, faces, face_normals, face_mesh)
     if not meshes:
-        return no_convex_parts(), groups, lane_face, 0
-    face_part = np.full(len(faces), -1, np.int32)
-    face_outward = np.zeros(len(faces), np.int8)
-    for k, part in enumerate(meshes):
-        face_part[part.faces] = k
-        face_outward[part.faces] = part.sides
-    closest = [(part.tree, part.others) for part in meshes]
+        return no_convex_parts(), 0
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
     shadows = [build_bvh(positions, faces[part.others[occluders[part.others]]]) for part in meshes]
-    nodes, links, part_groups, roots = _concatenated([t for t, _ in closest], group_offset=len(groups))
-    lanes = [
-        np.where(t.lane_slot >= 0, others[t.tri_face[np.maximum(t.lane_slot, 0)]], -1)
-        for t, others in closest
-    ]
-    all_groups = _aligned_empty((len(groups) + len(part_groups),) + groups.shape[1:], np.float64)
-    all_groups[: len(groups)] = groups
-    all_groups[len(groups) :] = part_groups
-    all_lane_face = np.concatenate([lane_face] + lanes).astype(np.int32)
     s_nodes, s_links, s_groups, s_roots = _concatenated(shadows)
     kernel = ConvexKernel(
-        face_part, face_outward, face_normals, nodes, links, roots, s_nodes, s_links, s_groups, s_roots
-    )
-    stack = max(t.stack_size for t in [t for t, _ in closest] + shadows)
-    return kernel, all_groups, all_lane_face, stack
+        rows.face_part, rows.face_outward, face_normals, rows.nodes, rows.links, rows.roots,
+        s_nodes, s_links, s_groups, s_roots,
+    )  # fmt: skip
+    return kernel, max(rows.stack_size, *(t.stack_size for t in shadows))
 
 
-def _concatenated(trees, group_offset=0):
+def _concatenated(trees, group_offset=0, groups=None):
     """The traversal rows and triangle groups of several BVHs in one set of arrays: each tree's row
     links shifted by the rows before it, its leaves' group links by the groups before it (plus
-    group_offset). Returns (nodes, links, groups, roots (K,) int64 the row of each tree's root)."""
+    group_offset). groups : the array to write the trees' groups into, from group group_offset
+    (None: a new array of just theirs). Returns (nodes, links, groups, roots (K,) int64 the row of
+    each tree's root)."""
     n_rows = sum(len(t.nodes) for t in trees)
     n_groups = sum(len(t.groups) for t in trees)
     nodes = _aligned_empty((n_rows, ROW_SLOTS), np.float32)
     links = nodes.view(np.int32)
-    groups = _aligned_empty((n_groups, TRIANGLE_COMPONENTS, LANES), np.float64)
+    start = 0 if groups is None else group_offset
+    if groups is None:
+        groups = _aligned_empty((n_groups, TRIANGLE_COMPONENTS, LANES), np.float64)
     roots = np.zeros(len(trees), np.int64)
     row, group = 0, 0
     for k, t in enumerate(trees):
@@ -555,7 +584,7 @@ def _concatenated(trees, group_offset=0):
         nodes[row : row + m] = t.nodes
         refs = t.links[:, REF : REF + WIDTH]
         links[row : row + m, REF : REF + WIDTH] = np.where(refs >= 0, refs + row, refs - group - group_offset)
-        groups[group : group + g] = t.groups
+        groups[start + group : start + group + g] = t.groups
         roots[k] = row
         row, group = row + m, group + g
     return nodes, links, groups, roots

@@ -23,11 +23,13 @@ from ..scene.lights import ambient_radiance, pack_lights
 from ..scene.types import Scene
 from . import preparation_cache
 from .aggregate import Aggregate
-from .bvh import BVH, build_bvh
+from .bvh import BVH, build_binary_tree, packed_bvh
 from .occluders import (
     ConvexKernel,
     ConvexMesh,
+    ConvexRows,
     ShadowRows,
+    convex_closest_rows,
     convex_meshes,
     convex_parts,
     emitter_occluders,
@@ -180,6 +182,8 @@ class GeometryPrep:
     """What the preparation computes from a scene's geometry alone (F faces, V vertices), kept by
     :mod:`.preparation_cache`.
 
+    groups : (G', TRIANGLE_COMPONENTS, LANES) float64 the triangle groups the kernels read: the
+        BVH's (``bvh.groups`` is their first part), then the convex parts' closest-hit trees'
     merged : the meshes' geometry as merged (:class:`~shadelab.scene.geometry.MergedMeshes`; the
         light samples' occluders are found in this numbering)
     bvh : the BVH over merged.positions, merged.faces
@@ -189,8 +193,11 @@ class GeometryPrep:
     face_mesh (F,) int32 : the kernels' arrays, faces in leaf order and vertices in their order of
         first use (see :class:`KernelScene`)
     convex : the large convex meshes in the kernels' numbering (:func:`~.occluders.convex_meshes`)
+    convex_rows : their closest-hit trees' rows (:func:`~.occluders.convex_closest_rows`), or None
+    lane_face : (G' LANES,) int32 the kernels' face of each lane of groups (-1 for padding)
     """
 
+    groups: np.ndarray  # before bvh: bvh.groups is kept in the store as a view of it
     merged: MergedMeshes
     bvh: BVH
     order: np.ndarray
@@ -203,55 +210,65 @@ class GeometryPrep:
     face_flat: np.ndarray
     face_mesh: np.ndarray
     convex: list
+    convex_rows: ConvexRows | None
+    lane_face: np.ndarray
 
 
 def prepare_geometry(meshes) -> GeometryPrep:
     """The geometric preparation of ``meshes`` (builds the BVH: O(F log F))."""
     g = merge_mesh_geometry(meshes)
-    bvh = build_bvh(g.positions, g.faces)
+    tree = build_binary_tree(g.positions, g.faces)
     # faces renumbered in the BVH's leaf order and vertices in their order of first use, so that what a
     # hit reads (its face, corners, normals) lies near what its neighbours in the tree read
-    order = bvh.tri_face.astype(np.int64)
+    order = tree.order.astype(np.int64)
     new_face = np.empty_like(order)
     new_face[order] = np.arange(len(order))
-    face_normals = g.face_normals[order]
-    vertex_order, faces = first_use_order(g.faces[order], len(g.positions))
-    positions, normals, uvs = g.positions[vertex_order], g.normals[vertex_order], g.uvs[vertex_order]
-    face_mesh = g.face_mesh[order]
     c = np.ascontiguousarray
     f64 = np.float64
+    face_normals = c(g.face_normals[order], f64)
+    vertex_order, faces = first_use_order(g.faces[order], len(g.positions))
+    faces = c(faces, np.int64)
+    positions, normals, uvs = g.positions[vertex_order], g.normals[vertex_order], g.uvs[vertex_order]
+    positions, normals, uvs = c(positions, f64), c(normals, f64), c(uvs, f64)
+    face_mesh = g.face_mesh[order]
+    convex = convex_meshes(positions, faces, face_normals, face_mesh)
+    # the convex parts' groups after the BVH's, in the array the BVH's are packed into: no copy
+    bvh, groups = packed_bvh(g.positions, g.faces, tree, sum(len(part.tree.groups) for part in convex))
+    # faces are numbered in leaf order: a lane's face is its leaf slot
+    convex_rows, lane_face = convex_closest_rows(convex, len(faces), groups, bvh.lane_slot)
     return GeometryPrep(
+        groups=groups,
         merged=g,
         bvh=bvh,
         order=order,
         new_face=new_face,
-        positions=c(positions, f64),
-        normals=c(normals, f64),
-        uvs=c(uvs, f64),
-        faces=c(faces, np.int64),
-        face_normals=c(face_normals, f64),
+        positions=positions,
+        normals=normals,
+        uvs=uvs,
+        faces=faces,
+        face_normals=face_normals,
         face_flat=flat_faces_of(normals, faces, face_normals),
         face_mesh=face_mesh,
-        convex=convex_meshes(positions, faces, face_normals, face_mesh),
+        convex=convex,
+        convex_rows=convex_rows,
+        lane_face=lane_face,
     )
 
 
 class LightPrep(NamedTuple):
     """What the preparation computes from a scene's geometry and its set of emissive faces: the light
     samples' occluders ((F,) bool, merged numbering), their trees (:class:`~.occluders.ShadowRows`),
-    the convex parts (:func:`~.occluders.convex_parts`' four results)."""
+    the convex parts and their trees' stack entries (:func:`~.occluders.convex_parts`)."""
 
     occluders: np.ndarray
     shadow: ShadowRows
     convex: ConvexKernel
-    groups: np.ndarray
-    lane_face: np.ndarray
     convex_stack: int
 
 
 STORED_KINDS = {
     cls.__name__: cls
-    for cls in (GeometryPrep, LightPrep, MergedMeshes, BVH, ConvexMesh, ShadowRows, ConvexKernel)
+    for cls in (GeometryPrep, LightPrep, MergedMeshes, BVH, ConvexMesh, ConvexRows, ShadowRows, ConvexKernel)
 }  # what the preparations kept on disk are made of (:mod:`shadelab.preparation_store`)
 
 
@@ -268,12 +285,11 @@ def prepare_lights(entry, emit_faces: np.ndarray, emitters_one_sided: bool) -> L
     occluders = emitter_occluders(
         g.positions, g.faces, g.face_normals, emit_faces, emitters_one_sided, on_hull
     )
-    shadow = shadow_rows(bvh, g.positions, g.faces, occluders)
-    convex, groups, lane_face, convex_stack = convex_parts(
-        geo.positions, geo.faces, geo.face_normals, geo.face_mesh, occluders[geo.order], bvh.groups,
-        bvh.lane_slot, geo.convex,
-    )  # fmt: skip
-    return LightPrep(occluders, shadow, convex, groups, lane_face, convex_stack)
+    shadow = shadow_rows(bvh, g.positions, g.faces, occluders, geo.groups)
+    convex, convex_stack = convex_parts(
+        geo.positions, geo.faces, geo.face_normals, occluders[geo.order], geo.convex, geo.convex_rows
+    )
+    return LightPrep(occluders, shadow, convex, convex_stack)
 
 
 def prepare_scene(scene: Scene) -> TraceScene:
@@ -351,8 +367,8 @@ def prepare_scene(scene: Scene) -> TraceScene:
         aggregate=Aggregate(
             nodes=shadow.nodes,
             links=shadow.links,
-            groups=light.groups,
-            lane_face=light.lane_face,  # faces are numbered in leaf order: a lane's face is its leaf slot
+            groups=geo.groups,
+            lane_face=geo.lane_face,
             shadow_nodes=shadow.shadow_nodes,
             shadow_links=shadow.shadow_links,
             shadow_groups=shadow.shadow_groups,
