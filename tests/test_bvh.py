@@ -320,6 +320,20 @@ def test_split_keys_are_centroids_and_log2_box_areas():
     assert keys[1, bvh_build.SIZE_KEY] == pytest.approx(np.log2(scene) - 60)
 
 
+def test_the_one_pass_triangle_keys_are_numpy_s_bit_for_bit(bunny):
+    room, room_faces, _ = room_with_fine_sphere()
+    rng = np.random.default_rng(4)
+    soup = rng.uniform(-3.0, 3.0, (900, 3)) * rng.uniform(1e-6, 1.0, (900, 1))  # sizes 2^20 apart
+    for positions, faces in [bunny, (room, room_faces), (soup, np.arange(900).reshape(-1, 3))]:
+        positions = np.ascontiguousarray(positions, np.float64)
+        faces = np.ascontiguousarray(faces, np.int64)
+        for fast, reference in zip(
+            bvh_build.triangle_keys(positions, faces), _tree_inputs(positions, faces), strict=True
+        ):
+            assert fast.dtype == reference.dtype
+            np.testing.assert_array_equal(fast, reference)
+
+
 def test_size_splits_part_a_room_from_the_fine_mesh_inside_it():
     positions, faces, n_room = room_with_fine_sphere()
     bvh = build_bvh(positions, faces)

@@ -20,7 +20,7 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import PARALLEL_JIT
-from .bvh_build import build_tree, build_tree_parallel, split_keys
+from .bvh_build import build_tree, build_tree_parallel, triangle_keys
 from .bvh_layout import WIDTH, pack_nodes, pack_triangles
 from .bvh_traversal import BIG, any_hit, closest_hit
 
@@ -96,10 +96,7 @@ def _mesh_arrays(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
 def build_binary_tree(positions: np.ndarray, faces: np.ndarray) -> BinaryTree:
     """The binary tree of :func:`build_bvh` (its first step), before the traversal layouts."""
     positions, faces = _mesh_arrays(positions, faces)
-    v0, v1, v2 = positions[faces[:, 0]], positions[faces[:, 1]], positions[faces[:, 2]]
-    tri_lo = np.minimum(np.minimum(v0, v1), v2)
-    tri_hi = np.maximum(np.maximum(v0, v1), v2)
-    keys = split_keys((v0 + v1 + v2) / 3.0, tri_lo, tri_hi)
+    tri_lo, tri_hi, keys = triangle_keys(positions, faces)
     threads = nb.get_num_threads()
     if len(faces) >= PARALLEL_MIN_FACES and threads > 1:  # the same tree (build_tree_parallel)
         grain = max(len(faces) // (TASKS_PER_THREAD * threads), 1024)

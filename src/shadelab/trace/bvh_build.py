@@ -374,3 +374,34 @@ def split_keys(centroid: np.ndarray, tri_lo: np.ndarray, tri_hi: np.ndarray) -> 
     keys[:, :3] = centroid
     keys[:, SIZE_KEY] = np.log2(np.maximum(half_area, scene * 2.0**-60 + 1e-300))
     return keys
+
+
+def triangle_keys(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(tri_lo, tri_hi, keys): each triangle's box (F, 3) and its :func:`split_keys` (F, SPLIT_KEYS),
+    from positions (V, 3) float64 and faces (F, 3) int64 in one pass; the same numbers as
+    :func:`split_keys` of NumPy's corner gathers (its reference, as :func:`build_bvh` computed them)."""
+    tri_lo, tri_hi, keys, union = _triangle_boxes_and_keys(positions, faces)
+    scene = float((union[3:] - union[:3]).sum()) ** 2
+    keys[:, SIZE_KEY] = np.log2(np.maximum(keys[:, SIZE_KEY], scene * 2.0**-60 + 1e-300))
+    return tri_lo, tri_hi, keys
+
+
+@nb.njit(cache=True)
+def _triangle_boxes_and_keys(positions, faces):
+    """The boxes, the centroids and the boxes' half areas (in keys' SIZE_KEY column) of the triangles,
+    and the union (6,) of their boxes: NumPy's arithmetic (no fused operations, the same order)."""
+    n = faces.shape[0]
+    tri_lo, tri_hi = np.empty((n, 3)), np.empty((n, 3))
+    keys = np.empty((n, SPLIT_KEYS))
+    union = np.array([np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf])
+    for f in range(n):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        for k in range(3):
+            x0, x1, x2 = positions[a, k], positions[b, k], positions[c, k]
+            lo, hi = min(min(x0, x1), x2), max(max(x0, x1), x2)
+            tri_lo[f, k], tri_hi[f, k] = lo, hi
+            keys[f, k] = (x0 + x1 + x2) / 3.0
+            union[k], union[3 + k] = min(union[k], lo), max(union[3 + k], hi)
+        ex, ey, ez = tri_hi[f, 0] - tri_lo[f, 0], tri_hi[f, 1] - tri_lo[f, 1], tri_hi[f, 2] - tri_lo[f, 2]
+        keys[f, SIZE_KEY] = ex * ey + ey * ez + ez * ex
+    return tri_lo, tri_hi, keys, union

@@ -124,37 +124,42 @@ def pack_triangles(
     return groups, lane_slot, group_first
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def _fill_groups(positions, faces, order, lane_slot, groups):
     """groups[g, :, j]: v0, e1, e2, e1 x e2 of the face in the leaf slot of lane g LANES + j, zeros for
     a padding lane (the arithmetic of NumPy's subtraction and ``np.cross``, no fused operations)."""
-    for lane in range(lane_slot.shape[0]):
-        g, j = lane // LANES, lane % LANES
-        slot = lane_slot[lane]
-        if slot < 0:
-            for k in range(TRIANGLE_COMPONENTS):
-                groups[g, k, j] = 0.0
-            continue
-        f = order[slot]
-        p0, p1, p2 = positions[faces[f, 0]], positions[faces[f, 1]], positions[faces[f, 2]]
-        ax, ay, az = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
-        bx, by, bz = p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]
-        row = (
-            p0[0],
-            p0[1],
-            p0[2],
-            ax,
-            ay,
-            az,
-            bx,
-            by,
-            bz,
-            ay * bz - az * by,
-            az * bx - ax * bz,
-            ax * by - ay * bx,
-        )
+    for lane in nb.prange(lane_slot.shape[0]):
+        _fill_lane(positions, faces, order, lane_slot, groups, lane)
+
+
+@nb.njit(cache=True)
+def _fill_lane(positions, faces, order, lane_slot, groups, lane):
+    g, j = lane // LANES, lane % LANES
+    slot = lane_slot[lane]
+    if slot < 0:
         for k in range(TRIANGLE_COMPONENTS):
-            groups[g, k, j] = row[k]
+            groups[g, k, j] = 0.0
+        return
+    f = order[slot]
+    p0, p1, p2 = positions[faces[f, 0]], positions[faces[f, 1]], positions[faces[f, 2]]
+    ax, ay, az = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
+    bx, by, bz = p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]
+    row = (
+        p0[0],
+        p0[1],
+        p0[2],
+        ax,
+        ay,
+        az,
+        bx,
+        by,
+        bz,
+        ay * bz - az * by,
+        az * bx - ax * bz,
+        ax * by - ay * bx,
+    )
+    for k in range(TRIANGLE_COMPONENTS):
+        groups[g, k, j] = row[k]
 
 
 def _outward_float32(bounds: np.ndarray) -> np.ndarray:

@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ..brdf.jit import JIT
+from ..brdf.jit import JIT, PARALLEL_JIT
 from .bvh import BVH, build_bvh
 from .bvh_layout import COUNT, REF, ROW_SLOTS, WIDTH, _aligned_empty, pack_rows, row_children, subset_bounds
 from .simd import LANES, TRIANGLE_COMPONENTS
@@ -204,7 +204,6 @@ def _on_facet_plane(positions, faces, face_points, face_normals, equations, star
     return out
 
 
-@nb.njit(**JIT)
 def closed_convex_sides(positions, faces, face_normals, eps):
     """:func:`hull_sides` of one mesh's faces (F, 3), from its edges alone where they decide it.
     Returns (decided, sides (F,) int8):
@@ -221,7 +220,38 @@ def closed_convex_sides(positions, faces, face_normals, eps):
     none = np.zeros(n_faces, np.int8)
     if n_faces == 0:
         return False, none
-    start = np.zeros(n_vertices + 1, np.int64)  # the directed edges a -> b of the faces by a (CSR)
+    start, edge_to, edge_face = _directed_edges(faces, n_vertices)
+    twin = np.full((n_faces, 3), -1, np.int64)
+    flags = np.empty(n_faces, np.int8)
+    _neighbour_flags(positions, faces, face_normals, eps, start, edge_to, edge_face, twin, flags)
+    above, below = (flags & ABOVE) != 0, (flags & BELOW) != 0
+    if np.any(above & below):
+        return True, none
+    behind, in_front = not above.any(), not below.any()
+    if not np.all(flags & CLOSED) or behind == in_front or not (above | below).any():
+        return False, none
+    if _reached(twin) != n_faces:  # connected: every face reached from face 0 across edges
+        return False, none
+    angles = np.empty((n_faces, 3))
+    _corner_angles(positions, faces, angles)
+    angle = np.bincount(faces.reshape(-1), weights=angles.reshape(-1), minlength=n_vertices)  # in order
+    if np.any(angle > 2.0 * np.pi + ANGLE_EPS):
+        return False, none
+    return True, np.full(n_faces, 1 if behind else -1, np.int8)
+
+
+CLOSED, ABOVE, BELOW = (
+    1,
+    2,
+    4,
+)  # a face's flags: its edges' twins are one each; a neighbour's far corner above / below
+
+
+@nb.njit(**JIT)
+def _directed_edges(faces, n_vertices):
+    """The directed edges a -> b of the faces, by a (CSR): start (V + 1,), edge_to, edge_face (3F,)."""
+    n_faces = faces.shape[0]
+    start = np.zeros(n_vertices + 1, np.int64)
     for f in range(n_faces):
         for c in range(3):
             start[faces[f, c] + 1] += 1
@@ -236,38 +266,47 @@ def closed_convex_sides(positions, faces, face_normals, eps):
             edge_to[fill[a]] = faces[f, (c + 1) % 3]
             edge_face[fill[a]] = f
             fill[a] += 1
-    closed, behind, in_front, strict = True, True, True, False
-    twin = np.full((n_faces, 3), -1, np.int64)
-    for f in range(n_faces):
-        above, below = False, False
-        for c in range(3):
-            a, b = faces[f, c], faces[f, (c + 1) % 3]
-            same, reverse, g = 0, 0, -1
-            for k in range(start[a], start[a + 1]):
-                same += edge_to[k] == b
-            for k in range(start[b], start[b + 1]):
-                if edge_to[k] == a:
-                    reverse += 1
-                    g = edge_face[k]
-            if same != 1 or reverse != 1:
-                closed = False
-            if g < 0:
-                continue
-            twin[f, c] = g
-            w = faces[g, 0] + faces[g, 1] + faces[g, 2] - a - b  # the far corner of g
-            s = 0.0
-            for j in range(3):
-                s += face_normals[f, j] * (positions[w, j] - positions[a, j])
-            above |= s > eps
-            below |= s < -eps
-        if above and below:
-            return True, none
-        behind &= not above
-        in_front &= not below
-        strict |= above or below
-    if not closed or behind == in_front or not strict:
-        return False, none
-    seen = np.zeros(n_faces, np.bool_)  # connected: every face reached from face 0 across edges
+    return start, edge_to, edge_face
+
+
+@nb.njit(**JIT)
+def _face_flags(f, positions, faces, face_normals, eps, start, edge_to, edge_face, twin):
+    """Face f's flags (CLOSED, ABOVE, BELOW); twin[f, c] the face across its edge c or -1."""
+    closed, above, below = True, False, False
+    for c in range(3):
+        a, b = faces[f, c], faces[f, (c + 1) % 3]
+        same, reverse, g = 0, 0, -1
+        for k in range(start[a], start[a + 1]):
+            same += edge_to[k] == b
+        for k in range(start[b], start[b + 1]):
+            if edge_to[k] == a:
+                reverse += 1
+                g = edge_face[k]
+        if same != 1 or reverse != 1:
+            closed = False
+        if g < 0:
+            continue
+        twin[f, c] = g
+        w = faces[g, 0] + faces[g, 1] + faces[g, 2] - a - b  # the far corner of g
+        s = 0.0
+        for j in range(3):
+            s += face_normals[f, j] * (positions[w, j] - positions[a, j])
+        above |= s > eps
+        below |= s < -eps
+    return CLOSED * closed + ABOVE * above + BELOW * below
+
+
+@nb.njit(**PARALLEL_JIT)
+def _neighbour_flags(positions, faces, face_normals, eps, start, edge_to, edge_face, twin, flags):
+    for f in nb.prange(faces.shape[0]):
+        flags[f] = _face_flags(f, positions, faces, face_normals, eps, start, edge_to, edge_face, twin)
+
+
+@nb.njit(**JIT)
+def _reached(twin):
+    """How many faces are reached from face 0 across the edges' twins (all of them: connected)."""
+    n_faces = twin.shape[0]
+    seen = np.zeros(n_faces, np.bool_)
     todo = np.empty(n_faces, np.int64)
     todo[0], seen[0], top, reached = 0, True, 1, 1
     while top > 0:
@@ -275,33 +314,36 @@ def closed_convex_sides(positions, faces, face_normals, eps):
         f = todo[top]
         for c in range(3):
             g = twin[f, c]
-            if not seen[g]:
+            if g >= 0 and not seen[g]:
                 seen[g] = True
                 todo[top] = g
                 top += 1
                 reached += 1
-    if reached != n_faces:
-        return False, none
-    angle = np.zeros(n_vertices)
-    for f in range(n_faces):
+    return reached
+
+
+@nb.njit(**JIT)
+def _corner_angle(positions, a, b, d):
+    ux, uy, uz = (
+        positions[b, 0] - positions[a, 0],
+        positions[b, 1] - positions[a, 1],
+        positions[b, 2] - positions[a, 2],
+    )
+    vx, vy, vz = (
+        positions[d, 0] - positions[a, 0],
+        positions[d, 1] - positions[a, 1],
+        positions[d, 2] - positions[a, 2],
+    )
+    cx, cy, cz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    return np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), ux * vx + uy * vy + uz * vz)
+
+
+@nb.njit(**PARALLEL_JIT)
+def _corner_angles(positions, faces, out):
+    """out (F, 3): the angle of each face at each of its corners (radians)."""
+    for f in nb.prange(faces.shape[0]):
         for c in range(3):
-            a, b, d = faces[f, c], faces[f, (c + 1) % 3], faces[f, (c + 2) % 3]
-            ux, uy, uz = (
-                positions[b, 0] - positions[a, 0],
-                positions[b, 1] - positions[a, 1],
-                positions[b, 2] - positions[a, 2],
-            )
-            vx, vy, vz = (
-                positions[d, 0] - positions[a, 0],
-                positions[d, 1] - positions[a, 1],
-                positions[d, 2] - positions[a, 2],
-            )
-            cx, cy, cz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
-            angle[a] += np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), ux * vx + uy * vy + uz * vz)
-    for v in range(n_vertices):
-        if angle[v] > 2.0 * np.pi + ANGLE_EPS:
-            return False, none
-    return True, np.full(n_faces, 1 if behind else -1, np.int8)
+            out[f, c] = _corner_angle(positions, faces[f, c], faces[f, (c + 1) % 3], faces[f, (c + 2) % 3])
 
 
 def behind_emitters(positions, faces, face_normals, emit_faces, eps) -> np.ndarray:
