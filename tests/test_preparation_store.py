@@ -202,6 +202,26 @@ def test_the_files_are_written_while_the_render_goes_on(store, monkeypatch):
     assert len(list(preparation_store.store_folder(PREPARE).glob("*.prep"))) == 2
 
 
+def test_the_files_are_written_after_the_preparation_not_during_it(store, monkeypatch):
+    monkeypatch.setattr(preparation_store, "MIN_FACES", 0)
+    preparation_store.wait()
+    writing_while_lights_prepared = []
+    prepare_lights = prepare_module.prepare_lights
+
+    def watched(*args):
+        writing_while_lights_prepared.append(len(preparation_store._writing))  # the geometry's is kept
+        return prepare_lights(*args)
+
+    monkeypatch.setattr(prepare_module, "prepare_lights", watched)
+    scene = load_scene(str(CORNELL))
+    assert len(preparation_store._writing) == 1  # the scene's eight mesh files, in one thread
+    preparation_store.wait()
+    prepare_scene(scene)
+    assert writing_while_lights_prepared == [0] and len(preparation_store._writing) == 1  # one thread, both
+    preparation_store.wait()
+    assert len(list(preparation_store.store_folder(PREPARE).glob("*.prep"))) == 2
+
+
 def test_small_geometry_and_a_store_turned_off_write_nothing(store, monkeypatch):
     monkeypatch.setenv("SHADELAB_PREPARATION_STORE", "0")
     scene = load_scene(str(CORNELL))  # its mesh files: not kept either

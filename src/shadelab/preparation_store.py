@@ -36,6 +36,7 @@ puts ROOT/preparations there instead.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import mmap
@@ -57,6 +58,7 @@ SUFFIX = ".prep"
 STALE_SECONDS = 3600.0  # a temporary file older than this was left by a process that died writing it
 
 _writing: list[threading.Thread] = []  # the files being written in the background
+_held = threading.local()  # .writes: this thread's writes waiting for the end of a writes_after block
 
 
 def _setting() -> str:
@@ -235,7 +237,8 @@ def find(folder: Path, name: str, kinds: dict, base=None):
 
 def keep(folder: Path, name: str, value, base=None) -> None:
     """Store ``value`` under ``name`` in ``folder`` (see :func:`write` for ``base``), in a background
-    thread (:func:`wait`), when the store is on; a folder that refuses the file leaves it unstored."""
+    thread (:func:`wait`), when the store is on; a folder that refuses the file leaves it unstored.
+    Inside :func:`writes_after`, the thread starts when the outermost block ends."""
     if not enabled():
         return
     path = folder / (name + SUFFIX)
@@ -248,9 +251,37 @@ def keep(folder: Path, name: str, value, base=None) -> None:
             return
         trim()
 
-    thread = threading.Thread(target=write_then_trim, name="shadelab-preparation-store")
+    held = getattr(_held, "writes", None)
+    if held is not None:
+        held.append(write_then_trim)
+        return
+    _start([write_then_trim])
+
+
+def _start(writes: list) -> None:
+    def run() -> None:
+        for write_one in writes:
+            write_one()
+
+    thread = threading.Thread(target=run, name="shadelab-preparation-store")
     thread.start()
-    _writing.append(thread)
+    _writing[:] = [t for t in _writing if t.is_alive()] + [thread]
+
+
+@contextlib.contextmanager
+def writes_after():
+    """Hold the files :func:`keep` is asked for in this thread until the block ends, then write them in
+    one background thread: a preparation's own work does not share the cores with its files' writing."""
+    outermost = getattr(_held, "writes", None) is None
+    if outermost:
+        _held.writes = []
+    try:
+        yield
+    finally:
+        if outermost:
+            writes, _held.writes = _held.writes, None
+            if writes:
+                _start(writes)
 
 
 def kept(folder: Path, name: str, compute, kinds: dict, base=None):

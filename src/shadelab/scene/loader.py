@@ -13,7 +13,7 @@ import warnings
 
 import numpy as np
 
-from .. import validate
+from .. import preparation_store, validate
 from ..errors import ShadelabError
 from . import schema
 from .framing import DEFAULT_FOV_Y, UP, clip_planes, default_lights, framing_camera
@@ -351,9 +351,14 @@ def load_scene(path, document: dict | None = None, cache: MeshCache | None = Non
         as a sweep's); ``path`` still names it in messages and resolves its relative paths.
     cache : a :class:`MeshCache` shared by loads of variants of one scene.
     Returns a :class:`~shadelab.scene.types.Scene` in world space (metres, linear RGB).
-    Raises ShadelabError (one line, naming the file and field) for any bad input.
+    Raises ShadelabError (one line, naming the file and field) for any bad input. The mesh files kept
+    in :mod:`shadelab.preparation_store` are written after the load, in one background thread.
     """
-    path = os.fspath(path)
+    with preparation_store.writes_after():
+        return _load_scene(os.fspath(path), document, cache)
+
+
+def _load_scene(path: str, document: dict | None, cache: MeshCache | None) -> Scene:
     if document is not None:
         return _load_toml(path, document, cache)
     validate.input_file(path, "scene", missing="no such scene or mesh file")

@@ -298,6 +298,11 @@ def prepare_scene(scene: Scene) -> TraceScene:
     (:mod:`.preparation_cache`); the materials, the light distribution and the lights are packed
     each time. Where the geometry has at least preparation_store.MIN_FACES faces, both are also
     kept on disk for other processes (:mod:`shadelab.preparation_store`)."""
+    with preparation_store.writes_after():  # its files are written while the render goes on
+        return _prepare_scene(scene)
+
+
+def _prepare_scene(scene: Scene) -> TraceScene:
     key = preparation_cache.geometry_key(scene.meshes)
     large = sum(len(mesh.faces) for mesh in scene.meshes) >= preparation_store.MIN_FACES
 
