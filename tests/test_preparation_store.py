@@ -112,6 +112,27 @@ def test_a_damaged_or_foreign_file_reads_as_absent(tmp_path):
     assert path.read_bytes()[:4] == b"PK\x03\x04"  # a value it cannot keep leaves the file as it was
 
 
+@pytest.mark.skipif(not os.path.exists("/proc/self/maps"), reason="reads Linux's /proc/self/maps")
+def test_an_array_let_go_of_leaves_its_memory_whatever_else_of_the_file_is_kept(tmp_path):
+    import gc
+
+    path = tmp_path / "two.prep"
+    preparation_store.write(
+        path, Pair(np.arange(1 << 20, dtype=np.float64), np.arange(1 << 19, dtype=np.int64))
+    )
+
+    def maps_of_the_file():
+        with open("/proc/self/maps") as maps:
+            return sum(str(path) in line for line in maps)
+
+    value = preparation_store.read(path, KINDS)
+    assert maps_of_the_file() == 2 and value.links.ctypes.data % 64 == 0
+    rows = value.rows
+    del value
+    gc.collect()
+    assert maps_of_the_file() == 1 and rows[12345] == 12345.0
+
+
 def _refusing(*_args, **_kwargs):
     raise AssertionError("computed again, not read from the store")
 

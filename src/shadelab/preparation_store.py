@@ -192,32 +192,41 @@ def write(path, value, base=None) -> None:
 def read(path, kinds: dict, base=None):
     """The value written to ``path`` by :func:`write` (with the same ``base``), its NamedTuples and
     dataclasses made from ``kinds`` (class name -> class); None when the file is absent or cannot
-    be read as one. The arrays are copy-on-write maps of the file's pages: processes that read the
-    same file share its memory until one writes (the preparations are never written)."""
+    be read as one. Each array is a copy-on-write map of its own pages of the file: processes that
+    read the same file share its memory until one writes (the preparations are never written), and
+    an array the reader lets go of leaves its memory whatever else of the file it keeps."""
     try:
         with open(path, "rb") as f:
             if f.read(len(MAGIC)) != MAGIC:
                 return None
             header = json.loads(f.read(int.from_bytes(f.read(8), "little")))
             start = _padded(f.tell())
-            total = int(header["bytes"])
-            if os.fstat(f.fileno()).st_size != start + total:
+            if os.fstat(f.fileno()).st_size != start + int(header["bytes"]):
                 return None
-            if total:
-                mapped = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_COPY)
-                buffer = np.frombuffer(mapped, np.uint8, count=total, offset=start)
-            else:
-                buffer = np.zeros(0, np.uint8)
-        arrays = [] if base is None else _arrays_of(base)
-        if len(arrays) != header["shared"]:
-            return None
-        for offset, dtype, shape in header["arrays"]:
-            dtype = np.dtype(dtype)
-            n = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
-            arrays.append(buffer[offset : offset + n].view(dtype).reshape(shape))
+            arrays = [] if base is None else _arrays_of(base)
+            if len(arrays) != header["shared"]:
+                return None
+            for offset, dtype, shape in header["arrays"]:
+                arrays.append(_mapped(f.fileno(), start + offset, np.dtype(dtype), shape))
         return _unflatten(header["tree"], arrays, kinds)
     except (OSError, ValueError, KeyError, TypeError, IndexError):
         return None
+
+
+def _mapped(fileno: int, at: int, dtype: np.dtype, shape) -> np.ndarray:
+    """The array of ``dtype`` and ``shape`` stored at byte ``at`` of the open file, as a map of its
+    own (from the page that holds its first byte: ``at`` mod 64 is its address's)."""
+    n = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+    if n == 0:
+        return _aligned_zeros(shape, dtype)
+    page = at - at % mmap.ALLOCATIONGRANULARITY
+    mapped = mmap.mmap(fileno, at + n - page, access=mmap.ACCESS_COPY, offset=page)
+    return np.frombuffer(mapped, np.uint8, count=n, offset=at - page).view(dtype).reshape(shape)
+
+
+def _aligned_zeros(shape, dtype: np.dtype) -> np.ndarray:
+    raw = np.zeros(ALIGNMENT, np.uint8)
+    return raw[-raw.ctypes.data % ALIGNMENT :][:0].view(dtype).reshape(shape)
 
 
 def find(folder: Path, name: str, kinds: dict, base=None):
