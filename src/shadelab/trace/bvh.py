@@ -6,8 +6,9 @@ The build (:mod:`.bvh_build`) makes a binary tree flattened into arrays. Node ``
 ``node_first[i] .. node_first[i] + node_count[i] - 1`` in leaf order, and ``tri_face`` maps a leaf-order
 slot back to the mesh's face index. Traversal reads the 4-wide rows and triangle groups of
 :mod:`.bvh_layout`, with the queries of :mod:`.bvh_traversal`. This module holds the :class:`BVH`,
-its build from a mesh (:func:`build_bvh`) and the batch queries from Python (:func:`intersect`,
-:func:`occluded`).
+its build from a mesh (:func:`build_bvh`: :func:`build_binary_tree`, then :func:`packed_bvh`,
+which can leave room after the triangle groups for a caller's) and the batch queries from Python
+(:func:`intersect`, :func:`occluded`).
 """
 
 from __future__ import annotations
