@@ -12,26 +12,27 @@ the code that computes them never reads an old result:
     ROOT/preparations/meshfile-<stamp>/<file key>.prep                    (shadelab.scene.meshfile)
 
 (ROOT: :func:`shadelab.kernel_cache.cache_root`): the tracers' preparation of a geometry, one file
-named after the geometry's SHA-256 key (and the light set's, for occluders); and a large mesh file's
-triangles as read by trimesh, named after the SHA-256 of the file's bytes.
+named after the geometry's SHA-256 key (and the light set's, for occluders); and a mesh file's
+triangles as trimesh read them, named after the SHA-256 of the file's bytes.
 
 A file holds a header (magic, length, JSON) and the arrays, each on a 64-byte boundary. The JSON
 describes the value: NamedTuples and dataclasses of the kinds the caller names, lists, tuples,
 numbers, strings, None, and arrays (dtype, shape, offset); an array whose memory lies within one
 stored before it (the same object, a reinterpretation ``links = nodes.view(np.int32)``, a run of its
 rows ``groups[:n]``) is stored once and read back as a view of it, so the read value shares memory
-as the computed one did; an occluders file refers
-to the arrays of its geometry's file that it shares (the BVH's triangle groups) instead of holding
-copies. Reading maps the file copy-on-write and returns C-contiguous, writeable views of it, each
-on a 64-byte boundary (the traversal's rows and triangle groups need that alignment): nothing is
-copied, and processes reading the same file share its pages.
+as the computed one did; an occluders file refers to the arrays of its geometry's file that it shares
+(the triangle groups) instead of holding copies. Reading maps each array's pages of the file
+copy-on-write and returns C-contiguous, writeable arrays, each on a 64-byte boundary (the
+traversal's rows and triangle groups need that alignment): nothing is copied, processes reading the
+same file share its pages, and an array let go of leaves memory whatever else of the file is kept.
 
 Files are written atomically (:func:`shadelab.atomic.write_atomically`), in a background thread so
 that the render does not wait for them (the interpreter waits for it before it exits; :func:`wait`
-waits for it at once); a file that cannot be read (truncated, another format) counts as absent.
-Beyond MAX_BYTES in all, the least recently read or written files are removed after each write.
-``SHADELAB_PREPARATION_STORE`` set to 0 (off, no) turns the store off; set to a folder's path, it
-puts ROOT/preparations there instead.
+waits for it at once), after the block of :func:`writes_after` that asked for them (a preparation, a
+scene's load) so that they do not share the cores with its work; a file that cannot be read
+(truncated, another format) counts as absent. Beyond MAX_BYTES in all, the least recently read or
+written files are removed after each write. ``SHADELAB_PREPARATION_STORE`` set to 0 (off, no) turns
+the store off; set to a folder's path, it puts ROOT/preparations there instead.
 """
 
 from __future__ import annotations
