@@ -720,15 +720,16 @@ def test_a_placed_camera_is_not_framed_and_an_orthographic_one_without_height_is
         raise AssertionError("framed")
 
     monkeypatch.setattr(loader, "framing_camera", refused)
-    cam = load_scene(box / "scene.toml").camera
+    scene = load_scene(box / "scene.toml")
+    cam = scene.camera
+    np.testing.assert_array_equal(cam.position, [0.0, 0.0, 3.9])  # the table's values
+    np.testing.assert_array_equal(cam.look_at, [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(cam.up, [0.0, 1.0, 0.0])
+    assert (cam.fov_y, cam.resolution) == (39.3077, (256, 256))
+    positions = np.concatenate([m.positions for m in scene.meshes])
+    assert (cam.near, cam.far) == framing.clip_planes(cam.position, positions)
     for name in ("position", "look_at", "up"):
         np.testing.assert_array_equal(getattr(cam, name), getattr(framed, name))
-    assert (cam.fov_y, cam.resolution, cam.near, cam.far) == (
-        framed.fov_y,
-        framed.resolution,
-        framed.near,
-        framed.far,
-    )
     with pytest.raises(AssertionError, match="framed"):
         load_scene(box / "ortho.toml")
     monkeypatch.undo()

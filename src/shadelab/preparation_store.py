@@ -31,8 +31,8 @@ that the render does not wait for them (the interpreter waits for it before it e
 waits for it at once), after the block of :func:`writes_after` that asked for them (a preparation, a
 scene's load) so that they do not share the cores with its work; a file that cannot be read
 (truncated, another format) counts as absent. Beyond MAX_BYTES in all, the least recently read or
-written files are removed after each write. ``SHADELAB_PREPARATION_STORE`` set to 0 (off, no) turns
-the store off; set to a folder's path, it puts ROOT/preparations there instead.
+written files are removed once a thread's files are written. ``SHADELAB_PREPARATION_STORE`` set to 0
+(off, no) turns the store off; set to a folder's path, it puts ROOT/preparations there instead.
 """
 
 from __future__ import annotations
@@ -253,25 +253,27 @@ def keep(folder: Path, name: str, value, base=None) -> None:
         return
     path = folder / (name + SUFFIX)
 
-    def write_then_trim() -> None:
+    def write_one() -> None:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             write(path, value, base)
         except (OSError, ShadelabError, ValueError):
-            return
-        trim()
+            pass
 
     held = getattr(_held, "writes", None)
     if held is not None:
-        held.append(write_then_trim)
+        held.append(write_one)
         return
-    _start([write_then_trim])
+    _start([write_one])
 
 
 def _start(writes: list) -> None:
+    """Run ``writes`` one after another in a background thread, then :func:`trim` the store once."""
+
     def run() -> None:
         for write_one in writes:
             write_one()
+        trim()
 
     thread = threading.Thread(target=run, name="shadelab-preparation-store")
     thread.start()
@@ -305,7 +307,7 @@ def kept(folder: Path, name: str, compute, kinds: dict, base=None):
 
 
 def wait() -> None:
-    """Wait until the files :func:`kept` is writing are written."""
+    """Wait until the files :func:`keep` was asked for are written."""
     while _writing:
         _writing.pop().join()
 

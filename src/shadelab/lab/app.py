@@ -365,8 +365,8 @@ def build(scene, server, side_by_side: bool = True) -> Lab:
 
     @ctrl.add("on_server_bind")
     def _session_route(wslink_server, **_):
-        # The page first asks a launcher at POST paraview/ where its session is; answering it here
-        # (this server is the session) spares the page a failed request.
+        # The page first asks a launcher at POST paraview/ for its websocket's address (wslink's
+        # "sessionURL"); answering it here (this server is that websocket) spares a failed request.
         from aiohttp import web
 
         async def session(_request):

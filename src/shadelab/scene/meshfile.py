@@ -14,6 +14,7 @@ found there loads without importing trimesh (about half a second).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 import os
@@ -261,7 +262,7 @@ def _stored_name(path: str, ext: str) -> str | None:
     PLY's ``TextureFile`` comment), is not one of STORED_EXTENSIONS, or the store is off."""
     if ext not in STORED_EXTENSIONS or not preparation_store.enabled():
         return None
-    digest = hashlib.sha256(f"{ext}\0{metadata.version('trimesh')}\0".encode())
+    digest = hashlib.sha256(f"{ext}\0{_trimesh_version()}\0".encode())
     with open(path, "rb") as f:
         chunk = f.read(1 << 23)
         if ext == ".ply" and b"texturefile" in chunk.split(b"end_header", 1)[0].lower():
@@ -274,6 +275,11 @@ def _stored_name(path: str, ext: str) -> str | None:
             tail = chunk[-5:]
             chunk = f.read(1 << 23)
     return digest.hexdigest()
+
+
+@functools.cache
+def _trimesh_version() -> str:
+    return metadata.version("trimesh")  # reads the installed distributions' metadata: once
 
 
 def _contiguous(part: MeshPart) -> MeshPart:

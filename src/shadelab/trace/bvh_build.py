@@ -85,10 +85,11 @@ def _scratch():
 
 
 @nb.njit(cache=True, inline="always")
-def _split_node(node, start, end, depth, tri_lo, tri_hi, keys, order, bounds, scratch):
+def _split_node(node, start, end, depth, tri_lo, tri_hi, keys, order, bounds, first, count, scratch):
     """The SAH decision for the node over the triangles order[start:end] at ``depth``: writes its box
-    to bounds[node] and returns -1 for a leaf, else mid, with order[start:end] partitioned so that
-    order[start:mid] is the left child's (the decision reads that range alone)."""
+    to bounds[node]; for a leaf writes first[node], count[node] and returns -1, else returns mid, with
+    order[start:end] partitioned so that order[start:mid] is the left child's (the decision reads
+    that range alone)."""
     bin_lo, bin_hi, bin_n, axis_scale, right_area, right_n, lo, hi, clo, chi = scratch
     for k in range(3):
         lo[k], hi[k] = np.inf, -np.inf
@@ -174,6 +175,8 @@ def _split_node(node, start, end, depth, tri_lo, tri_hi, keys, order, bounds, sc
         split_cost = COST_TRAVERSAL + COST_TRIANGLE * best_cost / max(parent_area, 1e-300)
     make_leaf = n == 1 or (n <= MAX_LEAF and leaf_cost <= split_cost) or depth >= 250
     if make_leaf and n <= 255:
+        first[node] = start
+        count[node] = n
         return -1
 
     mid = start
@@ -211,10 +214,8 @@ def _build_below(root, start, end, depth, tri_lo, tri_hi, keys, order, bounds, f
         sp -= 1
         node, start, end, depth = stack_node[sp], stack_start[sp], stack_end[sp], stack_depth[sp]
         max_depth = max(max_depth, depth)
-        mid = _split_node(node, start, end, depth, tri_lo, tri_hi, keys, order, bounds, scratch)
+        mid = _split_node(node, start, end, depth, tri_lo, tri_hi, keys, order, bounds, first, count, scratch)
         if mid < 0:
-            first[node] = start
-            count[node] = end - start
             continue
         left = next_node
         next_node += 2
@@ -283,10 +284,8 @@ def build_tree_parallel(tri_lo, tri_hi, keys, grain, n_threads):
             n_tasks += 1
             continue
         max_depth = max(max_depth, depth)
-        mid = _split_node(node, start, end, depth, tri_lo, tri_hi, keys, order, bounds, scratch)
+        mid = _split_node(node, start, end, depth, tri_lo, tri_hi, keys, order, bounds, first, count, scratch)
         if mid < 0:
-            first[node] = start
-            count[node] = end - start
             continue
         first[node] = next_node
         count[node] = 0
@@ -369,11 +368,17 @@ def split_keys(centroid: np.ndarray, tri_lo: np.ndarray, tri_hi: np.ndarray) -> 
     """
     extent = tri_hi - tri_lo
     half_area = extent[:, 0] * extent[:, 1] + extent[:, 1] * extent[:, 2] + extent[:, 2] * extent[:, 0]
-    scene = float((tri_hi.max(axis=0) - tri_lo.min(axis=0)).sum()) ** 2
     keys = np.empty((centroid.shape[0], SPLIT_KEYS))
     keys[:, :3] = centroid
-    keys[:, SIZE_KEY] = np.log2(np.maximum(half_area, scene * 2.0**-60 + 1e-300))
+    keys[:, SIZE_KEY] = _size_key(half_area, tri_hi.max(axis=0) - tri_lo.min(axis=0))
     return keys
+
+
+def _size_key(half_area: np.ndarray, scene_extent: np.ndarray) -> np.ndarray:
+    """(F,) log2 of the boxes' half areas (F,), at least 2^-60 of the square of the scene box's edge
+    sum (scene_extent (3,): its edge lengths)."""
+    scene = float(scene_extent.sum()) ** 2
+    return np.log2(np.maximum(half_area, scene * 2.0**-60 + 1e-300))
 
 
 def triangle_keys(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -381,8 +386,7 @@ def triangle_keys(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray,
     from positions (V, 3) float64 and faces (F, 3) int64 in one pass; the same numbers as
     :func:`split_keys` of NumPy's corner gathers (its reference, as :func:`build_bvh` computed them)."""
     tri_lo, tri_hi, keys, union = _triangle_boxes_and_keys(positions, faces)
-    scene = float((union[3:] - union[:3]).sum()) ** 2
-    keys[:, SIZE_KEY] = np.log2(np.maximum(keys[:, SIZE_KEY], scene * 2.0**-60 + 1e-300))
+    keys[:, SIZE_KEY] = _size_key(keys[:, SIZE_KEY], union[3:] - union[:3])
     return tri_lo, tri_hi, keys
 
 

@@ -240,11 +240,8 @@ def closed_convex_sides(positions, faces, face_normals, eps):
     return True, np.full(n_faces, 1 if behind else -1, np.int8)
 
 
-CLOSED, ABOVE, BELOW = (
-    1,
-    2,
-    4,
-)  # a face's flags: its edges' twins are one each; a neighbour's far corner above / below
+# a face's flags: its edges' twins are one each; a neighbour's far corner above / below its plane
+CLOSED, ABOVE, BELOW = 1, 2, 4
 
 
 @nb.njit(**JIT)
@@ -324,6 +321,9 @@ def _reached(twin):
 
 @nb.njit(**JIT)
 def _corner_angle(positions, a, b, d):
+    """The angle (radians) at corner a of the triangle (a, b, d): atan2(|u x v|, u . v), exact to
+    rounding at every angle (:func:`shadelab.scene.normals.corner_angles`' arccos of the cosine,
+    enough for normal weights, is off by about 1e-8 near 0 and pi: more than ANGLE_EPS)."""
     ux, uy, uz = (
         positions[b, 0] - positions[a, 0],
         positions[b, 1] - positions[a, 1],
@@ -519,7 +519,15 @@ def convex_meshes(positions, faces, face_normals, face_mesh) -> list[ConvexMesh]
     """The meshes (face_mesh (F,) each face's mesh) of at least CONVEX_MIN faces whose faces all lie on
     their own convex hull, up to MAX_CONVEX_PARTS, with everything else at most OWN_TREE_MAX faces,
     each with the closest-hit tree of the rest of the scene; positions, faces (F, 3), face_normals :
-    the scene as the kernels number it. Depends on the geometry alone (see :func:`convex_parts`)."""
+    the scene as the kernels number it. Depends on the geometry alone.
+
+    With both bounds at 4096 a scene has one part at most (two only when each mesh has exactly
+    4096 faces and nothing else is there); the trees are kept per part all the same, so that the
+    bounds can change. A closed mesh is decided from its edges (:func:`closed_convex_sides`, linear
+    in its faces); Qhull (:func:`hull_sides`) runs only where they do not decide (an open mesh,
+    corners shared by position but not by index), and takes far more than linear time on a mesh
+    whose every vertex is on its hull.
+    """
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     found = []
     counts = np.bincount(face_mesh) if len(face_mesh) else np.zeros(0, np.int64)
@@ -585,15 +593,7 @@ def convex_parts(positions, faces, face_normals, occluders, meshes, rows: Convex
     :func:`convex_meshes` and :func:`convex_closest_rows`, occluders (F,) bool the light samples'
     occluders (:func:`emitter_occluders`), positions, faces (F, 3), face_normals in the kernels'
     numbering. Returns (the ConvexKernel, :func:`no_convex_parts` when there is no such mesh, and the
-    stack entries the deepest of its trees needs).
-
-    With both bounds at 4096 a scene has one part at most (two only when each mesh has exactly
-    4096 faces and nothing else is there); the trees are kept per part all the same, so that the
-    bounds can change. A closed mesh is decided from its edges (:func:`closed_convex_sides`, linear
-    in its faces); Qhull (:func:`hull_sides`) runs only where they do not decide (an open mesh,
-    corners shared by position but not by index), and takes far more than linear time on a mesh
-    whose every vertex is on its hull.
-    """
+    stack entries the deepest of its trees needs)."""
     if not meshes:
         return no_convex_parts(), 0
     faces = np.ascontiguousarray(faces, dtype=np.int64)
