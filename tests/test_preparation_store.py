@@ -286,6 +286,10 @@ def _trimesh_refused(*_args, **_kwargs):
     raise RuntimeError("read by trimesh again")
 
 
+def _plyfile_refused(*_args, **_kwargs):
+    raise ShadelabError("read by plyfile again")
+
+
 def _sphere_file(folder: Path, ext: str, extra: bytes = b"") -> Path:
     """An icosphere of 81,920 faces written by trimesh as ``ext`` (plus ``extra``
     bytes at the end of the file)."""
@@ -302,6 +306,7 @@ def _sphere_file(folder: Path, ext: str, extra: bytes = b"") -> Path:
 def test_a_large_mesh_file_is_read_once_then_mapped_without_trimesh(store, monkeypatch, tmp_path, ext):
     import trimesh
 
+    from shadelab.scene import meshfile
     from shadelab.scene.meshfile import load_mesh_file
     from shadelab.scene.schema import Where
 
@@ -310,6 +315,7 @@ def test_a_large_mesh_file_is_read_once_then_mapped_without_trimesh(store, monke
     preparation_store.wait()
     assert len(list(preparation_store.store_folder("shadelab.scene.meshfile").glob("*.prep"))) == 1
     monkeypatch.setattr(trimesh, "load", _trimesh_refused)
+    monkeypatch.setattr(meshfile, "read_triangle_ply", _plyfile_refused)  # a binary PLY's reader
     second = load_mesh_file(path, Where("scene.toml", "[[objects]] #1"))
     assert second.path == path and len(second.parts) == len(first.parts) == 1
     a, b = first.parts[0], second.parts[0]
@@ -323,7 +329,7 @@ def test_a_large_mesh_file_is_read_once_then_mapped_without_trimesh(store, monke
     with open(path, "ab") as f:  # other bytes: read by trimesh again
         f.write(b"\n" if ext != ".stl" else b"")
     if ext != ".stl":
-        with pytest.raises(ShadelabError, match="read by trimesh again"):
+        with pytest.raises(ShadelabError, match="read by (trimesh|plyfile) again"):
             load_mesh_file(path, Where("scene.toml", "[[objects]] #1"))
 
 
@@ -338,7 +344,7 @@ def test_a_mesh_file_that_refers_to_other_files_is_not_kept(store, tmp_path):
 
 
 def test_a_process_that_finds_the_mesh_stored_does_not_import_trimesh(tmp_path):
-    path = _sphere_file(tmp_path, ".ply")
+    path = _sphere_file(tmp_path, ".stl")  # a format only trimesh reads (a binary PLY: tests/test_ply.py)
     code = (
         "import sys; from shadelab.scene import load_scene; from shadelab import preparation_store;"
         "scene = load_scene(sys.argv[1]); preparation_store.wait();"

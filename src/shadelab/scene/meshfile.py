@@ -1,14 +1,16 @@
 """Reading one mesh file (OBJ + MTL, PLY, STL, OFF, glTF / GLB) through trimesh into plain arrays.
 
-trimesh is asked not to process the mesh (``process=False``): vertices are neither merged nor
-reordered, so the file's own normals and UV seams survive; welding for smooth normals is done later
-(:mod:`shadelab.scene.normals`). A file with several materials (OBJ ``usemtl`` groups, glTF
-primitives) gives one :class:`MeshPart` per material; glTF node transforms are applied.
+A binary triangle PLY is read by :mod:`.ply` (plyfile) instead, into the arrays trimesh would give,
+without trimesh's import. trimesh is asked not to process the mesh (``process=False``): vertices
+are neither merged nor reordered, so the file's own normals and UV seams survive; welding for
+smooth normals is done later (:mod:`shadelab.scene.normals`). A file with several materials (OBJ
+``usemtl`` groups, glTF primitives) gives one :class:`MeshPart` per material; glTF node transforms
+are applied.
 
 A file that refers to no other file (PLY without a texture, STL, OFF, OBJ without ``mtllib``) and
 defines no material is read once: its parts are kept in :mod:`shadelab.preparation_store` under the
-SHA-256 of the file's bytes (and the trimesh version that read them), and a later load of the same
-bytes maps them from there without trimesh. Small files are kept too: a scene whose every file is
+SHA-256 of the file's bytes (and the versions of trimesh and plyfile), and a later load of the same
+bytes maps them from there without either. Small files are kept too: a scene whose every file is
 found there loads without importing trimesh (about half a second).
 """
 
@@ -25,6 +27,7 @@ import numpy as np
 
 from .. import preparation_store, validate
 from . import gltf
+from .ply import read_triangle_ply
 from .schema import Where
 from .textures import texture_from_pil
 from .transforms import row_lengths, transform_normals, transform_points
@@ -150,9 +153,15 @@ def _gltf_material(material, factors: dict) -> FileMaterial:
 def _file_normals(mesh) -> np.ndarray | None:
     """The vertex normals stored in the file, or None (trimesh would otherwise compute its own)."""
     cached = mesh._cache.cache.get("vertex_normals")  # set only when the loader read them
-    if cached is None or len(cached) != len(mesh.vertices):
+    return _unit_normals(cached, len(mesh.vertices))
+
+
+def _unit_normals(normals, n_vertices: int) -> np.ndarray | None:
+    """A file's vertex normals (n_vertices, 3) made unit length, or None where there are none, their
+    count is not n_vertices, or one is not finite or shorter than 1e-8."""
+    if normals is None or len(normals) != n_vertices:
         return None
-    n = np.asarray(cached, dtype=np.float64)
+    n = np.asarray(normals, dtype=np.float64)
     length = row_lengths(n)
     if not np.all(np.isfinite(n)) or np.any(length < 1e-8):
         return None
@@ -173,6 +182,24 @@ def load_mesh_file(path: str, where: Where, key: str | None = "mesh") -> MeshFil
         stored = preparation_store.find(_store_folder(), stored_name, {"MeshPart": MeshPart})
         if stored is not None:
             return MeshFile(path, tuple(stored))
+    triangles = read_triangle_ply(path) if ext == ".ply" else None
+    if triangles is not None:
+        mesh_file = MeshFile(path, (_ply_part(path, *triangles, f"{where.label(key)}: mesh {path!r}"),))
+    else:
+        mesh_file = _read_with_trimesh(path, ext, where, key)
+    if stored_name is not None and all(part.material is None for part in mesh_file.parts):
+        preparation_store.keep(_store_folder(), stored_name, [_contiguous(part) for part in mesh_file.parts])
+    return mesh_file
+
+
+def _ply_part(path: str, positions, faces, normals, label: str) -> MeshPart:
+    """The one part of a PLY read by :func:`~.ply.read_triangle_ply`: what trimesh's reader gives."""
+    validate.coordinates(positions, label)
+    normals = _unit_normals(normals, len(positions))
+    return MeshPart(name=os.path.basename(path), positions=positions, faces=faces, normals=normals)
+
+
+def _read_with_trimesh(path: str, ext: str, where: Where, key: str | None) -> MeshFile:
     import trimesh
 
     quiet = logging.getLogger("trimesh")
@@ -247,8 +274,6 @@ def load_mesh_file(path: str, where: Where, key: str | None = "mesh") -> MeshFil
         raise where.error(f"mesh {path!r}: bad camera or light ({e})", key) from None
     for i, kw in enumerate(cameras):
         validate.camera(Camera(**kw), f"{where.label(key)}: mesh {path!r} camera #{i + 1}")
-    if stored_name is not None and all(part.material is None for part in parts):
-        preparation_store.keep(_store_folder(), stored_name, [_contiguous(part) for part in parts])
     return MeshFile(path, tuple(parts), cameras, lights)
 
 
@@ -257,12 +282,12 @@ def _store_folder():
 
 
 def _stored_name(path: str, ext: str) -> str | None:
-    """The store's name for the file at ``path``: the SHA-256 (hex) of its extension, the trimesh
-    version and its bytes; None where the format may refer to other files (an OBJ's ``mtllib``, a
+    """The store's name for the file at ``path``: the SHA-256 (hex) of its extension, the readers'
+    versions and its bytes; None where the format may refer to other files (an OBJ's ``mtllib``, a
     PLY's ``TextureFile`` comment), is not one of STORED_EXTENSIONS, or the store is off."""
     if ext not in STORED_EXTENSIONS or not preparation_store.enabled():
         return None
-    digest = hashlib.sha256(f"{ext}\0{_trimesh_version()}\0".encode())
+    digest = hashlib.sha256(f"{ext}\0{_readers_version()}\0".encode())
     with open(path, "rb") as f:
         chunk = f.read(1 << 23)
         if ext == ".ply" and b"texturefile" in chunk.split(b"end_header", 1)[0].lower():
@@ -278,8 +303,9 @@ def _stored_name(path: str, ext: str) -> str | None:
 
 
 @functools.cache
-def _trimesh_version() -> str:
-    return metadata.version("trimesh")  # reads the installed distributions' metadata: once
+def _readers_version() -> str:
+    # reads the installed distributions' metadata: once
+    return f"trimesh {metadata.version('trimesh')}, plyfile {metadata.version('plyfile')}"
 
 
 def _contiguous(part: MeshPart) -> MeshPart:
