@@ -111,11 +111,13 @@ def merge_mesh_geometry(meshes) -> MergedMeshes:
     """Concatenate the geometry of ``meshes`` (a sequence of :class:`~.types.Mesh`)."""
     positions, normals, uvs, has_uv, faces, face_mesh = [], [], [], [], [], []
     offset = 0
+    any_uv = any(mesh.uvs is not None for mesh in meshes)
     for k, mesh in enumerate(meshes):
         n = len(mesh.positions)
         positions.append(np.asarray(mesh.positions, dtype=np.float64))
         normals.append(np.asarray(mesh.normals, dtype=np.float64))
-        uvs.append(np.zeros((n, 2)) if mesh.uvs is None else np.asarray(mesh.uvs, dtype=np.float64))
+        if any_uv:
+            uvs.append(np.zeros((n, 2)) if mesh.uvs is None else np.asarray(mesh.uvs, dtype=np.float64))
         has_uv.append(np.full(n, mesh.uvs is not None))
         faces.append(np.asarray(mesh.faces, dtype=np.int64) + offset)
         face_mesh.append(np.full(len(mesh.faces), k, dtype=np.int32))
@@ -126,7 +128,7 @@ def merge_mesh_geometry(meshes) -> MergedMeshes:
     return MergedMeshes(
         positions=positions_all,
         normals=_cat(normals, (0, 3), np.float64),
-        uvs=_cat(uvs, (0, 2), np.float64),
+        uvs=_cat(uvs, (0, 2), np.float64) if any_uv else np.zeros((offset, 2)),  # zero pages, unwritten
         has_uv=_cat(has_uv, (0,), bool),
         faces=faces_all,
         face_normals=np.ascontiguousarray(face_normals),

@@ -111,13 +111,22 @@ def build_binary_tree(positions: np.ndarray, faces: np.ndarray) -> BinaryTree:
     return BinaryTree(bounds, first, count, order, int(depth))
 
 
-def packed_bvh(positions: np.ndarray, faces: np.ndarray, tree: BinaryTree, spare_groups: int = 0):
+def packed_bvh(
+    positions: np.ndarray,
+    faces: np.ndarray,
+    tree: BinaryTree,
+    spare_groups: int = 0,
+    faces_in_leaf_order: bool = False,
+):
     """The BVH of ``tree`` (built over ``positions``, ``faces`` by :func:`build_binary_tree`), with its
     traversal layouts. Returns (the BVH, the triangle groups with ``spare_groups`` unwritten groups
-    after the BVH's own, which ``BVH.groups`` is the first part of)."""
+    after the BVH's own, which ``BVH.groups`` is the first part of). With faces_in_leaf_order, faces
+    (F, 3) are the tree's faces renumbered in its leaf order (face k in slot k; the vertices may be
+    renumbered too): the same groups, and ``tri_face`` still numbers the faces the tree was built over."""
     positions, faces = _mesh_arrays(positions, faces)
     first, count = tree.node_first, tree.node_count
-    groups, lane_slot, group_first = pack_triangles(positions, faces, tree.order, first, count, spare_groups)
+    slot_face = np.arange(len(tree.order), dtype=tree.order.dtype) if faces_in_leaf_order else tree.order
+    groups, lane_slot, group_first = pack_triangles(positions, faces, slot_face, first, count, spare_groups)
     nodes, links = pack_nodes(tree.node_bounds, np.where(count > 0, group_first, first), count)
     own = groups[: len(groups) - spare_groups] if spare_groups else groups
     bvh = BVH(

@@ -389,11 +389,14 @@ def shadow_rows(
     faces: np.ndarray,
     occluders: np.ndarray,
     groups: np.ndarray | None = None,
+    slot_face: np.ndarray | None = None,
 ) -> ShadowRows:
     """The tree for light samples' shadow rays over the faces with ``occluders`` set ((F,) bool, see
-    :func:`emitter_occluders`) of the BVH built over ``positions``, ``faces`` (F, 3). groups : the
-    scene's triangle groups, whose first part is ``bvh.groups`` (default those): the shadow tree's
-    leaves refer to them, so both queries read one array.
+    :func:`emitter_occluders`) of the BVH built over the triangles ``positions``, ``faces`` (F, 3).
+    groups : the scene's triangle groups, whose first part is ``bvh.groups`` (default those): the
+    shadow tree's leaves refer to them, so both queries read one array. slot_face : (F,) int32 the
+    face in ``faces`` of each leaf-order slot, default ``bvh.tri_face`` (faces as the BVH was built
+    over them); the same triangles renumbered (in leaf order, say) give the same tree.
 
     - With every face an occluder, the BVH itself.
     - Up to OWN_TREE_MAX occluding faces get a BVH of their own.
@@ -405,6 +408,7 @@ def shadow_rows(
     """
     occluders = np.asarray(occluders, dtype=bool)
     groups = bvh.groups if groups is None else groups
+    slot_face = bvh.tri_face if slot_face is None else slot_face
     if occluders.all():
         return ShadowRows(bvh.nodes, bvh.links, bvh.nodes, bvh.links, groups, 0, bvh.stack_size)
     if occluders.sum() <= OWN_TREE_MAX:
@@ -412,8 +416,8 @@ def shadow_rows(
         return ShadowRows(bvh.nodes, bvh.links, own.nodes, own.links, own.groups, 0, own.stack_size)
     pad = 1e-9 * (1.0 + np.abs(bvh.node_bounds).max(axis=1, keepdims=True))
     positions, faces = np.ascontiguousarray(positions, np.float64), np.ascontiguousarray(faces, np.int64)
-    slot_in = occluders[bvh.tri_face]
-    bounds, inside = subset_bounds(bvh.node_first, bvh.node_count, positions, faces, bvh.tri_face, slot_in)
+    slot_in = occluders[slot_face]
+    bounds, inside = subset_bounds(bvh.node_first, bvh.node_count, positions, faces, slot_face, slot_in)
     bounds[:, :3] -= pad
     bounds[:, 3:] += pad
     child, child_row = row_children(bvh.node_bounds, bvh.node_first, bvh.node_count)

@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import preparation_store
 from ..brdf.jit import JIT
-from ..scene.geometry import MergedMeshes, merge_face_materials, merge_mesh_geometry, pack_scene_materials
+from ..scene.geometry import merge_face_materials, merge_mesh_geometry, pack_scene_materials
 from ..scene.lights import ambient_radiance, pack_lights
 from ..scene.types import Scene
 from . import preparation_cache
@@ -184,21 +184,20 @@ class GeometryPrep:
 
     groups : (G', TRIANGLE_COMPONENTS, LANES) float64 the triangle groups the kernels read: the
         BVH's (``bvh.groups`` is their first part), then the convex parts' closest-hit trees'
-    merged : the meshes' geometry as merged (:class:`~shadelab.scene.geometry.MergedMeshes`; the
-        light samples' occluders are found in this numbering)
-    bvh : the BVH over merged.positions, merged.faces
+    bvh : the BVH over the meshes as merged (:func:`~shadelab.scene.geometry.merge_mesh_geometry`:
+        ``bvh.tri_face`` numbers faces that way); the merged arrays are not kept
     order : (F,) int64 the merged face of each kernel face (the BVH's leaf order); new_face : (F,)
         int64 its inverse
     positions, normals (V, 3), uvs (V, 2), faces (F, 3) int64, face_normals (F, 3), face_flat (F,),
     face_mesh (F,) int32 : the kernels' arrays, faces in leaf order and vertices in their order of
-        first use (see :class:`KernelScene`)
+        first use (see :class:`KernelScene`); uvs are zeros, their pages unwritten, when no mesh has any
+    face_area : (F,) float64 the kernels' faces' areas, m^2
     convex : the large convex meshes in the kernels' numbering (:func:`~.occluders.convex_meshes`)
     convex_rows : their closest-hit trees' rows (:func:`~.occluders.convex_closest_rows`), or None
     lane_face : (G' LANES,) int32 the kernels' face of each lane of groups (-1 for padding)
     """
 
     groups: np.ndarray  # before bvh: bvh.groups is kept in the store as a view of it
-    merged: MergedMeshes
     bvh: BVH
     order: np.ndarray
     new_face: np.ndarray
@@ -209,13 +208,15 @@ class GeometryPrep:
     face_normals: np.ndarray
     face_flat: np.ndarray
     face_mesh: np.ndarray
+    face_area: np.ndarray
     convex: list
     convex_rows: ConvexRows | None
     lane_face: np.ndarray
 
 
 def prepare_geometry(meshes) -> GeometryPrep:
-    """The geometric preparation of ``meshes`` (builds the BVH: O(F log F))."""
+    """The geometric preparation of ``meshes`` (builds the BVH: O(F log F)). The merged arrays are
+    let go once the kernels' arrays are made from them: what follows reads those."""
     g = merge_mesh_geometry(meshes)
     tree = build_binary_tree(g.positions, g.faces)
     # faces renumbered in the BVH's leaf order and vertices in their order of first use, so that what a
@@ -226,19 +227,21 @@ def prepare_geometry(meshes) -> GeometryPrep:
     c = np.ascontiguousarray
     f64 = np.float64
     face_normals = c(g.face_normals[order], f64)
+    face_area = c(g.face_area[order], f64)
+    face_mesh = g.face_mesh[order]
     vertex_order, faces = first_use_order(g.faces[order], len(g.positions))
     faces = c(faces, np.int64)
-    positions, normals, uvs = g.positions[vertex_order], g.normals[vertex_order], g.uvs[vertex_order]
-    positions, normals, uvs = c(positions, f64), c(normals, f64), c(uvs, f64)
-    face_mesh = g.face_mesh[order]
+    positions, normals = c(g.positions[vertex_order], f64), c(g.normals[vertex_order], f64)
+    uvs = c(g.uvs[vertex_order], f64) if g.has_uv.any() else np.zeros((len(vertex_order), 2))
+    del g, vertex_order
     convex = convex_meshes(positions, faces, face_normals, face_mesh)
-    # the convex parts' groups after the BVH's, in the array the BVH's are packed into: no copy
-    bvh, groups = packed_bvh(g.positions, g.faces, tree, sum(len(part.tree.groups) for part in convex))
-    # faces are numbered in leaf order: a lane's face is its leaf slot
+    # the convex parts' groups after the BVH's, in the array the BVH's are packed into: no copy; the
+    # kernels' face of leaf slot k is k
+    spare = sum(len(part.tree.groups) for part in convex)
+    bvh, groups = packed_bvh(positions, faces, tree, spare, faces_in_leaf_order=True)
     convex_rows, lane_face = convex_closest_rows(convex, len(faces), groups, bvh.lane_slot)
     return GeometryPrep(
         groups=groups,
-        merged=g,
         bvh=bvh,
         order=order,
         new_face=new_face,
@@ -249,6 +252,7 @@ def prepare_geometry(meshes) -> GeometryPrep:
         face_normals=face_normals,
         face_flat=flat_faces_of(normals, faces, face_normals),
         face_mesh=face_mesh,
+        face_area=face_area,
         convex=convex,
         convex_rows=convex_rows,
         lane_face=lane_face,
@@ -257,7 +261,7 @@ def prepare_geometry(meshes) -> GeometryPrep:
 
 class LightPrep(NamedTuple):
     """What the preparation computes from a scene's geometry and its set of emissive faces: the light
-    samples' occluders ((F,) bool, merged numbering), their trees (:class:`~.occluders.ShadowRows`),
+    samples' occluders ((F,) bool, the kernels' numbering), their trees (:class:`~.occluders.ShadowRows`),
     the convex parts and their trees' stack entries (:func:`~.occluders.convex_parts`)."""
 
     occluders: np.ndarray
@@ -268,26 +272,26 @@ class LightPrep(NamedTuple):
 
 STORED_KINDS = {
     cls.__name__: cls
-    for cls in (GeometryPrep, LightPrep, MergedMeshes, BVH, ConvexMesh, ConvexRows, ShadowRows, ConvexKernel)
+    for cls in (GeometryPrep, LightPrep, BVH, ConvexMesh, ConvexRows, ShadowRows, ConvexKernel)
 }  # what the preparations kept on disk are made of (:mod:`shadelab.preparation_store`)
 
 
 def prepare_lights(entry, emit_faces: np.ndarray, emitters_one_sided: bool) -> LightPrep:
     """The occluders and shadow trees of the geometry of ``entry`` (a
     :class:`~.preparation_cache.GeometryEntry` of a :class:`GeometryPrep`) for the emissive faces
-    emit_faces (K,) (merged numbering)."""
+    emit_faces (K,) (the kernels' numbering), all found in the kernels' arrays."""
     geo = entry.geometry
-    g, bvh = geo.merged, geo.bvh
 
     def on_hull():
-        return entry.derive("hull", lambda: scene_hull_faces(g.positions, g.faces, g.face_normals))
+        return entry.derive("hull", lambda: scene_hull_faces(geo.positions, geo.faces, geo.face_normals))
 
     occluders = emitter_occluders(
-        g.positions, g.faces, g.face_normals, emit_faces, emitters_one_sided, on_hull
+        geo.positions, geo.faces, geo.face_normals, emit_faces, emitters_one_sided, on_hull
     )
-    shadow = shadow_rows(bvh, g.positions, g.faces, occluders, geo.groups)
+    leaf_slots = np.arange(len(geo.faces), dtype=np.int32)  # the kernels' face of each leaf slot
+    shadow = shadow_rows(geo.bvh, geo.positions, geo.faces, occluders, geo.groups, leaf_slots)
     convex, convex_stack = convex_parts(
-        geo.positions, geo.faces, geo.face_normals, occluders[geo.order], geo.convex, geo.convex_rows
+        geo.positions, geo.faces, geo.face_normals, occluders, geo.convex, geo.convex_rows
     )
     return LightPrep(occluders, shadow, convex, convex_stack)
 
@@ -317,15 +321,14 @@ def _prepare_scene(scene: Scene) -> TraceScene:
     m = pack_scene_materials(scene.materials)
     face_material = merge_face_materials(scene.meshes)
     emission = np.asarray(m.emission, dtype=np.float64).reshape(-1, 3)
-    area = geo.merged.face_area
     # face f's power is area_f luminance(Le_f): computed on the faces of emissive materials only
     luminance = emission @ LUMINANCE if len(emission) else np.zeros(0)
     glowing = np.flatnonzero((luminance > 0.0)[face_material]) if len(emission) else np.zeros(0, np.int64)
-    glowing_power = area[glowing] * luminance[face_material[glowing]]
+    glowing_power = geo.face_area[geo.new_face[glowing]] * luminance[face_material[glowing]]
     emit_faces = glowing[glowing_power > 0.0].astype(np.int32)
     emit_power = glowing_power[glowing_power > 0.0]
     total = float(emit_power.sum())
-    face_light_pdf = np.zeros(len(area))  # in the kernels' numbering
+    face_light_pdf = np.zeros(len(face_material))  # in the kernels' numbering
     if total > 0.0:
         emit_cdf = np.cumsum(emit_power) / total
         emit_cdf[-1] = 1.0
@@ -339,7 +342,7 @@ def _prepare_scene(scene: Scene) -> TraceScene:
         light_key,
         lambda: stored(
             "-" + light_key.hex(),
-            lambda: prepare_lights(entry, emit_faces, emitters_one_sided),
+            lambda: prepare_lights(entry, geo.new_face[emit_faces], emitters_one_sided),
             entry.geometry,
         ),
     )
