@@ -205,6 +205,22 @@ def test_traversal_rows_group_four_children_with_boxes_rounded_outward(bunny):
     assert bvh.nodes.shape[0] < 0.55 * int((bvh.node_count == 0).sum())  # half the binary interior nodes
 
 
+def test_the_one_pass_rows_are_the_numpy_reference_s_bytes(bunny):
+    from shadelab.trace.bvh_layout import pack_rows, pack_rows_reference, row_children, subset_bounds
+
+    bvh = build_bvh(*bunny)
+    child, child_row = row_children(bvh.node_bounds, bvh.node_first, bvh.node_count)
+    leaf_groups = -(-bvh.node_count // LANES)
+    chosen = np.random.default_rng(3).random(len(bvh.tri_face)) < 0.4  # boxes of a subset, some empty
+    subset, inside = subset_bounds(bvh.node_first, bvh.node_count, *bunny, bvh.tri_face, chosen)
+    assert (inside == 0).any()
+    for bounds in (bvh.node_bounds, subset, np.nextafter(bvh.node_bounds, 0.0)):
+        fast = pack_rows(child, child_row, bounds, bvh.node_first, leaf_groups)
+        reference = pack_rows_reference(child, child_row, bounds, bvh.node_first, leaf_groups)
+        assert fast[0].tobytes() == reference[0].tobytes()
+        assert np.shares_memory(fast[0], fast[1]) and fast[0].ctypes.data % 64 == 0
+
+
 @nb.njit(**JIT)  # the traversal's flags: the scalar test's p i - o i is a fused multiply-add there
 def _compare_entries(nodes, o, d, t_max):
     """Each child's entry distance from bvh.row_entries (SIMD) against the scalar bvh.child_entry (BIG for a

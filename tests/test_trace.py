@@ -480,6 +480,13 @@ def test_the_one_pass_preparation_steps_equal_their_references():
     faces = rng.integers(0, 900, (2000, 3))  # vertices 900..999 unused
     for a, b in zip(first_use_order(faces, 1000), first_use_order_by_sorting(faces, 1000), strict=True):
         np.testing.assert_array_equal(a, b)
+    shuffled = rng.permutation(len(faces))
+    taken, reference = (
+        first_use_order(faces, 1000, shuffled),
+        first_use_order_by_sorting(faces[shuffled], 1000),
+    )
+    for a, b in zip(taken, reference, strict=True):
+        np.testing.assert_array_equal(a, b)
     face_normals = rng.normal(size=(2000, 3))
     face_normals /= np.linalg.norm(face_normals, axis=1, keepdims=True)
     normals = rng.normal(size=(1000, 3))

@@ -255,7 +255,58 @@ def pack_nodes(bounds: np.ndarray, first: np.ndarray, count: np.ndarray) -> tupl
 def pack_rows(child, child_row, bounds, first, leaf_groups) -> tuple[np.ndarray, np.ndarray]:
     """:func:`pack_nodes` for the rows ``child``, ``child_row`` of :func:`row_children`, with the boxes
     ``bounds`` (N, 6) and each leaf's number of groups ``leaf_groups`` (N,) (0 for interior nodes);
-    the rows of one tree can so be packed with the boxes and groups of a subset of its triangles."""
+    the rows of one tree can so be packed with the boxes and groups of a subset of its triangles.
+    One pass over the rows; :func:`pack_rows_reference` is the reference (the same bytes)."""
+    nodes = _aligned_empty((child.shape[0], ROW_SLOTS), np.float32)
+    links = nodes.view(np.int32)
+    _fill_rows(
+        np.ascontiguousarray(child, np.int64),
+        np.ascontiguousarray(child_row, np.int64),
+        np.ascontiguousarray(bounds, np.float64),
+        np.ascontiguousarray(first, np.int64),
+        np.ascontiguousarray(leaf_groups, np.int64),
+        nodes,
+        links,
+    )
+    return nodes, links
+
+
+@nb.njit(cache=True)
+def _outward(x, toward):
+    """x (float64) as the float32 nearest to it, moved one step toward ``toward`` (float32 +-inf)
+    where that rounding went the other way: never inside x."""
+    f = np.float32(x)
+    if (f > x and toward < 0) or (f < x and toward > 0):
+        f = np.nextafter(f, toward)
+    return f
+
+
+@nb.njit(cache=True)
+def _fill_rows(child, child_row, bounds, first, leaf_groups, nodes, links):
+    down, up = np.float32(-np.inf), np.float32(np.inf)
+    for r in range(child.shape[0]):
+        for c in range(WIDTH):
+            node = child[r, c]
+            if node < 0:
+                for a in range(3):
+                    nodes[r, LO + WIDTH * a + c] = np.inf
+                    nodes[r, HI + WIDTH * a + c] = -np.inf
+                links[r, REF + c] = child_row[r, c]
+                links[r, COUNT + c] = 0
+                continue
+            for a in range(3):
+                nodes[r, LO + WIDTH * a + c] = _outward(bounds[node, a], down)
+                nodes[r, HI + WIDTH * a + c] = _outward(bounds[node, 3 + a], up)
+            if child_row[r, c] < 0:
+                links[r, REF + c] = -first[node] - 1
+                links[r, COUNT + c] = leaf_groups[node]
+            else:
+                links[r, REF + c] = child_row[r, c]
+                links[r, COUNT + c] = 0
+
+
+def pack_rows_reference(child, child_row, bounds, first, leaf_groups) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`pack_rows` in NumPy, slot by slot across all rows (the reference)."""
     m = child.shape[0]
     nodes = _aligned_empty((m, ROW_SLOTS), np.float32)
     links = nodes.view(np.int32)

@@ -98,7 +98,7 @@ def unique_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if len(points) == 0:
         return points[:0], np.zeros(0, np.int64)
     order = np.lexsort((points[:, 2], points[:, 1], points[:, 0]))
-    ordered = points[order]
+    ordered = np.take(points, order, axis=0)  # rows in another order: faster than points[order]
     new = np.ones(len(points), dtype=bool)
     new[1:] = np.any(ordered[1:] != ordered[:-1], axis=1)
     inverse = np.empty(len(points), np.int64)
@@ -539,11 +539,12 @@ def convex_meshes(positions, faces, face_normals, face_mesh) -> list[ConvexMesh]
         own = face_mesh == mesh
         if not 0 < (~own).sum() <= OWN_TREE_MAX or len(found) == MAX_CONVEX_PARTS:
             continue  # (alone in the scene, its rays trace the BVH)
-        used = used_vertices(faces[own], len(positions))
+        own_faces, own_normals = faces[own], face_normals[own]
+        used = used_vertices(own_faces, len(positions))
         eps = PLANE_EPS * (1.0 + float(np.abs(positions[used]).max()))
-        decided, sides = closed_convex_sides(positions, faces[own], face_normals[own], eps)
+        decided, sides = closed_convex_sides(positions, own_faces, own_normals, eps)
         if not decided:
-            sides = hull_sides(positions, faces[own], face_normals[own], used, eps)
+            sides = hull_sides(positions, own_faces, own_normals, used, eps)
         if not np.all(sides != 0):
             continue
         others = np.flatnonzero(~own)

@@ -140,29 +140,41 @@ def flat_faces_of(normals, faces, face_normals):
 
 
 @nb.njit(cache=True)
-def _first_use_numbering(corners, n_vertices):
+def _first_use_numbering(faces, face_order, n_vertices):
+    n = face_order.shape[0]
     order = np.empty(n_vertices, np.int64)
     new_index = np.full(n_vertices, -1, np.int64)
+    renumbered = np.empty((n, 3), np.int64)
     k = 0
-    for v in corners:
-        if new_index[v] < 0:
-            new_index[v] = k
-            order[k] = v
-            k += 1
+    for s in range(n):
+        f = face_order[s]
+        for c in range(3):
+            v = faces[f, c]
+            if new_index[v] < 0:  # a vertex's number is final at its first use
+                new_index[v] = k
+                order[k] = v
+                k += 1
+            renumbered[s, c] = new_index[v]
     for v in range(n_vertices):  # the unused, in their order
         if new_index[v] < 0:
             new_index[v] = k
             order[k] = v
             k += 1
-    return order, new_index
+    return order, renumbered
 
 
-def first_use_order(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices renumbered in the order faces (F, 3) first use them (unused ones last), in one pass.
-    Returns (vertex_order (V,): the old index of each new vertex; faces (F, 3) in the new numbering);
-    :func:`first_use_order_by_sorting` is the reference."""
-    order, new_index = _first_use_numbering(np.ascontiguousarray(faces, np.int64).ravel(), n_vertices)
-    return order, new_index[faces]
+def first_use_order(
+    faces: np.ndarray, n_vertices: int, face_order: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The faces (F, 3) taken in ``face_order`` ((F,) the face of each new face; default their own
+    order) with their vertices renumbered in the order those faces first use them (unused ones last),
+    in one pass. Returns (vertex_order (V,): the old index of each new vertex; the new faces (F, 3)
+    int64 in the new numbering); :func:`first_use_order_by_sorting` of ``faces[face_order]`` is the
+    reference."""
+    faces = np.ascontiguousarray(faces, np.int64)
+    if face_order is None:
+        face_order = np.arange(len(faces))
+    return _first_use_numbering(faces, np.ascontiguousarray(face_order, np.int64), n_vertices)
 
 
 def first_use_order_by_sorting(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
@@ -224,15 +236,12 @@ def prepare_geometry(meshes) -> GeometryPrep:
     order = tree.order.astype(np.int64)
     new_face = np.empty_like(order)
     new_face[order] = np.arange(len(order))
-    c = np.ascontiguousarray
-    f64 = np.float64
-    face_normals = c(g.face_normals[order], f64)
-    face_area = c(g.face_area[order], f64)
-    face_mesh = g.face_mesh[order]
-    vertex_order, faces = first_use_order(g.faces[order], len(g.positions))
-    faces = c(faces, np.int64)
-    positions, normals = c(g.positions[vertex_order], f64), c(g.normals[vertex_order], f64)
-    uvs = c(g.uvs[vertex_order], f64) if g.has_uv.any() else np.zeros((len(vertex_order), 2))
+    # np.take, not fancy indexing: three to four times faster on rows in another order
+    face_normals = np.take(g.face_normals, order, axis=0)
+    face_area, face_mesh = np.take(g.face_area, order), np.take(g.face_mesh, order)
+    vertex_order, faces = first_use_order(g.faces, len(g.positions), order)
+    positions, normals = np.take(g.positions, vertex_order, axis=0), np.take(g.normals, vertex_order, axis=0)
+    uvs = np.take(g.uvs, vertex_order, axis=0) if g.has_uv.any() else np.zeros((len(vertex_order), 2))
     del g, vertex_order
     convex = convex_meshes(positions, faces, face_normals, face_mesh)
     # the convex parts' groups after the BVH's, in the array the BVH's are packed into: no copy; the
