@@ -425,9 +425,9 @@ def test_the_parallel_build_makes_the_serial_build_s_tree_bit_for_bit(bunny, gra
     corners[:1500] = corners[0]  # a pile of coincident triangles: keys alike, halved lists
     cases.append((corners, np.arange(len(corners)).reshape(-1, 3)))
     for positions, faces in cases:
-        lo, hi, keys = _tree_inputs(positions, faces)
-        serial = bvh_build.build_tree(lo, hi, keys)
-        parallel = bvh_build.build_tree_parallel(lo, hi, keys, grain, 2)
+        records = bvh_build.records_of(*_tree_inputs(positions, faces))
+        serial = bvh_build.build_tree(records.copy())
+        parallel = bvh_build.build_tree_parallel(records.copy(), grain, 2)
         for a, b in zip(serial[:4], parallel[:4], strict=True):
             assert a.dtype == b.dtype
             np.testing.assert_array_equal(a, b)
@@ -443,7 +443,7 @@ def test_a_large_mesh_is_built_on_every_thread_into_the_same_bvh(bunny, monkeypa
     parallel_build = bvh_module.build_tree_parallel
     monkeypatch.setattr(bvh_module, "PARALLEL_MIN_FACES", 1)
     monkeypatch.setattr(
-        bvh_module, "build_tree_parallel", lambda *a: calls.append(a[3]) or parallel_build(*a)
+        bvh_module, "build_tree_parallel", lambda *a: calls.append(a[1]) or parallel_build(*a)
     )
     if nb.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("one Numba thread: build_bvh builds on it alone")

@@ -21,7 +21,7 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import PARALLEL_JIT
-from .bvh_build import build_tree, build_tree_parallel, triangle_keys
+from .bvh_build import build_tree, build_tree_parallel, triangle_records
 from .bvh_layout import WIDTH, pack_nodes, pack_triangles
 from .bvh_traversal import BIG, any_hit, closest_hit
 
@@ -97,13 +97,14 @@ def _mesh_arrays(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
 def build_binary_tree(positions: np.ndarray, faces: np.ndarray) -> BinaryTree:
     """The binary tree of :func:`build_bvh` (its first step), before the traversal layouts."""
     positions, faces = _mesh_arrays(positions, faces)
-    tri_lo, tri_hi, keys = triangle_keys(positions, faces)
+    records = triangle_records(positions, faces)
     threads = nb.get_num_threads()
     if len(faces) >= PARALLEL_MIN_FACES and threads > 1:  # the same tree (build_tree_parallel)
         grain = max(len(faces) // (TASKS_PER_THREAD * threads), 1024)
-        bounds, first, count, order, depth = build_tree_parallel(tri_lo, tri_hi, keys, grain, threads)
+        bounds, first, count, order, depth = build_tree_parallel(records, grain, threads)
     else:
-        bounds, first, count, order, depth = build_tree(tri_lo, tri_hi, keys)
+        bounds, first, count, order, depth = build_tree(records)
+    del records
     # enlarge boxes by a relative epsilon so flat boxes and rounding never lose a hit
     pad = 1e-9 * (1.0 + np.abs(bounds).max(axis=1, keepdims=True))
     bounds[:, :3] -= pad

@@ -9,6 +9,11 @@ leaves deep inside the mesh's subtrees, every box above them stretches to the wh
 descends into the mesh to reach a wall. Below that factor the size axis is left out: among triangles
 of like sizes its SAH-cheaper trees traverse slower. A leaf's intersection cost is counted in SIMD
 groups of LANES triangles (one group test costs about one triangle test), so leaves fill their groups.
+
+Each triangle's record (its box and keys, :func:`triangle_records`) moves with it when a node's
+triangles are partitioned, so that every pass over a node reads its records in memory order; read
+through the triangle order instead, the passes jump about memory as soon as the order is shuffled
+(the faces of a mesh file in an order of no spatial sense most of all).
 """
 
 from __future__ import annotations
@@ -27,6 +32,8 @@ COST_TRIANGLE = 1.0
 SPLIT_KEYS = 4  # what triangles are binned by: centroid x, y, z and the log2 of their box area
 SIZE_KEY = 3
 SIZE_SPLIT_MIN_LOG2 = 8.0  # size splits are tried where box areas in a node differ by 2^8 or more
+KEY = 6  # a triangle record's columns: its box (min xyz, max xyz), then its SPLIT_KEYS keys
+RECORD_SIZE = KEY + SPLIT_KEYS
 
 
 @nb.njit(**JIT)
@@ -85,24 +92,24 @@ def _scratch():
 
 
 @nb.njit(cache=True, inline="always")
-def _split_node(node, start, end, depth, tri_lo, tri_hi, keys, order, bounds, first, count, scratch):
-    """The SAH decision for the node over the triangles order[start:end] at ``depth``: writes its box
-    to bounds[node]; for a leaf writes first[node], count[node] and returns -1, else returns mid, with
-    order[start:end] partitioned so that order[start:mid] is the left child's (the decision reads
-    that range alone)."""
+def _split_node(node, start, end, depth, records, order, bounds, first, count, scratch):
+    """The SAH decision for the node over the triangles order[start:end] (their records
+    records[start:end], kept in the same order) at ``depth``: writes its box to bounds[node]; for a
+    leaf writes first[node], count[node] and returns -1, else returns mid, with order[start:end] and
+    records[start:end] partitioned alike so that order[start:mid] is the left child's (the decision
+    reads that range alone)."""
     bin_lo, bin_hi, bin_n, axis_scale, right_area, right_n, lo, hi, clo, chi = scratch
     for k in range(3):
         lo[k], hi[k] = np.inf, -np.inf
     for k in range(SPLIT_KEYS):
         clo[k], chi[k] = np.inf, -np.inf
     for i in range(start, end):
-        t = order[i]
         for k in range(3):
-            lo[k] = min(lo[k], tri_lo[t, k])
-            hi[k] = max(hi[k], tri_hi[t, k])
+            lo[k] = min(lo[k], records[i, k])
+            hi[k] = max(hi[k], records[i, 3 + k])
         for k in range(SPLIT_KEYS):
-            clo[k] = min(clo[k], keys[t, k])
-            chi[k] = max(chi[k], keys[t, k])
+            clo[k] = min(clo[k], records[i, KEY + k])
+            chi[k] = max(chi[k], records[i, KEY + k])
     for k in range(3):
         bounds[node, k] = lo[k]
         bounds[node, 3 + k] = hi[k]
@@ -130,13 +137,12 @@ def _split_node(node, start, end, depth, tri_lo, tri_hi, keys, order, bounds, fi
                     bin_hi[axis, b, k] = -np.inf
         if active > 0:
             for i in range(start, end):
-                t = order[i]
-                t_lo0, t_lo1, t_lo2 = tri_lo[t, 0], tri_lo[t, 1], tri_lo[t, 2]
-                t_hi0, t_hi1, t_hi2 = tri_hi[t, 0], tri_hi[t, 1], tri_hi[t, 2]
+                t_lo0, t_lo1, t_lo2 = records[i, 0], records[i, 1], records[i, 2]
+                t_hi0, t_hi1, t_hi2 = records[i, 3], records[i, 4], records[i, 5]
                 for axis in range(SPLIT_KEYS):
                     if axis_scale[axis] < 0.0:
                         continue
-                    b = _bin_of(keys[t, axis], clo[axis], axis_scale[axis], n_bins)
+                    b = _bin_of(records[i, KEY + axis], clo[axis], axis_scale[axis], n_bins)
                     bin_n[axis, b] += 1
                     bin_lo[axis, b, 0] = min(bin_lo[axis, b, 0], t_lo0)
                     bin_lo[axis, b, 1] = min(bin_lo[axis, b, 1], t_lo1)
@@ -185,11 +191,13 @@ def _split_node(node, start, end, depth, tri_lo, tri_hi, keys, order, bounds, fi
         scale = n_bins * (1.0 - 1e-9) / extent
         i, j = start, end - 1
         while i <= j:
-            b = _bin_of(keys[order[i], best_axis], clo[best_axis], scale, n_bins)
+            b = _bin_of(records[i, KEY + best_axis], clo[best_axis], scale, n_bins)
             if b <= best_split:
                 i += 1
             else:
                 order[i], order[j] = order[j], order[i]
+                for k in range(RECORD_SIZE):
+                    records[i, k], records[j, k] = records[j, k], records[i, k]
                 j -= 1
         mid = i
     if mid == start or mid == end:  # all keys coincide: split the list in half
@@ -198,7 +206,7 @@ def _split_node(node, start, end, depth, tri_lo, tri_hi, keys, order, bounds, fi
 
 
 @nb.njit(cache=True)
-def _build_below(root, start, end, depth, tri_lo, tri_hi, keys, order, bounds, first, count, next_node):
+def _build_below(root, start, end, depth, records, order, bounds, first, count, next_node):
     """The subtree of node ``root`` over order[start:end] at ``depth``, depth first and left first, its
     new nodes numbered in pairs from next_node up (a subtree over n triangles adds at most 2 n - 2).
     Returns (the next free number, the depth of its deepest leaf)."""
@@ -214,7 +222,7 @@ def _build_below(root, start, end, depth, tri_lo, tri_hi, keys, order, bounds, f
         sp -= 1
         node, start, end, depth = stack_node[sp], stack_start[sp], stack_end[sp], stack_depth[sp]
         max_depth = max(max_depth, depth)
-        mid = _split_node(node, start, end, depth, tri_lo, tri_hi, keys, order, bounds, first, count, scratch)
+        mid = _split_node(node, start, end, depth, records, order, bounds, first, count, scratch)
         if mid < 0:
             continue
         left = next_node
@@ -229,17 +237,20 @@ def _build_below(root, start, end, depth, tri_lo, tri_hi, keys, order, bounds, f
 
 
 @nb.njit(cache=True)
-def build_tree(tri_lo, tri_hi, keys):
-    """Binned SAH build. tri_lo, tri_hi : (F, 3) triangle boxes; keys : (F, SPLIT_KEYS) what triangles are
-    binned by (:func:`split_keys`). Returns the node arrays (nodes numbered as a depth-first, left-first
-    build allocates them: the root 0, each split's children the next two numbers), order, depth."""
-    n_tris = tri_lo.shape[0]
+def build_tree(records):
+    """Binned SAH build. records : (F, RECORD_SIZE) each triangle's box (min xyz, max xyz) and what it is
+    binned by (:func:`split_keys`, from column KEY), as :func:`triangle_records` makes them; the build
+    moves them with the triangles (reading them in the order it visits them): after it, records[s] is
+    the record of triangle order[s]. Returns the node arrays (nodes numbered as a depth-first,
+    left-first build allocates them: the root 0, each split's children the next two numbers), order,
+    depth."""
+    n_tris = records.shape[0]
     max_nodes = max(1, 2 * n_tris - 1)
     bounds = np.empty((max_nodes, 6))
     first = np.zeros(max_nodes, np.int32)
     count = np.zeros(max_nodes, np.int32)
     order = np.arange(n_tris).astype(np.int32)
-    n_nodes, max_depth = _build_below(0, 0, n_tris, 0, tri_lo, tri_hi, keys, order, bounds, first, count, 1)
+    n_nodes, max_depth = _build_below(0, 0, n_tris, 0, records, order, bounds, first, count, 1)
     return bounds[:n_nodes].copy(), first[:n_nodes].copy(), count[:n_nodes].copy(), order, max_depth
 
 
@@ -251,13 +262,13 @@ def _grown_rows(rows):
 
 
 @nb.njit(cache=True, parallel=True)
-def build_tree_parallel(tri_lo, tri_hi, keys, grain, n_threads):
+def build_tree_parallel(records, grain, n_threads):
     """:func:`build_tree`'s tree (the same arrays, bit for bit: each node's decision reads its own
-    range of triangles alone), built on all threads: the nodes over more than ``grain`` triangles are
-    split first, one after another; the subtrees below them are built side by side on n_threads
-    threads, largest first, each thread taking the next from a shared counter; a last pass numbers the
-    nodes as build_tree does."""
-    n_tris = tri_lo.shape[0]
+    range of triangles alone; the records moved alike), built on all threads: the nodes over more
+    than ``grain`` triangles are split first, one after another; the subtrees below them are built
+    side by side on n_threads threads, largest first, each thread taking the next from a shared
+    counter; a last pass numbers the nodes as build_tree does."""
+    n_tris = records.shape[0]
     capacity = max(1, 2 * n_tris)
     bounds = np.empty((capacity, 6))
     first = np.zeros(capacity, np.int32)
@@ -284,7 +295,7 @@ def build_tree_parallel(tri_lo, tri_hi, keys, grain, n_threads):
             n_tasks += 1
             continue
         max_depth = max(max_depth, depth)
-        mid = _split_node(node, start, end, depth, tri_lo, tri_hi, keys, order, bounds, first, count, scratch)
+        mid = _split_node(node, start, end, depth, records, order, bounds, first, count, scratch)
         if mid < 0:
             continue
         first[node] = next_node
@@ -320,8 +331,8 @@ def build_tree_parallel(tri_lo, tri_hi, keys, grain, n_threads):
         task = take_row(counter, 0, n_tasks)
         while task >= 0:
             subtree = _build_below(
-                tasks[task, 0], tasks[task, 1], tasks[task, 2], tasks[task, 3], tri_lo, tri_hi, keys, order,
-                bounds, first, count, base[task],
+                tasks[task, 0], tasks[task, 1], tasks[task, 2], tasks[task, 3], records, order, bounds, first,
+                count, base[task],
             )  # fmt: skip
             deepest[task] = subtree[1]
             task = take_row(counter, 0, n_tasks)
@@ -381,31 +392,45 @@ def _size_key(half_area: np.ndarray, scene_extent: np.ndarray) -> np.ndarray:
     return np.log2(np.maximum(half_area, scene * 2.0**-60 + 1e-300))
 
 
+def triangle_records(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F, RECORD_SIZE) float64 the build's input (:func:`build_tree`): each triangle's box and its
+    :func:`split_keys`, from positions (V, 3) float64 and faces (F, 3) int64 in one pass; the same
+    numbers as NumPy's corner gathers and :func:`split_keys` (the reference, :func:`records_of`)."""
+    records, union = _triangle_records(positions, faces)
+    records[:, KEY + SIZE_KEY] = _size_key(records[:, KEY + SIZE_KEY], union[3:] - union[:3])
+    return records
+
+
 def triangle_keys(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(tri_lo, tri_hi, keys): each triangle's box (F, 3) and its :func:`split_keys` (F, SPLIT_KEYS),
-    from positions (V, 3) float64 and faces (F, 3) int64 in one pass; the same numbers as
-    :func:`split_keys` of NumPy's corner gathers (its reference, as :func:`build_bvh` computed them)."""
-    tri_lo, tri_hi, keys, union = _triangle_boxes_and_keys(positions, faces)
-    keys[:, SIZE_KEY] = _size_key(keys[:, SIZE_KEY], union[3:] - union[:3])
-    return tri_lo, tri_hi, keys
+    """(tri_lo (F, 3), tri_hi (F, 3), keys (F, SPLIT_KEYS)): the columns of :func:`triangle_records`."""
+    records = triangle_records(positions, faces)
+    return records[:, :3], records[:, 3:KEY], records[:, KEY:]
+
+
+def records_of(tri_lo: np.ndarray, tri_hi: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """(F, RECORD_SIZE) the build's records of the boxes tri_lo, tri_hi (F, 3) and keys (F, SPLIT_KEYS)."""
+    return np.ascontiguousarray(np.concatenate([tri_lo, tri_hi, keys], axis=1), np.float64)
 
 
 @nb.njit(cache=True)
-def _triangle_boxes_and_keys(positions, faces):
-    """The boxes, the centroids and the boxes' half areas (in keys' SIZE_KEY column) of the triangles,
+def _triangle_records(positions, faces):
+    """The boxes, the centroids and the boxes' half areas (in column KEY + SIZE_KEY) of the triangles,
     and the union (6,) of their boxes: NumPy's arithmetic (no fused operations, the same order)."""
     n = faces.shape[0]
-    tri_lo, tri_hi = np.empty((n, 3)), np.empty((n, 3))
-    keys = np.empty((n, SPLIT_KEYS))
+    records = np.empty((n, RECORD_SIZE))
     union = np.array([np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf])
     for f in range(n):
         a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
         for k in range(3):
             x0, x1, x2 = positions[a, k], positions[b, k], positions[c, k]
             lo, hi = min(min(x0, x1), x2), max(max(x0, x1), x2)
-            tri_lo[f, k], tri_hi[f, k] = lo, hi
-            keys[f, k] = (x0 + x1 + x2) / 3.0
+            records[f, k], records[f, 3 + k] = lo, hi
+            records[f, KEY + k] = (x0 + x1 + x2) / 3.0
             union[k], union[3 + k] = min(union[k], lo), max(union[3 + k], hi)
-        ex, ey, ez = tri_hi[f, 0] - tri_lo[f, 0], tri_hi[f, 1] - tri_lo[f, 1], tri_hi[f, 2] - tri_lo[f, 2]
-        keys[f, SIZE_KEY] = ex * ey + ey * ez + ez * ex
-    return tri_lo, tri_hi, keys, union
+        ex, ey, ez = (
+            records[f, 3] - records[f, 0],
+            records[f, 4] - records[f, 1],
+            records[f, 5] - records[f, 2],
+        )
+        records[f, KEY + SIZE_KEY] = ex * ey + ey * ez + ez * ex
+    return records, union
