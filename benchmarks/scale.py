@@ -14,9 +14,11 @@ on the smallest size makes sure of it, for both renderers):
 
 - shadelab path: importing shadelab's scene and trace modules (and through them NumPy and Numba),
   ``load_scene`` of the scene file (trimesh imported and reading the PLY), the preparation for the
-  tracers (BVH, occluders, convex parts) and the first 64 x 64, 1-spp path-traced image; twice: a
-  first process, whose mesh file and preparation are computed and written to a store folder of the
-  benchmark's own (:mod:`shadelab.preparation_store`), and a second that reads them there;
+  tracers (BVH, occluders, convex parts) and the first 64 x 64, 1-spp path-traced image; three
+  times: a first process, whose mesh file and preparation are computed and written to a store
+  folder of the benchmark's own (:mod:`shadelab.preparation_store`), a second that reads them there,
+  and ("new mesh") one whose store holds only the box's files, read by an earlier render of the
+  shipped box (the PLY is then read without importing trimesh, :mod:`shadelab.scene.ply`);
 - shadelab raster: the imports, ``load_scene`` and the first 64 x 64 rasterized frame; with the
   store off (trimesh reads the PLY), and again reading the mesh file's entry that "path" wrote;
 - Mitsuba 3 (llvm_ad_rgb): ``import mitsuba`` and ``set_variant``, ``load_dict`` of its own Cornell box
@@ -264,6 +266,12 @@ def main(argv=None) -> int:
         for kind in kinds:  # compiled kernels on disk for both renderers before anything is timed
             run_fresh(kind, ply if kind == "mitsuba" else scene)
         stores = {size: os.path.join(tmp, size, "store") for size in sizes}
+        # a store that has read the shipped box's files once (as after rendering the shipped example),
+        # for the icosphere added to a scene whose other files were read before
+        box_stores = {size: os.path.join(tmp, size, "box-store") for size in sizes}
+        box_scene = str(next(p for p in SCENES if p.exists()))
+        for size in sizes:
+            run_fresh("path", box_scene, box_stores[size])
         load = os.getloadavg()[0]
         print(f"{os.cpu_count()} CPUs, load average {load:.1f}; {RESOLUTION} x {RESOLUTION}, 1 spp")
         print("wall s (CPU s), peak MB; each a fresh process, load_scene / load_dict to the first image")
@@ -276,26 +284,27 @@ def main(argv=None) -> int:
                 )
                 for kind in kinds
             }
+            figs["path, new mesh"] = run_fresh("path", scene, box_stores[size])  # the box's files stored
             figs["path, stored"] = run_fresh("path", scene, stores[size])  # reads what "path" wrote
             figs["raster, stored"] = run_fresh("raster", scene, stores[size])  # the mesh file's part of it
             print(f"{size} ({n:,} triangles + the box's 36)")
-            for name in ("path", "path, stored"):
+            for name in ("path", "path, new mesh", "path, stored"):
                 path = figs[name]
                 if path is not None:
                     (lw, lc), (pw, pc), (rw, rc) = path["steps"]
                     print(
-                        f"  shadelab {name:13s} {_cell(path)}: load {lw:.2f} ({lc:.2f}), prepare {pw:.2f}"
+                        f"  shadelab {name:15s} {_cell(path)}: load {lw:.2f} ({lc:.2f}), prepare {pw:.2f}"
                         f" ({pc:.2f}), first image {rw:.2f} ({rc:.2f})"
                     )
-            print(f"  shadelab raster        {_cell(figs['raster'])}")
-            print(f"  shadelab raster, stored {_cell(figs['raster, stored'])}")
+            print(f"  shadelab raster          {_cell(figs['raster'])}")
+            print(f"  shadelab raster, stored  {_cell(figs['raster, stored'])}")
             if mitsuba:
                 mit = figs["mitsuba"]
-                line = f"  mitsuba llvm           {_cell(mit)}"
+                line = f"  mitsuba llvm             {_cell(mit)}"
                 if mit is not None:
                     (bw, bc), (rw, rc) = mit["steps"]
                     line += f": load + build {bw:.2f} ({bc:.2f}), first image {rw:.2f} ({rc:.2f})"
-                    for name in ("path", "path, stored"):
+                    for name in ("path", "path, new mesh", "path, stored"):
                         if figs[name] is not None:
                             line += f"; shadelab {name} / mitsuba {figs[name]['wall'] / mit['wall']:.1f}x"
                 print(line)
