@@ -762,3 +762,13 @@ def test_face_geometry_equals_its_numpy_reference_bit_for_bit():
     np.testing.assert_array_equal(normals, expected_normals)
     np.testing.assert_array_equal(areas, expected_areas)
     assert (areas[:50] == 0).all() and (normals[:50] == 0).all()
+
+
+def test_the_bounding_box_and_mesh_size_are_the_row_reductions():
+    from shadelab.scene.normals import bounding_box, mesh_size
+
+    points = np.random.default_rng(8).normal(size=(5000, 3)) * [1.0, 3.0, 0.5]
+    lo, hi = bounding_box(points)
+    np.testing.assert_array_equal(lo, points.min(axis=0))
+    np.testing.assert_array_equal(hi, points.max(axis=0))
+    assert mesh_size(points) == np.ptp(points, axis=0).max() and mesh_size(points[:0]) == 0.0

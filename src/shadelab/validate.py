@@ -220,9 +220,9 @@ def coordinates(points: np.ndarray, label: str) -> None:
     """(N, 3) positions in metres: finite and within +-MAX_COORDINATE."""
     if points.size == 0:
         return
-    with np.errstate(invalid="ignore"):
-        bad = ~np.all(np.isfinite(points), axis=1)
-    if bad.any():
+    finite = np.isfinite(points)
+    if not finite.all():  # (the rows only then: a reduction over each row's three is slow)
+        bad = ~np.all(finite, axis=1)
         first = int(np.argmax(bad))
         raise fail(
             label,

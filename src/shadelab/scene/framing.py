@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from .normals import bounding_box
 from .transforms import row_lengths
 from .types import Light
 
@@ -17,7 +18,7 @@ UP = np.array([0.0, 1.0, 0.0])
 
 def bounding_sphere(positions: np.ndarray) -> tuple[np.ndarray, float]:
     """Centre (3,) (of the bounding box) and radius (metres) of a sphere holding all (N, 3) positions."""
-    lo, hi = positions.min(axis=0), positions.max(axis=0)
+    lo, hi = bounding_box(positions)
     centre = 0.5 * (lo + hi)
     radius = float(row_lengths(positions - centre).max())
     return centre, max(radius, 1e-6)
@@ -116,7 +117,7 @@ def clip_planes(camera_position: np.ndarray, positions: np.ndarray) -> tuple[flo
     world positions: far is twice the distance to the farthest corner of their bounding box, near half
     the distance to the box (nothing in the box is nearer) but at least 1e-4 far, so a camera inside
     the box clips nothing farther than a ten-thousandth of that distance."""
-    lo, hi = positions.min(axis=0), positions.max(axis=0)
+    lo, hi = bounding_box(positions)
     eye = np.asarray(camera_position, float)
     outside = np.maximum(np.maximum(lo - eye, eye - hi), 0.0)
     farthest = np.maximum(np.abs(lo - eye), np.abs(hi - eye))

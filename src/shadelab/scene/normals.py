@@ -59,11 +59,27 @@ def face_geometry_reference(positions: np.ndarray, faces: np.ndarray) -> tuple[n
     return normals, 0.5 * double_area
 
 
+def bounding_box(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lo (3,), hi (3,)): the smallest and largest coordinates of positions (V >= 1, 3) (what
+    ``min(axis=0)`` and ``max(axis=0)`` give, column by column: several times faster on (V, 3))."""
+    lo = np.array([positions[:, k].min() for k in range(positions.shape[1])])
+    hi = np.array([positions[:, k].max() for k in range(positions.shape[1])])
+    return lo, hi
+
+
+def mesh_size(positions: np.ndarray) -> float:
+    """The longest edge of the bounding box of positions (V, 3), in their units; 0 for none."""
+    if len(positions) == 0:
+        return 0.0
+    lo, hi = bounding_box(positions)
+    return float((hi - lo).max())
+
+
 def degenerate_faces(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(F,) bool: faces with a repeated vertex index or (relative to the mesh size) zero area."""
     repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
     _, area = face_geometry(positions, faces)
-    extent = float(np.ptp(positions, axis=0).max()) if len(positions) else 0.0
+    extent = mesh_size(positions)
     return repeated | (area <= 1e-14 * max(extent, 1e-300) ** 2)
 
 
@@ -71,8 +87,8 @@ def weld_ids(positions: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
     """(V,) int64: the same id for vertices closer than ``tolerance`` x the mesh size (on a grid)."""
     if len(positions) == 0:
         return np.zeros(0, np.int64)
-    extent = max(float(np.ptp(positions, axis=0).max()), 1e-300)
-    keys = np.round((positions - positions.min(axis=0)) / (tolerance * extent)).astype(np.int64)
+    extent = max(mesh_size(positions), 1e-300)
+    keys = np.round((positions - bounding_box(positions)[0]) / (tolerance * extent)).astype(np.int64)
     _, ids = np.unique(keys, axis=0, return_inverse=True)
     return ids.reshape(-1).astype(np.int64)
 
