@@ -338,9 +338,12 @@ def test_split_keys_are_centroids_and_log2_box_areas():
 
 def test_the_one_pass_triangle_keys_are_numpy_s_bit_for_bit(bunny):
     room, room_faces, _ = room_with_fine_sphere()
+    fine_room, fine_faces, _ = room_with_fine_sphere(6)  # 81,932 faces: read in runs side by side
+    assert len(fine_faces) // 4096 > 1
     rng = np.random.default_rng(4)
     soup = rng.uniform(-3.0, 3.0, (900, 3)) * rng.uniform(1e-6, 1.0, (900, 1))  # sizes 2^20 apart
-    for positions, faces in [bunny, (room, room_faces), (soup, np.arange(900).reshape(-1, 3))]:
+    meshes = [bunny, (room, room_faces), (fine_room, fine_faces), (soup, np.arange(900).reshape(-1, 3))]
+    for positions, faces in meshes:
         positions = np.ascontiguousarray(positions, np.float64)
         faces = np.ascontiguousarray(faces, np.int64)
         for fast, reference in zip(

@@ -131,7 +131,15 @@ def packed_bvh(
     nodes, links = pack_nodes(tree.node_bounds, np.where(count > 0, group_first, first), count)
     own = groups[: len(groups) - spare_groups] if spare_groups else groups
     bvh = BVH(
-        tree.node_bounds, first, count, tree.order.astype(np.int32), tree.depth, nodes, links, own, lane_slot
+        tree.node_bounds,
+        first,
+        count,
+        np.asarray(tree.order, np.int32),
+        tree.depth,
+        nodes,
+        links,
+        own,
+        lane_slot,
     )
     return bvh, groups
 

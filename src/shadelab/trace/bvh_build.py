@@ -394,9 +394,11 @@ def _size_key(half_area: np.ndarray, scene_extent: np.ndarray) -> np.ndarray:
 
 def triangle_records(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(F, RECORD_SIZE) float64 the build's input (:func:`build_tree`): each triangle's box and its
-    :func:`split_keys`, from positions (V, 3) float64 and faces (F, 3) int64 in one pass; the same
-    numbers as NumPy's corner gathers and :func:`split_keys` (the reference, :func:`records_of`)."""
-    records, union = _triangle_records(positions, faces)
+    :func:`split_keys`, from positions (V, 3) float64 and faces (F, 3) int64 in one pass on all
+    threads; the same numbers as :func:`split_keys` of NumPy's corner gathers (the reference; put in
+    one array by :func:`records_of`)."""
+    n_chunks = max(1, min(nb.get_num_threads() * RECORD_CHUNKS_PER_THREAD, len(faces) // 4096))
+    records, union = _triangle_records(positions, faces, n_chunks)
     records[:, KEY + SIZE_KEY] = _size_key(records[:, KEY + SIZE_KEY], union[3:] - union[:3])
     return records
 
@@ -412,25 +414,37 @@ def records_of(tri_lo: np.ndarray, tri_hi: np.ndarray, keys: np.ndarray) -> np.n
     return np.ascontiguousarray(np.concatenate([tri_lo, tri_hi, keys], axis=1), np.float64)
 
 
-@nb.njit(cache=True)
-def _triangle_records(positions, faces):
+RECORD_CHUNKS_PER_THREAD = 4
+
+
+@nb.njit(cache=True, parallel=True)
+def _triangle_records(positions, faces, n_chunks):
     """The boxes, the centroids and the boxes' half areas (in column KEY + SIZE_KEY) of the triangles,
-    and the union (6,) of their boxes: NumPy's arithmetic (no fused operations, the same order)."""
+    and the union (6,) of their boxes: NumPy's arithmetic (no fused operations, the same order), in
+    n_chunks runs of faces side by side (each with its own union: minima and maxima are exact)."""
     n = faces.shape[0]
     records = np.empty((n, RECORD_SIZE))
+    unions = np.empty((n_chunks, 6))
+    for chunk in nb.prange(n_chunks):
+        unions[chunk, :3], unions[chunk, 3:] = np.inf, -np.inf
+        for f in range(chunk * n // n_chunks, (chunk + 1) * n // n_chunks):
+            a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+            for k in range(3):
+                x0, x1, x2 = positions[a, k], positions[b, k], positions[c, k]
+                lo, hi = min(min(x0, x1), x2), max(max(x0, x1), x2)
+                records[f, k], records[f, 3 + k] = lo, hi
+                records[f, KEY + k] = (x0 + x1 + x2) / 3.0
+                unions[chunk, k] = min(unions[chunk, k], lo)
+                unions[chunk, 3 + k] = max(unions[chunk, 3 + k], hi)
+            ex, ey, ez = (
+                records[f, 3] - records[f, 0],
+                records[f, 4] - records[f, 1],
+                records[f, 5] - records[f, 2],
+            )
+            records[f, KEY + SIZE_KEY] = ex * ey + ey * ez + ez * ex
     union = np.array([np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf])
-    for f in range(n):
-        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+    for chunk in range(n_chunks):
         for k in range(3):
-            x0, x1, x2 = positions[a, k], positions[b, k], positions[c, k]
-            lo, hi = min(min(x0, x1), x2), max(max(x0, x1), x2)
-            records[f, k], records[f, 3 + k] = lo, hi
-            records[f, KEY + k] = (x0 + x1 + x2) / 3.0
-            union[k], union[3 + k] = min(union[k], lo), max(union[3 + k], hi)
-        ex, ey, ez = (
-            records[f, 3] - records[f, 0],
-            records[f, 4] - records[f, 1],
-            records[f, 5] - records[f, 2],
-        )
-        records[f, KEY + SIZE_KEY] = ex * ey + ey * ez + ez * ex
+            union[k] = min(union[k], unions[chunk, k])
+            union[3 + k] = max(union[3 + k], unions[chunk, 3 + k])
     return records, union

@@ -10,6 +10,7 @@ face f is ``face_light_pdf[f] = luminance(Le_f) / sum_k area_k luminance(Le_k)``
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -198,15 +199,16 @@ class GeometryPrep:
         BVH's (``bvh.groups`` is their first part), then the convex parts' closest-hit trees'
     bvh : the BVH over the meshes as merged (:func:`~shadelab.scene.geometry.merge_mesh_geometry`:
         ``bvh.tri_face`` numbers faces that way); the merged arrays are not kept
-    order : (F,) int64 the merged face of each kernel face (the BVH's leaf order); new_face : (F,)
-        int64 its inverse
-    positions, normals (V, 3), uvs (V, 2), faces (F, 3) int64, face_normals (F, 3), face_flat (F,),
-    face_mesh (F,) int32 : the kernels' arrays, faces in leaf order and vertices in their order of
-        first use (see :class:`KernelScene`); uvs are zeros, their pages unwritten, when no mesh has any
+    order : (F,) int32 the merged face of each kernel face (the BVH's leaf order, ``bvh.tri_face``);
+        new_face : (F,) int32 its inverse
+    positions, normals (V, 3), uvs (V, 2), faces (F, 3) int64, face_normals (F, 3), face_flat (F,) :
+        the kernels' arrays, faces in leaf order and vertices in their order of first use (see
+        :class:`KernelScene`); uvs are zeros, their pages unwritten, when no mesh has any
     face_area : (F,) float64 the kernels' faces' areas, m^2
     convex : the large convex meshes in the kernels' numbering (:func:`~.occluders.convex_meshes`)
     convex_rows : their closest-hit trees' rows (:func:`~.occluders.convex_closest_rows`), or None
-    lane_face : (G' LANES,) int32 the kernels' face of each lane of groups (-1 for padding)
+    lane_face : (G' LANES,) int32 the kernels' face of each lane of groups (-1 for padding); its
+        first part is ``bvh.lane_slot`` (the kernels' face of leaf slot k is k)
     """
 
     groups: np.ndarray  # before bvh: bvh.groups is kept in the store as a view of it
@@ -219,7 +221,6 @@ class GeometryPrep:
     faces: np.ndarray
     face_normals: np.ndarray
     face_flat: np.ndarray
-    face_mesh: np.ndarray
     face_area: np.ndarray
     convex: list
     convex_rows: ConvexRows | None
@@ -233,9 +234,9 @@ def prepare_geometry(meshes) -> GeometryPrep:
     tree = build_binary_tree(g.positions, g.faces)
     # faces renumbered in the BVH's leaf order and vertices in their order of first use, so that what a
     # hit reads (its face, corners, normals) lies near what its neighbours in the tree read
-    order = tree.order.astype(np.int64)
+    order = tree.order  # int32, the array the BVH keeps as tri_face
     new_face = np.empty_like(order)
-    new_face[order] = np.arange(len(order))
+    new_face[order] = np.arange(len(order), dtype=order.dtype)
     # np.take, not fancy indexing: three to four times faster on rows in another order
     face_normals = np.take(g.face_normals, order, axis=0)
     face_area, face_mesh = np.take(g.face_area, order), np.take(g.face_mesh, order)
@@ -249,6 +250,7 @@ def prepare_geometry(meshes) -> GeometryPrep:
     spare = sum(len(part.tree.groups) for part in convex)
     bvh, groups = packed_bvh(positions, faces, tree, spare, faces_in_leaf_order=True)
     convex_rows, lane_face = convex_closest_rows(convex, len(faces), groups, bvh.lane_slot)
+    bvh = dataclasses.replace(bvh, lane_slot=lane_face[: len(bvh.lane_slot)])  # the same values, kept once
     return GeometryPrep(
         groups=groups,
         bvh=bvh,
@@ -260,7 +262,6 @@ def prepare_geometry(meshes) -> GeometryPrep:
         faces=faces,
         face_normals=face_normals,
         face_flat=flat_faces_of(normals, faces, face_normals),
-        face_mesh=face_mesh,
         face_area=face_area,
         convex=convex,
         convex_rows=convex_rows,
