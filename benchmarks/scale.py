@@ -20,7 +20,8 @@ on the smallest size makes sure of it, for both renderers):
   and ("new mesh") one whose store holds only the box's files, read by an earlier render of the
   shipped box (the PLY is then read without importing trimesh, :mod:`shadelab.scene.ply`);
 - shadelab raster: the imports, ``load_scene`` and the first 64 x 64 rasterized frame; with the
-  store off (trimesh reads the PLY), and again reading the mesh file's entry that "path" wrote;
+  store off (trimesh reads the box's files), with only the box's files stored ("new mesh"), and
+  reading the mesh file's entry that "path" wrote;
 - Mitsuba 3 (llvm_ad_rgb): ``import mitsuba`` and ``set_variant``, ``load_dict`` of its own Cornell box
   plus the same PLY with the same transform (reads the PLY, builds its acceleration structure) and
   its first 64 x 64, 1-spp render;
@@ -268,10 +269,13 @@ def main(argv=None) -> int:
         stores = {size: os.path.join(tmp, size, "store") for size in sizes}
         # a store that has read the shipped box's files once (as after rendering the shipped example),
         # for the icosphere added to a scene whose other files were read before
-        box_stores = {size: os.path.join(tmp, size, "box-store") for size in sizes}
+        box_stores = {
+            (size, kind): os.path.join(tmp, size, f"box-store-{kind}") for size in sizes for kind in kinds
+        }
         box_scene = str(next(p for p in SCENES if p.exists()))
         for size in sizes:
-            run_fresh("path", box_scene, box_stores[size])
+            for kind in ("path", "raster"):
+                run_fresh("path", box_scene, box_stores[size, kind])
         load = os.getloadavg()[0]
         print(f"{os.cpu_count()} CPUs, load average {load:.1f}; {RESOLUTION} x {RESOLUTION}, 1 spp")
         print("wall s (CPU s), peak MB; each a fresh process, load_scene / load_dict to the first image")
@@ -284,7 +288,10 @@ def main(argv=None) -> int:
                 )
                 for kind in kinds
             }
-            figs["path, new mesh"] = run_fresh("path", scene, box_stores[size])  # the box's files stored
+            figs["path, new mesh"] = run_fresh(
+                "path", scene, box_stores[size, "path"]
+            )  # the box's files stored
+            figs["raster, new mesh"] = run_fresh("raster", scene, box_stores[size, "raster"])
             figs["path, stored"] = run_fresh("path", scene, stores[size])  # reads what "path" wrote
             figs["raster, stored"] = run_fresh("raster", scene, stores[size])  # the mesh file's part of it
             print(f"{size} ({n:,} triangles + the box's 36)")
@@ -293,14 +300,14 @@ def main(argv=None) -> int:
                 if path is not None:
                     (lw, lc), (pw, pc), (rw, rc) = path["steps"]
                     print(
-                        f"  shadelab {name:15s} {_cell(path)}: load {lw:.2f} ({lc:.2f}), prepare {pw:.2f}"
+                        f"  shadelab {name:16s} {_cell(path)}: load {lw:.2f} ({lc:.2f}), prepare {pw:.2f}"
                         f" ({pc:.2f}), first image {rw:.2f} ({rc:.2f})"
                     )
-            print(f"  shadelab raster          {_cell(figs['raster'])}")
-            print(f"  shadelab raster, stored  {_cell(figs['raster, stored'])}")
+            for name in ("raster", "raster, new mesh", "raster, stored"):
+                print(f"  shadelab {name:16s} {_cell(figs[name])}")
             if mitsuba:
                 mit = figs["mitsuba"]
-                line = f"  mitsuba llvm             {_cell(mit)}"
+                line = f"  mitsuba llvm              {_cell(mit)}"
                 if mit is not None:
                     (bw, bc), (rw, rc) = mit["steps"]
                     line += f": load + build {bw:.2f} ({bc:.2f}), first image {rw:.2f} ({rc:.2f})"
