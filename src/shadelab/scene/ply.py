@@ -7,9 +7,9 @@ one ``vertex`` element (x, y, z; nx, ny, nz when given; any other property that 
 coordinate) and one ``face`` element whose vertex index list (``vertex_indices`` or
 ``vertex_index``) has three valid indices in every face. Every other PLY (ASCII, texture
 coordinates, polygons, other elements, indices out of range, anything plyfile cannot parse) is left
-to trimesh: :func:`read_triangle_ply` returns None for it. Tests compare both readers array by array:
-positions and faces are equal, the unit normals to 4e-16 (trimesh divides them by
-their length twice).
+to trimesh: :func:`read_triangle_ply` returns None for it. Tests compare both readers array by
+array: positions and faces are equal, the unit normals to 4e-16 (trimesh divides them by their
+length twice).
 """
 
 from __future__ import annotations
