@@ -18,7 +18,7 @@ from ..errors import ShadelabError
 from . import schema
 from .framing import DEFAULT_FOV_Y, UP, clip_planes, default_lights, framing_camera
 from .meshfile import MESH_EXTENSIONS, FileMaterial, MeshFile, load_mesh_file
-from .normals import degenerate_faces, smooth_vertex_normals
+from .normals import bounding_box, degenerate_faces, smooth_vertex_normals
 from .schema import Where, as_bool, as_color, as_float, as_int, as_str, as_vector, check_keys
 from .textures import load_texture
 from .transforms import TRANSFORM_KEYS, object_matrix, transform_normals, transform_points
@@ -87,16 +87,23 @@ class MeshCache:
         """The meshes' positions, concatenated (N, 3) world metres, and the framing camera's keyword
         arguments at ``resolution`` (:func:`~shadelab.scene.framing.framing_camera`), computed once for
         the same mesh objects in the same order (the last list of meshes only). ``framed`` False: a
-        camera that does not depend on the meshes stands for it (up, fov_y and resolution only)."""
+        camera that does not depend on the meshes stands for it (up, fov_y and resolution only), and
+        the positions are the two corners (2, 3) of their bounding box, all that the clip planes read."""
+        resolution = tuple(resolution)
+        if not framed:
+            boxes = [bounding_box(m.positions) for m in meshes if len(m.positions)]
+            corners = np.zeros((1, 3))
+            if boxes:
+                corners = np.array(
+                    [np.min([lo for lo, _ in boxes], axis=0), np.max([hi for _, hi in boxes], axis=0)]
+                )
+            return corners, {"up": UP.copy(), "fov_y": DEFAULT_FOV_Y, "resolution": resolution}
         held = self.framed
         same = held is not None and len(held[0]) == len(meshes)
         if not (same and all(a is b for a, b in zip(held[0], meshes, strict=True))):
             positions = np.concatenate([m.positions for m in meshes]) if meshes else np.zeros((1, 3))
             held = self.framed = (tuple(meshes), positions, {})
         _, positions, by_resolution = held
-        resolution = tuple(resolution)
-        if not framed:
-            return positions, {"up": UP.copy(), "fov_y": DEFAULT_FOV_Y, "resolution": resolution}
         if resolution not in by_resolution:
             by_resolution[resolution] = framing_camera(positions, resolution)
         framing = by_resolution[resolution]

@@ -539,7 +539,8 @@ def convex_meshes(positions, faces, face_normals, face_mesh) -> list[ConvexMesh]
         own = face_mesh == mesh
         if not 0 < (~own).sum() <= OWN_TREE_MAX or len(found) == MAX_CONVEX_PARTS:
             continue  # (alone in the scene, its rays trace the BVH)
-        own_faces, own_normals = faces[own], face_normals[own]
+        own_rows = np.flatnonzero(own)  # np.take of these rows: several times faster than faces[own]
+        own_faces, own_normals = np.take(faces, own_rows, axis=0), np.take(face_normals, own_rows, axis=0)
         used = used_vertices(own_faces, len(positions))
         eps = PLANE_EPS * (1.0 + float(np.abs(positions[used]).max()))
         decided, sides = closed_convex_sides(positions, own_faces, own_normals, eps)
@@ -548,7 +549,7 @@ def convex_meshes(positions, faces, face_normals, face_mesh) -> list[ConvexMesh]
         if not np.all(sides != 0):
             continue
         others = np.flatnonzero(~own)
-        found.append(ConvexMesh(np.flatnonzero(own), sides, others, build_bvh(positions, faces[others])))
+        found.append(ConvexMesh(own_rows, sides, others, build_bvh(positions, faces[others])))
     return found
 
 
