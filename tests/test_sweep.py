@@ -59,8 +59,8 @@ def cluster():
 
     with (
         distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None
-        ) as c,
+            n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=":0"
+        ) as c,  # a free port: each test process may start one (None drops the dashboard, not port 8787)
         distributed.Client(c) as client,
     ):
         yield client
