@@ -338,6 +338,16 @@ def test_the_convex_parts_groups_follow_the_bvh_s_in_the_one_array_both_queries_
     assert agg.groups.ctypes.data == bvh.groups.ctypes.data and agg.groups.ctypes.data % 64 == 0
     assert agg.shadow_groups is agg.groups
     assert len(agg.lane_face) == len(agg.groups) * occluders_module.LANES
+    # every lane, the BVH's and the part's tree's alike, names the face whose corner it holds
+    ks, lanes = ts.kernel, occluders_module.LANES
+    used = np.flatnonzero(agg.lane_face >= 0)
+    corner = agg.groups[used // lanes, :3, used % lanes]  # v0 of each used lane
+    np.testing.assert_array_equal(corner, ks.positions[ks.faces[agg.lane_face[used], 0]])
+    part_lanes = agg.lane_face[len(bvh.groups) * lanes :]
+    assert np.isin(part_lanes[part_lanes >= 0], np.flatnonzero(agg.convex.face_part < 0)).all()
+    assert np.array_equal(
+        np.sort(agg.lane_face[: len(bvh.groups) * lanes][bvh.lane_slot >= 0]), np.arange(len(ks.faces))
+    )
 
 
 def _icosphere(subdivisions=3, radius=0.5):

@@ -13,7 +13,8 @@ the code that computes them never reads an old result:
 
 (ROOT: :func:`shadelab.kernel_cache.cache_root`): the tracers' preparation of a geometry, one file
 named after the geometry's SHA-256 key (and the light set's, for occluders); and a mesh file's
-triangles as trimesh read them, named after the SHA-256 of the file's bytes.
+triangles as its reader (trimesh, or plyfile for a binary triangle PLY) gave them, named after the
+SHA-256 of the file's bytes.
 
 A file holds a header (magic, length, JSON) and the arrays, each on a 64-byte boundary. The JSON
 describes the value: NamedTuples and dataclasses of the kinds the caller names, lists, tuples,

@@ -364,15 +364,15 @@ def build(scene, server, side_by_side: bool = True) -> Lab:
                 loop.call_later(delay, view.resend)
 
     @ctrl.add("on_server_bind")
-    def _session_route(wslink_server, **_):
-        # The page first asks a launcher at POST paraview/ for its websocket's address (wslink's
-        # "sessionURL"); answering it here (this server is that websocket) spares a failed request.
+    def _launcher_route(wslink_server, **_):
+        # The page first asks a launcher at POST paraview/ for its websocket's address (the key
+        # wslink reads); answering it here (this server is that websocket) spares a failed request.
         from aiohttp import web
 
-        async def session(_request):
+        async def websocket_address(_request):
             return web.json_response({"sessionURL": "ws://USE_HOST/ws"})
 
-        wslink_server.app.add_routes([web.post("/paraview/", session)])
+        wslink_server.app.add_routes([web.post("/paraview/", websocket_address)])
 
     @ctrl.trigger("lab_export")
     def _export(kind):

@@ -19,22 +19,26 @@ import numba as nb
 import numpy as np
 
 
+@nb.njit(cache=True, inline="always")
+def corner_edges(positions, a, b, c):
+    """The edges from vertex a to vertices b and c of positions (V, 3), as six numbers
+    (b - a, then c - a), in the caller's arithmetic (inlined)."""
+    return (
+        positions[b, 0] - positions[a, 0],
+        positions[b, 1] - positions[a, 1],
+        positions[b, 2] - positions[a, 2],
+        positions[c, 0] - positions[a, 0],
+        positions[c, 1] - positions[a, 1],
+        positions[c, 2] - positions[a, 2],
+    )
+
+
 @nb.njit(cache=True)
 def _face_geometry(positions, faces):
     normals = np.empty((faces.shape[0], 3))
     areas = np.empty(faces.shape[0])
     for f in range(faces.shape[0]):
-        i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
-        ax, ay, az = (
-            positions[i1, 0] - positions[i0, 0],
-            positions[i1, 1] - positions[i0, 1],
-            positions[i1, 2] - positions[i0, 2],
-        )
-        bx, by, bz = (
-            positions[i2, 0] - positions[i0, 0],
-            positions[i2, 1] - positions[i0, 1],
-            positions[i2, 2] - positions[i0, 2],
-        )
+        ax, ay, az, bx, by, bz = corner_edges(positions, faces[f, 0], faces[f, 1], faces[f, 2])
         cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
         double_area = math.sqrt(cx * cx + cy * cy + cz * cz)
         d = double_area if double_area > 0 else 1.0

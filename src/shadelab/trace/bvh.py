@@ -24,6 +24,7 @@ from ..brdf.jit import PARALLEL_JIT
 from .bvh_build import build_tree, build_tree_parallel, triangle_records
 from .bvh_layout import WIDTH, pack_nodes, pack_triangles
 from .bvh_traversal import BIG, any_hit, closest_hit
+from .simd import LANES
 
 PARALLEL_MIN_FACES = 1 << 17  # a smaller mesh is built on one thread (build_tree)
 TASKS_PER_THREAD = 8  # subtrees per thread in the parallel build, for an even share
@@ -117,19 +118,21 @@ def packed_bvh(
     faces: np.ndarray,
     tree: BinaryTree,
     spare_groups: int = 0,
-    faces_in_leaf_order: bool = False,
+    slot_face: np.ndarray | None = None,
 ):
-    """The BVH of ``tree`` (built over ``positions``, ``faces`` by :func:`build_binary_tree`), with its
-    traversal layouts. Returns (the BVH, the triangle groups with ``spare_groups`` unwritten groups
-    after the BVH's own, which ``BVH.groups`` is the first part of). With faces_in_leaf_order, faces
-    (F, 3) are the tree's faces renumbered in its leaf order (face k in slot k; the vertices may be
-    renumbered too): the same groups, and ``tri_face`` still numbers the faces the tree was built over."""
+    """The BVH of ``tree`` (built by :func:`build_binary_tree`), with its traversal layouts, over the
+    triangles ``positions``, ``faces``: slot_face (F,) int32 the face in ``faces`` of each leaf-order
+    slot, default ``tree.order`` (the faces the tree was built over; the same triangles renumbered in
+    leaf order give the identity). ``BVH.tri_face`` is ``tree.order`` either way. Returns (the BVH,
+    the triangle groups and each of their lanes' leaf slot, with ``spare_groups`` groups after the
+    BVH's own, unwritten and their lanes -1, for the caller: ``BVH.groups`` and ``BVH.lane_slot``
+    are the first parts of them)."""
     positions, faces = _mesh_arrays(positions, faces)
     first, count = tree.node_first, tree.node_count
-    slot_face = np.arange(len(tree.order), dtype=tree.order.dtype) if faces_in_leaf_order else tree.order
-    groups, lane_slot, group_first = pack_triangles(positions, faces, slot_face, first, count, spare_groups)
+    slot_face = tree.order if slot_face is None else slot_face
+    groups, lanes, group_first = pack_triangles(positions, faces, slot_face, first, count, spare_groups)
     nodes, links = pack_nodes(tree.node_bounds, np.where(count > 0, group_first, first), count)
-    own = groups[: len(groups) - spare_groups] if spare_groups else groups
+    own = len(groups) - spare_groups
     bvh = BVH(
         tree.node_bounds,
         first,
@@ -138,10 +141,10 @@ def packed_bvh(
         tree.depth,
         nodes,
         links,
-        own,
-        lane_slot,
+        groups[:own] if spare_groups else groups,
+        lanes[: own * LANES] if spare_groups else lanes,
     )
-    return bvh, groups
+    return bvh, groups, lanes
 
 
 def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:

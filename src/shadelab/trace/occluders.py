@@ -33,6 +33,7 @@ import numba as nb
 import numpy as np
 
 from ..brdf.jit import JIT, PARALLEL_JIT
+from ..scene.normals import corner_edges
 from .bvh import BVH, build_bvh
 from .bvh_layout import COUNT, REF, ROW_SLOTS, WIDTH, _aligned_empty, pack_rows, row_children, subset_bounds
 from .simd import LANES, TRIANGLE_COMPONENTS
@@ -324,16 +325,7 @@ def _corner_angle(positions, a, b, d):
     """The angle (radians) at corner a of the triangle (a, b, d): atan2(|u x v|, u . v), exact to
     rounding at every angle (:func:`shadelab.scene.normals.corner_angles`' arccos of the cosine,
     enough for normal weights, is off by about 1e-8 near 0 and pi: more than ANGLE_EPS)."""
-    ux, uy, uz = (
-        positions[b, 0] - positions[a, 0],
-        positions[b, 1] - positions[a, 1],
-        positions[b, 2] - positions[a, 2],
-    )
-    vx, vy, vz = (
-        positions[d, 0] - positions[a, 0],
-        positions[d, 1] - positions[a, 1],
-        positions[d, 2] - positions[a, 2],
-    )
+    ux, uy, uz, vx, vy, vz = corner_edges(positions, a, b, d)
     cx, cy, cz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
     return np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), ux * vx + uy * vy + uz * vz)
 
@@ -392,11 +384,11 @@ def shadow_rows(
     slot_face: np.ndarray | None = None,
 ) -> ShadowRows:
     """The tree for light samples' shadow rays over the faces with ``occluders`` set ((F,) bool, see
-    :func:`emitter_occluders`) of the BVH built over the triangles ``positions``, ``faces`` (F, 3).
+    :func:`emitter_occluders`) of the BVH over the triangles ``positions``, ``faces`` (F, 3).
     groups : the scene's triangle groups, whose first part is ``bvh.groups`` (default those): the
     shadow tree's leaves refer to them, so both queries read one array. slot_face : (F,) int32 the
-    face in ``faces`` of each leaf-order slot, default ``bvh.tri_face`` (faces as the BVH was built
-    over them); the same triangles renumbered (in leaf order, say) give the same tree.
+    face in ``faces`` of each leaf-order slot, as for :func:`~.bvh.packed_bvh` (default
+    ``bvh.tri_face``: the faces the BVH was built over).
 
     - With every face an occluder, the BVH itself.
     - Up to OWN_TREE_MAX occluding faces get a BVH of their own.
@@ -568,30 +560,28 @@ class ConvexRows(NamedTuple):
     stack_size: int
 
 
-def convex_closest_rows(meshes, n_faces: int, groups: np.ndarray, lane_face: np.ndarray):
+def convex_closest_rows(meshes, n_faces: int, groups: np.ndarray, lane_face: np.ndarray, first_group: int):
     """The closest-hit trees of the large convex meshes (:func:`convex_meshes`) of a scene of
-    ``n_faces`` faces, their triangle groups written into ``groups`` after the BVH's own (``lane_face``
-    (G LANES,) int32 the BVH's lanes' faces: groups G onward are the trees'; :func:`packed_bvh` leaves
-    them unwritten). Returns (:class:`ConvexRows`, or None without such meshes, and (G' LANES,) int32
-    the face of each lane of ``groups``)."""
+    ``n_faces`` faces: their triangle groups written into ``groups`` and each of their lanes' face
+    into ``lane_face`` ((G' LANES,) int32), from group ``first_group`` on (the spare groups
+    :func:`packed_bvh` leaves after the BVH's own). Returns :class:`ConvexRows`, or None without such
+    meshes."""
     if not meshes:
-        return None, lane_face
+        return None
     face_part = np.full(n_faces, -1, np.int32)
     face_outward = np.zeros(n_faces, np.int8)
     for k, part in enumerate(meshes):
         face_part[part.faces] = k
         face_outward[part.faces] = part.sides
     trees = [part.tree for part in meshes]
-    nodes, links, _, roots = _concatenated(trees, group_offset=len(lane_face) // LANES, groups=groups)
-    lanes = [
-        np.where(
-            part.tree.lane_slot >= 0, part.others[part.tree.tri_face[np.maximum(part.tree.lane_slot, 0)]], -1
-        )
-        for part in meshes
-    ]
-    all_lane_face = np.concatenate([lane_face] + lanes).astype(np.int32)
-    rows = ConvexRows(face_part, face_outward, nodes, links, roots, max(t.stack_size for t in trees))
-    return rows, all_lane_face
+    nodes, links, _, roots = _concatenated(trees, group_offset=first_group, groups=groups)
+    lane = first_group * LANES
+    for part in meshes:
+        t = part.tree
+        faces = np.where(t.lane_slot >= 0, part.others[t.tri_face[np.maximum(t.lane_slot, 0)]], -1)
+        lane_face[lane : lane + len(faces)] = faces
+        lane += len(faces)
+    return ConvexRows(face_part, face_outward, nodes, links, roots, max(t.stack_size for t in trees))
 
 
 def convex_parts(positions, faces, face_normals, occluders, meshes, rows: ConvexRows | None):

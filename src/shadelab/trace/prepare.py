@@ -10,7 +10,6 @@ face f is ``face_light_pdf[f] = luminance(Le_f) / sum_k area_k luminance(Le_k)``
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -198,7 +197,8 @@ class GeometryPrep:
     groups : (G', TRIANGLE_COMPONENTS, LANES) float64 the triangle groups the kernels read: the
         BVH's (``bvh.groups`` is their first part), then the convex parts' closest-hit trees'
     bvh : the BVH over the meshes as merged (:func:`~shadelab.scene.geometry.merge_mesh_geometry`:
-        ``bvh.tri_face`` numbers faces that way); the merged arrays are not kept
+        ``bvh.tri_face`` numbers faces that way), its groups packed from the kernels' arrays (the
+        same triangles); the merged arrays are not kept
     order : (F,) int32 the merged face of each kernel face (the BVH's leaf order, ``bvh.tri_face``);
         new_face : (F,) int32 its inverse
     positions, normals (V, 3), uvs (V, 2), faces (F, 3) int64, face_normals (F, 3), face_flat (F,) :
@@ -208,7 +208,7 @@ class GeometryPrep:
     convex : the large convex meshes in the kernels' numbering (:func:`~.occluders.convex_meshes`)
     convex_rows : their closest-hit trees' rows (:func:`~.occluders.convex_closest_rows`), or None
     lane_face : (G' LANES,) int32 the kernels' face of each lane of groups (-1 for padding); its
-        first part is ``bvh.lane_slot`` (the kernels' face of leaf slot k is k)
+        first part is ``bvh.lane_slot``
     """
 
     groups: np.ndarray  # before bvh: bvh.groups is kept in the store as a view of it
@@ -225,6 +225,11 @@ class GeometryPrep:
     convex: list
     convex_rows: ConvexRows | None
     lane_face: np.ndarray
+
+
+def leaf_slots(n_faces: int) -> np.ndarray:
+    """(F,) int32: the kernels' face of each leaf-order slot (faces are numbered in leaf order)."""
+    return np.arange(n_faces, dtype=np.int32)
 
 
 def prepare_geometry(meshes) -> GeometryPrep:
@@ -245,12 +250,11 @@ def prepare_geometry(meshes) -> GeometryPrep:
     uvs = np.take(g.uvs, vertex_order, axis=0) if g.has_uv.any() else np.zeros((len(vertex_order), 2))
     del g, vertex_order
     convex = convex_meshes(positions, faces, face_normals, face_mesh)
-    # the convex parts' groups after the BVH's, in the array the BVH's are packed into: no copy; the
-    # kernels' face of leaf slot k is k
+    # packed over the kernels' arrays, where the face in leaf slot k is face k (so a lane's slot is its
+    # face), with the convex parts' groups and lanes after the BVH's in the same arrays
     spare = sum(len(part.tree.groups) for part in convex)
-    bvh, groups = packed_bvh(positions, faces, tree, spare, faces_in_leaf_order=True)
-    convex_rows, lane_face = convex_closest_rows(convex, len(faces), groups, bvh.lane_slot)
-    bvh = dataclasses.replace(bvh, lane_slot=lane_face[: len(bvh.lane_slot)])  # the same values, kept once
+    bvh, groups, lane_face = packed_bvh(positions, faces, tree, spare, leaf_slots(len(faces)))
+    convex_rows = convex_closest_rows(convex, len(faces), groups, lane_face, len(bvh.groups))
     return GeometryPrep(
         groups=groups,
         bvh=bvh,
@@ -298,8 +302,7 @@ def prepare_lights(entry, emit_faces: np.ndarray, emitters_one_sided: bool) -> L
     occluders = emitter_occluders(
         geo.positions, geo.faces, geo.face_normals, emit_faces, emitters_one_sided, on_hull
     )
-    leaf_slots = np.arange(len(geo.faces), dtype=np.int32)  # the kernels' face of each leaf slot
-    shadow = shadow_rows(geo.bvh, geo.positions, geo.faces, occluders, geo.groups, leaf_slots)
+    shadow = shadow_rows(geo.bvh, geo.positions, geo.faces, occluders, geo.groups, leaf_slots(len(geo.faces)))
     convex, convex_stack = convex_parts(
         geo.positions, geo.faces, geo.face_normals, occluders, geo.convex, geo.convex_rows
     )
