@@ -44,7 +44,7 @@ def compare_with_the_bvh(ks, cam, table, width, height, jitters, stack):
             for k in range(jitters.shape[0]):
                 o, d = camera_ray(cam, width, height, x, y, jitters[k, 0], jitters[k, 1])
                 a = camera_hit(ks, stack, table, x, y, o, d)
-                b = closest_hit(
+                lane, t, u, v = closest_hit(
                     ks.aggregate.nodes,
                     ks.aggregate.links,
                     ks.aggregate.groups,
@@ -57,6 +57,7 @@ def compare_with_the_bvh(ks, cam, table, width, height, jitters, stack):
                     d[2],
                     BIG,
                 )
+                b = (ks.aggregate.lane_face[lane] if lane >= 0 else -1), t, u, v
                 if table[y, x, 0] >= 0:
                     used += 1
                 if a[0] == b[0] and a[1] == b[1] and a[2] == b[2] and a[3] == b[3]:

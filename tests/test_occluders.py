@@ -114,7 +114,7 @@ def random_light_samples(ks, rng, n):
 @pytest.mark.parametrize("own_tree_max", [occluders_module.OWN_TREE_MAX, 0])
 def test_shadow_rays_get_the_same_answer_on_the_cornell_box(monkeypatch, own_tree_max):
     monkeypatch.setattr(occluders_module, "OWN_TREE_MAX", own_tree_max)
-    ts = prepare_scene(load_scene(str(CORNELL)))
+    ts = prepare_scene(load_scene(str(CORNELL)), culling=True)
     ks = ts.kernel
     kind = "own tree" if own_tree_max else "pruned rows"
     agg = ks.aggregate
@@ -175,7 +175,7 @@ def closed_room_with_clutter(rng, n_clutter=300):
 @pytest.mark.parametrize("n_clutter", [300, occluders_module.OWN_TREE_MAX + 500])
 def test_shadow_rays_get_the_same_answer_in_a_cluttered_room(n_clutter):
     rng = np.random.default_rng(11)
-    ts = prepare_scene(closed_room_with_clutter(rng, n_clutter))
+    ts = prepare_scene(closed_room_with_clutter(rng, n_clutter), culling=True)
     ks = ts.kernel
     assert (ks.aggregate.shadow_nodes is ks.aggregate.nodes) == (n_clutter > occluders_module.OWN_TREE_MAX)
     p, q, n_p, n_q = random_light_samples(ks, rng, 20000)
@@ -257,9 +257,7 @@ def hits_leaving(ks, stack, faces, o, d, p, q, n_q):
         f = faces[i]
         a = (o[i, 0], o[i, 1], o[i, 2])
         w = (d[i, 0], d[i, 1], d[i, 2])
-        lane, t, u, v = closest_hit(agg, stack, f, a, w)
-        ours[i, 0] = agg.lane_face[lane] if lane >= 0 else -1
-        ours[i, 1], ours[i, 2], ours[i, 3] = t, u, v
+        ours[i, 0], ours[i, 1], ours[i, 2], ours[i, 3] = closest_hit(agg, stack, f, a, w)
         lane, t, u, v = bvh_closest_hit(
             agg.nodes, agg.links, agg.groups, stack, a[0], a[1], a[2], w[0], w[1], w[2], BIG
         )
@@ -283,7 +281,7 @@ def hits_leaving(ks, stack, faces, o, d, p, q, n_q):
 
 
 def test_rays_leaving_a_large_convex_mesh_skip_it_and_get_the_same_hits():
-    ts = prepare_scene(cornell_with_sphere())
+    ts = prepare_scene(cornell_with_sphere(), culling=True)
     ks = ts.kernel
     part = ks.aggregate.convex.face_part
     assert part.dtype == np.int32 and (part == 0).sum() == 5120 and (part == -1).sum() == 36
@@ -312,42 +310,77 @@ def test_rays_leaving_a_large_convex_mesh_skip_it_and_get_the_same_hits():
 
 
 def test_a_mesh_that_is_not_convex_is_no_part():
-    ks = prepare_scene(cornell_with_sphere(noise=0.05)).kernel
+    ks = prepare_scene(cornell_with_sphere(noise=0.05), culling=True).kernel
     assert len(ks.aggregate.convex.face_part) == 0 and ks.aggregate.convex.face_part.dtype == np.int32
 
 
 def test_the_image_is_the_same_without_the_convex_part(monkeypatch):
     scene = cornell_with_sphere()
-    with_part = render_trace(scene).image
+    with_part = render_trace(scene, prepared=prepare_scene(scene, culling=True)).image
     monkeypatch.setattr(
         prepare_module,
         "convex_parts",
         lambda *args: (occluders_module.no_convex_parts(), 0),
     )
-    without = render_trace(scene).image
+    prepare_module.preparation_cache.clear()
+    without = render_trace(scene, prepared=prepare_scene(scene, culling=True)).image
     np.testing.assert_array_equal(with_part, without)
 
 
-def test_the_convex_parts_groups_follow_the_bvh_s_in_the_one_array_both_queries_read():
-    """A scene with a convex part holds one array of triangle groups: the BVH's, then the part's
-    closest-hit tree's (written into room left after the BVH's, not a copy of them), and the light
-    samples' shadow tree reads that same array."""
-    ts = prepare_scene(cornell_with_sphere())
-    agg, bvh = ts.kernel.aggregate, ts.bvh
-    assert len(agg.convex.face_part) > 0 and len(agg.groups) > len(bvh.groups)
-    assert agg.groups.ctypes.data == bvh.groups.ctypes.data and agg.groups.ctypes.data % 64 == 0
-    assert agg.shadow_groups is agg.groups
-    assert len(agg.lane_face) == len(agg.groups) * occluders_module.LANES
-    # every lane, the BVH's and the part's tree's alike, names the face whose corner it holds
-    ks, lanes = ts.kernel, occluders_module.LANES
-    used = np.flatnonzero(agg.lane_face >= 0)
-    corner = agg.groups[used // lanes, :3, used % lanes]  # v0 of each used lane
-    np.testing.assert_array_equal(corner, ks.positions[ks.faces[agg.lane_face[used], 0]])
-    part_lanes = agg.lane_face[len(bvh.groups) * lanes :]
-    assert np.isin(part_lanes[part_lanes >= 0], np.flatnonzero(agg.convex.face_part < 0)).all()
-    assert np.array_equal(
-        np.sort(agg.lane_face[: len(bvh.groups) * lanes][bvh.lane_slot >= 0]), np.arange(len(ks.faces))
+@pytest.mark.parametrize("integrator", ["path", "whitted"])
+def test_the_image_is_the_same_without_any_culling_structure(integrator):
+    scene = with_overrides(cornell_with_sphere(), integrator=integrator)
+    culled = prepare_scene(scene, culling=True)
+    assert len(culled.kernel.aggregate.convex.face_part) > 0
+    plain = prepare_scene(scene, culling=False)
+    agg = plain.kernel.aggregate
+    assert not _culled(agg) and len(agg.convex.face_part) == 0 and _culled(culled.kernel.aggregate)
+    np.testing.assert_array_equal(
+        render_trace(scene, prepared=culled).image, render_trace(scene, prepared=plain).image
     )
+
+
+def _culled(agg):
+    """Whether the aggregate has a shadow tree of its own (pruned rows or a tree of the occluders)."""
+    return agg.shadow_root > 0 or agg.shadow_nodes is not agg.nodes
+
+
+def test_the_culling_structures_are_built_for_renders_that_pay_them_back():
+    prepare_module.preparation_cache.clear()
+    scene = cornell_with_sphere()  # 5156 faces
+    n_faces = sum(len(m.faces) for m in scene.meshes)
+    few = prepare_module.CULLING_SAMPLES_PER_FACE * n_faces - 1
+    small = prepare_scene(scene, samples=few)
+    agg = small.kernel.aggregate
+    assert not _culled(agg) and agg.nodes is small.bvh.nodes and len(agg.convex.face_part) == 0
+    large = prepare_scene(scene, samples=few + 1).kernel.aggregate
+    assert _culled(large) and len(large.convex.face_part) == n_faces
+    again = prepare_scene(scene, samples=1).kernel.aggregate  # kept: used whatever the render's size
+    assert again.convex.face_part is large.convex.face_part and _culled(again)
+    forced_off = prepare_scene(scene, samples=10**9, culling=False).kernel.aggregate
+    assert not _culled(forced_off) and len(forced_off.convex.face_part) == 0
+    # the whole image's samples by default: 24 x 24 x 8 here, too few for 5156 faces
+    prepare_module.preparation_cache.clear()
+    assert not _culled(prepare_scene(scene).kernel.aggregate)
+
+
+def test_the_convex_parts_trees_have_groups_of_their_own_and_name_their_faces():
+    """The convex part's closest-hit tree reads groups of its own (the BVH's are not copied), and each
+    of their lanes names the face whose corner it holds; the light samples' shadow tree reads the BVH's
+    groups."""
+    ts = prepare_scene(cornell_with_sphere(), culling=True)
+    agg, bvh = ts.kernel.aggregate, ts.bvh
+    assert agg.groups is bvh.groups and agg.shadow_groups is agg.groups
+    assert agg.lane_face is bvh.lane_slot and agg.convex.groups.ctypes.data % 64 == 0
+    ks, lanes = ts.kernel, occluders_module.LANES
+    for groups, lane_face in ((agg.groups, agg.lane_face), (agg.convex.groups, agg.convex.lane_face)):
+        assert len(lane_face) == len(groups) * lanes
+        used = np.flatnonzero(lane_face >= 0)
+        corner = groups[used // lanes, :3, used % lanes]  # v0 of each used lane
+        np.testing.assert_array_equal(corner, ks.positions[ks.faces[lane_face[used], 0]])
+    part_faces = agg.convex.lane_face[agg.convex.lane_face >= 0]
+    assert np.array_equal(np.sort(part_faces), np.flatnonzero(agg.convex.face_part < 0))
+    assert np.array_equal(np.sort(agg.lane_face[agg.lane_face >= 0]), np.arange(len(ks.faces)))
 
 
 def _icosphere(subdivisions=3, radius=0.5):

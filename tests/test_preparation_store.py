@@ -157,21 +157,21 @@ def test_a_new_process_reads_the_preparation_and_renders_the_same_image(store, m
     np.testing.assert_array_equal(render_trace(scene, prepared=second).image, image)
 
 
-def test_the_bvh_s_groups_are_kept_once_as_the_first_part_of_the_scene_s(store, monkeypatch):
+def test_the_bvh_s_groups_are_kept_once_and_a_small_render_reads_the_culling_structures(store, monkeypatch):
     from test_occluders import cornell_with_sphere
 
     monkeypatch.setattr(preparation_store, "MIN_FACES", 0)
     scene = cornell_with_sphere()
-    first = prepare_scene(scene)
+    first = prepare_scene(scene, culling=True)
     preparation_store.wait()
     preparation_cache.clear()
     monkeypatch.setattr(prepare_module, "prepare_geometry", _refusing)
     monkeypatch.setattr(prepare_module, "prepare_lights", _refusing)
-    second = prepare_scene(scene)
+    second = prepare_scene(scene, samples=1)  # too few samples to build them, but they are stored
     assert_same_kernel(first.kernel, second.kernel)
     agg = second.kernel.aggregate
-    assert len(agg.groups) > len(second.bvh.groups) and agg.shadow_groups is agg.groups
-    assert agg.groups.ctypes.data == second.bvh.groups.ctypes.data  # a view of the stored array
+    assert len(agg.convex.face_part) > 0 and agg.shadow_groups is agg.groups
+    assert agg.groups is second.bvh.groups  # the light part's file refers to the geometry's groups
     (geometry,) = [p for p in preparation_store.store_folder(PREPARE).glob("*.prep") if "-" not in p.stem]
     with open(geometry, "rb") as f:
         f.read(len(preparation_store.MAGIC))

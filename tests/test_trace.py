@@ -506,8 +506,9 @@ def test_flat_faces_take_the_face_normal_and_smooth_ones_interpolate():
     sphere = prepare_scene(inside_sphere(0.5, 1.0, 2)).kernel
     assert not sphere.face_flat.any()  # a smooth icosphere: every corner normal is radial
     for ks in (box, sphere):
-        for lane in np.flatnonzero(ks.aggregate.lane_face >= 0)[:40]:
-            f, p, ng, ns = hit_point(ks, lane, 0.3, 0.2)
+        for face in ks.aggregate.lane_face[ks.aggregate.lane_face >= 0][:40]:
+            f, p, ng, ns = hit_point(ks, face, 0.3, 0.2)
+            assert f == face
             corners = ks.normals[ks.faces[f]]
             interpolated = 0.5 * corners[0] + 0.3 * corners[1] + 0.2 * corners[2]
             interpolated /= np.linalg.norm(interpolated)

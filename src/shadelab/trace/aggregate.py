@@ -37,8 +37,7 @@ class Aggregate(NamedTuple):
 
     nodes, links : (M', ROW_SLOTS) float32 / int32 traversal rows (see :class:`~.bvh.BVH`): the BVH's M
         rows from row 0, then the shadow tree's pruned rows when it has them
-    groups : (G, TRIANGLE_COMPONENTS, LANES) float64 triangle groups: the BVH's, then those of the
-        convex parts' closest-hit trees
+    groups : (G, TRIANGLE_COMPONENTS, LANES) float64 the BVH's triangle groups
     lane_face : (G LANES,) int32 the face of each triangle lane of ``groups`` (-1 for padding): the face
         a hit's lane names
     shadow_nodes, shadow_links, shadow_groups, shadow_root : the light samples' shadow tree, traversed
@@ -71,8 +70,9 @@ def aggregate_of_bvh(nodes, links, groups, lane_face):
     build the aggregate where it queries it; the convex parts are empty views of them, no copy)."""
     none = lane_face[:0]
     convex = ConvexKernel(
-        none, none, groups[0, :0, :3], nodes[:0], links[:0], none, nodes[:0], links[:0], groups[:0], none
-    )
+        none, none, groups[0, :0, :3], nodes[:0], links[:0], none, groups[:0], none, nodes[:0], links[:0],
+        groups[:0], none,
+    )  # fmt: skip
     return Aggregate(nodes, links, groups, lane_face, nodes, links, groups, 0, convex)
 
 
@@ -103,15 +103,16 @@ def _any_in_tree(nodes, links, groups, root, stack, o, d, t_max):
 
 @nb.njit(**JIT, inline="always")
 def closest_hit(aggregate, stack, face, o, d):
-    """(lane, t, u, v) of the nearest hit along o + t d, t > 0: lane is the triangle lane of
-    ``aggregate.groups`` (its face ``aggregate.lane_face[lane]``), (u, v) the barycentrics of the
-    hit's second and third corners; lane -1 on a miss. ``face`` is the face the ray leaves (-1 for
+    """(hit face, t, u, v) of the nearest hit along o + t d, t > 0, (u, v) the barycentrics of the hit
+    face's second and third corners; hit face -1 on a miss. ``face`` is the face the ray leaves (-1 for
     none, as a camera ray): leaving a convex part outward, the ray traces the tree without it."""
     part = _leaves_outward(aggregate, face, d)
     if part < 0:
-        return _closest_in_tree(aggregate.nodes, aggregate.links, aggregate.groups, 0, stack, o, d)
-    convex = aggregate.convex
-    return _closest_in_tree(convex.nodes, convex.links, aggregate.groups, convex.roots[part], stack, o, d)
+        lane, t, u, v = _closest_in_tree(aggregate.nodes, aggregate.links, aggregate.groups, 0, stack, o, d)
+        return (aggregate.lane_face[lane] if lane >= 0 else -1), t, u, v
+    c = aggregate.convex
+    lane, t, u, v = _closest_in_tree(c.nodes, c.links, c.groups, c.roots[part], stack, o, d)
+    return (c.lane_face[lane] if lane >= 0 else -1), t, u, v
 
 
 @nb.njit(**JIT, inline="always")

@@ -24,7 +24,6 @@ from ..brdf.jit import PARALLEL_JIT
 from .bvh_build import build_tree, build_tree_parallel, triangle_records
 from .bvh_layout import WIDTH, pack_nodes, pack_triangles
 from .bvh_traversal import BIG, any_hit, closest_hit
-from .simd import LANES
 
 PARALLEL_MIN_FACES = 1 << 17  # a smaller mesh is built on one thread (build_tree)
 TASKS_PER_THREAD = 8  # subtrees per thread in the parallel build, for an even share
@@ -114,37 +113,19 @@ def build_binary_tree(positions: np.ndarray, faces: np.ndarray) -> BinaryTree:
 
 
 def packed_bvh(
-    positions: np.ndarray,
-    faces: np.ndarray,
-    tree: BinaryTree,
-    spare_groups: int = 0,
-    slot_face: np.ndarray | None = None,
-):
+    positions: np.ndarray, faces: np.ndarray, tree: BinaryTree, slot_face: np.ndarray | None = None
+) -> BVH:
     """The BVH of ``tree`` (built by :func:`build_binary_tree`), with its traversal layouts, over the
     triangles ``positions``, ``faces``: slot_face (F,) int32 the face in ``faces`` of each leaf-order
     slot, default ``tree.order`` (the faces the tree was built over; the same triangles renumbered in
-    leaf order give the identity). ``BVH.tri_face`` is ``tree.order`` either way. Returns (the BVH,
-    the triangle groups and each of their lanes' leaf slot, with ``spare_groups`` groups after the
-    BVH's own, unwritten and their lanes -1, for the caller: ``BVH.groups`` and ``BVH.lane_slot``
-    are the first parts of them)."""
+    leaf order give the identity). ``BVH.tri_face`` is ``tree.order`` either way."""
     positions, faces = _mesh_arrays(positions, faces)
     first, count = tree.node_first, tree.node_count
     slot_face = tree.order if slot_face is None else slot_face
-    groups, lanes, group_first = pack_triangles(positions, faces, slot_face, first, count, spare_groups)
+    groups, lanes, group_first = pack_triangles(positions, faces, slot_face, first, count)
     nodes, links = pack_nodes(tree.node_bounds, np.where(count > 0, group_first, first), count)
-    own = len(groups) - spare_groups
-    bvh = BVH(
-        tree.node_bounds,
-        first,
-        count,
-        np.asarray(tree.order, np.int32),
-        tree.depth,
-        nodes,
-        links,
-        groups[:own] if spare_groups else groups,
-        lanes[: own * LANES] if spare_groups else lanes,
-    )
-    return bvh, groups, lanes
+    order = np.asarray(tree.order, np.int32)
+    return BVH(tree.node_bounds, first, count, order, tree.depth, nodes, links, groups, lanes)
 
 
 def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
@@ -153,7 +134,7 @@ def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:
     positions : (V, 3) float, world space, metres
     faces : (F, 3) int vertex indices (F >= 1)
     """
-    return packed_bvh(positions, faces, build_binary_tree(positions, faces))[0]
+    return packed_bvh(positions, faces, build_binary_tree(positions, faces))
 
 
 @nb.njit(**PARALLEL_JIT)

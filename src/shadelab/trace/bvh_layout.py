@@ -95,7 +95,6 @@ def pack_triangles(
     order: np.ndarray,
     first: np.ndarray,
     count: np.ndarray,
-    spare_groups: int = 0,
 ):
     """The leaves' triangles in groups of LANES for the SIMD test (:func:`group_hit`).
 
@@ -104,10 +103,8 @@ def pack_triangles(
     consecutive groups; lane j of group g holds, as groups[g, k, j], component k of the rows v0,
     e1 = v1 - v0, e2 = v2 - v0 and the unnormalised normal n = e1 x e2 (m^2) of one of its triangles, in
     leaf order. Unused lanes hold a triangle with zero edges, which no ray hits (its determinant is 0).
-    Returns (groups (G + spare_groups, TRIANGLE_COMPONENTS, LANES) float64 64-byte aligned, its last
-    spare_groups groups left unwritten for the caller, lane_slot ((G + spare_groups) LANES,) int32
-    leaf-order slot of each lane or -1 (all -1 in the spare groups), group_first (N,) int32 first
-    group of each leaf node).
+    Returns (groups (G, TRIANGLE_COMPONENTS, LANES) float64 64-byte aligned, lane_slot (G LANES,) int32
+    leaf-order slot of each lane or -1, group_first (N,) int32 first group of each leaf node).
     """
     n_nodes = count.shape[0]
     leaves = np.flatnonzero(count > 0)
@@ -117,11 +114,11 @@ def pack_triangles(
     group_first = np.zeros(n_nodes, np.int32)
     group_first[leaves] = starts
     total = int(n_groups.sum())
-    lane_slot = np.full((total + spare_groups) * LANES, -1, np.int32)
+    lane_slot = np.full(total * LANES, -1, np.int32)
     lane = np.repeat(starts * LANES - first[leaves].astype(np.int64), count[leaves]) + np.arange(len(order))
     lane_slot[lane] = np.arange(len(order), dtype=np.int32)
-    groups = _aligned_empty((total + spare_groups, TRIANGLE_COMPONENTS, LANES), np.float64)
-    _fill_groups(positions, faces, order, lane_slot[: total * LANES], groups)
+    groups = _aligned_empty((total, TRIANGLE_COMPONENTS, LANES), np.float64)
+    _fill_groups(positions, faces, order, lane_slot, groups)
     return groups, lane_slot, group_first
 
 

@@ -201,8 +201,8 @@ def no_candidates() -> np.ndarray:
 
 @nb.njit(**JIT, inline="always")
 def camera_hit(ks, stack, table, x, y, o, d):
-    """(lane, t, u, v) of the nearest hit of camera ray o + t d of pixel (x, y) (lane -1 on a miss; see
-    :func:`shadelab.trace.bvh_traversal.closest_hit`): from the pixel's groups in ``table``
+    """(hit face, t, u, v) of the nearest hit of camera ray o + t d of pixel (x, y) (face -1 on a miss;
+    see :func:`shadelab.trace.aggregate.closest_hit`): from the pixel's groups in ``table``
     (:func:`candidate_table`) when it has them there, else the scene's query
     (:func:`shadelab.trace.aggregate.closest_hit`)."""
     groups = ks.aggregate.groups
@@ -215,5 +215,6 @@ def camera_hit(ks, stack, table, x, y, o, d):
             )
             if t < best_t:
                 best_t, best_lane, best_u, best_v = t, g * LANES + j, u, v
-        return best_lane, best_t, best_u, best_v
+        best_face = ks.aggregate.lane_face[best_lane] if best_lane >= 0 else -1
+        return best_face, best_t, best_u, best_v
     return closest_hit(ks.aggregate, stack, -1, o, d)

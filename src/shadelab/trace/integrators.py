@@ -46,15 +46,15 @@ MAX_BOUNCES = 1 << 16  # safety net for max_depth <= 0 in a scene where Russian 
 
 
 @nb.njit(**JIT, inline="always")
-def interaction(ks, lane, u, v, d, scratch):
-    """Resolve a hit for a ray of unit direction d.
+def interaction(ks, face, u, v, d, scratch):
+    """Resolve a hit on ``face`` at barycentrics (u, v) for a ray of unit direction d.
 
     Returns (f, m, rec, p, ng, ns, wo, reflects, emits): face, material, its (textured) record, the
     point, geometric and shading normals turned to the side they are used on (two-sided materials
     toward the viewer; glass keeps its outward normals), wo = -d, and whether the face reflects and
     emits toward the viewer (a one-sided back face does neither).
     """
-    f, p, ng, ns = hit_point(ks, lane, u, v)
+    f, p, ng, ns = hit_point(ks, face, u, v)
     m = ks.face_material[f]
     rec = material_record(ks, m, f, u, v, scratch)
     if ks.texture_info[m, NORMAL] >= 0:
@@ -91,7 +91,7 @@ def path_radiance(ks, stack, scratch, key, o, d, hit, max_depth, rr_depth, strat
     """Unidirectional path tracing with next-event estimation and MIS (see module docstring).
 
     Returns (L rgb, albedo rgb, normal xyz) for the camera ray o + t d (d unit, world space), whose
-    nearest hit (lane, t, u, v) the caller traced (``hit``, see :func:`shadelab.trace.frustum.camera_hit`);
+    nearest hit (face, t, u, v) the caller traced (``hit``, see :func:`shadelab.trace.frustum.camera_hit`);
     albedo (the first hit's directional albedo E(mu_o), :func:`~shadelab.brdf.kernels.brdf_albedo`) and
     normal are zeros unless ``aux``.
     """
@@ -105,15 +105,15 @@ def path_radiance(ks, stack, scratch, key, o, d, hit, max_depth, rr_depth, strat
     prev_delta = True
     delta_chain = True
     depth = 0
-    lane, t, u, v = hit
+    hit_face, t, u, v = hit
     while True:
-        if lane < 0:
+        if hit_face < 0:
             env = ks.background if delta_chain else ks.ambient
             lr += tr * env[0]
             lg += tg * env[1]
             lb += tb * env[2]
             break
-        f, m, rec, p, ng, ns, wo, reflects, emits = interaction(ks, lane, u, v, d, scratch)
+        f, m, rec, p, ng, ns, wo, reflects, emits = interaction(ks, hit_face, u, v, d, scratch)
         frame = shading_frame(ns)
         tf, bf, nf = frame
         wo_local = to_local(tf, bf, nf, wo)
@@ -173,7 +173,7 @@ def path_radiance(ks, stack, scratch, key, o, d, hit, max_depth, rr_depth, strat
             tr /= q
             tg /= q
             tb /= q
-        lane, t, u, v = closest_hit(ks.aggregate, stack, f, o, d)
+        hit_face, t, u, v = closest_hit(ks.aggregate, stack, f, o, d)
     return (lr, lg, lb), al, nrm
 
 
@@ -190,14 +190,14 @@ def whitted_radiance(ks, stack, scratch, key, o, d, hit, max_depth, aux):
     depth_limit = max_depth if max_depth > 0 else MAX_BOUNCES
     has_emitters = ks.emit_faces.shape[0] > 0
     depth = 0
-    lane, t, u, v = hit
+    hit_face, t, u, v = hit
     while True:
-        if lane < 0:
+        if hit_face < 0:
             lr += tr * ks.background[0]
             lg += tg * ks.background[1]
             lb += tb * ks.background[2]
             break
-        f, m, rec, p, ng, ns, wo, reflects, emits = interaction(ks, lane, u, v, d, scratch)
+        f, m, rec, p, ng, ns, wo, reflects, emits = interaction(ks, hit_face, u, v, d, scratch)
         frame = shading_frame(ns)
         tf, bf, nf = frame
         wo_local = to_local(tf, bf, nf, wo)
@@ -236,5 +236,5 @@ def whitted_radiance(ks, stack, scratch, key, o, d, hit, max_depth, aux):
         if tr == 0.0 and tg == 0.0 and tb == 0.0:
             break
         depth += 1
-        lane, t, u, v = closest_hit(ks.aggregate, stack, f, o, d)
+        hit_face, t, u, v = closest_hit(ks.aggregate, stack, f, o, d)
     return (lr, lg, lb), al, nrm

@@ -470,8 +470,8 @@ class ConvexKernel(NamedTuple):
     face_part : (F,) int32 each face's part, -1 for none; face_outward : (F,) int8 +1 where the face's
     normal points out of its mesh, -1 where it points in, 0 off the parts; face_normals : (F, 3)
     float64 the faces' unit geometric normals (which side of its face a ray leaves by).
-    nodes, links, roots : the closest-hit trees, part k's from row roots[k], their leaves' groups
-        appended to Aggregate.groups (so a hit's lane names its face through Aggregate.lane_face);
+    nodes, links, roots, groups : the closest-hit trees, part k's from row roots[k], and their leaves'
+        triangle groups; lane_face : the face of each lane of those groups (-1 for padding);
     shadow_nodes, shadow_links, shadow_groups, shadow_roots : the light samples' shadow trees without
         each part (over the light samples' occluders, :func:`emitter_occluders`).
     """
@@ -482,6 +482,8 @@ class ConvexKernel(NamedTuple):
     nodes: np.ndarray
     links: np.ndarray
     roots: np.ndarray
+    groups: np.ndarray
+    lane_face: np.ndarray
     shadow_nodes: np.ndarray
     shadow_links: np.ndarray
     shadow_groups: np.ndarray
@@ -493,10 +495,11 @@ def no_convex_parts() -> ConvexKernel:
     that one compiled tracer serves scenes with and without parts (the queries test the length of
     ``face_part``)."""
     rows = _aligned_empty((0, ROW_SLOTS), np.float32)
+    groups = _aligned_empty((0, TRIANGLE_COMPONENTS, LANES), np.float64)
     return ConvexKernel(
         np.zeros(0, np.int32), np.zeros(0, np.int8), np.zeros((0, 3)), rows, rows.view(np.int32),
-        np.zeros(0, np.int64), rows, rows.view(np.int32),
-        _aligned_empty((0, TRIANGLE_COMPONENTS, LANES), np.float64), np.zeros(0, np.int64),
+        np.zeros(0, np.int64), groups, np.zeros(0, np.int32), rows, rows.view(np.int32), groups,
+        np.zeros(0, np.int64),
     )  # fmt: skip
 
 
@@ -549,22 +552,22 @@ class ConvexRows(NamedTuple):
     """What the large convex meshes' closest-hit trees add to the scene, from its geometry alone
     (:func:`convex_closest_rows`): face_part (F,) int32 each face's part or -1, face_outward (F,) int8
     its :func:`hull_sides`, nodes and links the trees' traversal rows one after the other, roots (K,)
-    int64 each tree's root row, stack_size the stack entries the deepest tree needs. The trees'
-    triangle groups follow the BVH's in the scene's groups array."""
+    int64 each tree's root row, groups their leaves' triangle groups, lane_face ((G LANES,) int32) the
+    face of each of those groups' lanes, stack_size the stack entries the deepest tree needs."""
 
     face_part: np.ndarray
     face_outward: np.ndarray
     nodes: np.ndarray
     links: np.ndarray
     roots: np.ndarray
+    groups: np.ndarray
+    lane_face: np.ndarray
     stack_size: int
 
 
-def convex_closest_rows(meshes, n_faces: int, groups: np.ndarray, lane_face: np.ndarray, first_group: int):
+def convex_closest_rows(meshes, n_faces: int) -> ConvexRows | None:
     """The closest-hit trees of the large convex meshes (:func:`convex_meshes`) of a scene of
-    ``n_faces`` faces: their triangle groups written into ``groups`` and each of their lanes' face
-    into ``lane_face`` ((G' LANES,) int32), from group ``first_group`` on (the spare groups
-    :func:`packed_bvh` leaves after the BVH's own). Returns :class:`ConvexRows`, or None without such
+    ``n_faces`` faces, in arrays of their own. Returns :class:`ConvexRows`, or None without such
     meshes."""
     if not meshes:
         return None
@@ -574,14 +577,13 @@ def convex_closest_rows(meshes, n_faces: int, groups: np.ndarray, lane_face: np.
         face_part[part.faces] = k
         face_outward[part.faces] = part.sides
     trees = [part.tree for part in meshes]
-    nodes, links, _, roots = _concatenated(trees, group_offset=first_group, groups=groups)
-    lane = first_group * LANES
-    for part in meshes:
-        t = part.tree
-        faces = np.where(t.lane_slot >= 0, part.others[t.tri_face[np.maximum(t.lane_slot, 0)]], -1)
-        lane_face[lane : lane + len(faces)] = faces
-        lane += len(faces)
-    return ConvexRows(face_part, face_outward, nodes, links, roots, max(t.stack_size for t in trees))
+    nodes, links, groups, roots = _concatenated(trees)
+    lane_face = np.concatenate(
+        [np.where(t.lane_slot >= 0, part.others[t.tri_face[np.maximum(t.lane_slot, 0)]], -1) for part, t in
+         zip(meshes, trees, strict=True)]
+    ).astype(np.int32)  # fmt: skip
+    stack_size = max(t.stack_size for t in trees)
+    return ConvexRows(face_part, face_outward, nodes, links, roots, groups, lane_face, stack_size)
 
 
 def convex_parts(positions, faces, face_normals, occluders, meshes, rows: ConvexRows | None):
@@ -596,33 +598,29 @@ def convex_parts(positions, faces, face_normals, occluders, meshes, rows: Convex
     shadows = [build_bvh(positions, faces[part.others[occluders[part.others]]]) for part in meshes]
     s_nodes, s_links, s_groups, s_roots = _concatenated(shadows)
     kernel = ConvexKernel(
-        rows.face_part, rows.face_outward, face_normals, rows.nodes, rows.links, rows.roots,
-        s_nodes, s_links, s_groups, s_roots,
+        rows.face_part, rows.face_outward, face_normals, rows.nodes, rows.links, rows.roots, rows.groups,
+        rows.lane_face, s_nodes, s_links, s_groups, s_roots,
     )  # fmt: skip
     return kernel, max(rows.stack_size, *(t.stack_size for t in shadows))
 
 
-def _concatenated(trees, group_offset=0, groups=None):
+def _concatenated(trees):
     """The traversal rows and triangle groups of several BVHs in one set of arrays: each tree's row
-    links shifted by the rows before it, its leaves' group links by the groups before it (plus
-    group_offset). groups : the array to write the trees' groups into, from group group_offset
-    (None: a new array of just theirs). Returns (nodes, links, groups, roots (K,) int64 the row of
-    each tree's root)."""
+    links shifted by the rows before it, its leaves' group links by the groups before it. Returns
+    (nodes, links, groups, roots (K,) int64 the row of each tree's root)."""
     n_rows = sum(len(t.nodes) for t in trees)
     n_groups = sum(len(t.groups) for t in trees)
     nodes = _aligned_empty((n_rows, ROW_SLOTS), np.float32)
     links = nodes.view(np.int32)
-    start = 0 if groups is None else group_offset
-    if groups is None:
-        groups = _aligned_empty((n_groups, TRIANGLE_COMPONENTS, LANES), np.float64)
+    groups = _aligned_empty((n_groups, TRIANGLE_COMPONENTS, LANES), np.float64)
     roots = np.zeros(len(trees), np.int64)
     row, group = 0, 0
     for k, t in enumerate(trees):
         m, g = len(t.nodes), len(t.groups)
         nodes[row : row + m] = t.nodes
         refs = t.links[:, REF : REF + WIDTH]
-        links[row : row + m, REF : REF + WIDTH] = np.where(refs >= 0, refs + row, refs - group - group_offset)
-        groups[start + group : start + group + g] = t.groups
+        links[row : row + m, REF : REF + WIDTH] = np.where(refs >= 0, refs + row, refs - group)
+        groups[group : group + g] = t.groups
         roots[k] = row
         row, group = row + m, group + g
     return nodes, links, groups, roots

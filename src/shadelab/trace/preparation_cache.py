@@ -122,12 +122,19 @@ class GeometryEntry:
             _trim()
         return self.derived[name]
 
-    def light_part(self, key: bytes, compute):
-        """``compute()``, kept under ``key`` (a :func:`light_key`)."""
+    def kept_light_part(self, key: bytes):
+        """The light part kept under ``key`` (a hit), or None (not counted)."""
         if key in self.lights:
             _counts["light_hits"] += 1
             self.lights.move_to_end(key)
             return self.lights[key]
+        return None
+
+    def light_part(self, key: bytes, compute):
+        """``compute()``, kept under ``key`` (a :func:`light_key`)."""
+        kept = self.kept_light_part(key)
+        if kept is not None:
+            return kept
         _counts["light_misses"] += 1
         part = compute()
         self.lights[key] = part

@@ -33,6 +33,7 @@ from .occluders import (
     convex_meshes,
     convex_parts,
     emitter_occluders,
+    no_convex_parts,
     scene_hull_faces,
     shadow_rows,
 )
@@ -194,24 +195,19 @@ class GeometryPrep:
     """What the preparation computes from a scene's geometry alone (F faces, V vertices), kept by
     :mod:`.preparation_cache`.
 
-    groups : (G', TRIANGLE_COMPONENTS, LANES) float64 the triangle groups the kernels read: the
-        BVH's (``bvh.groups`` is their first part), then the convex parts' closest-hit trees'
     bvh : the BVH over the meshes as merged (:func:`~shadelab.scene.geometry.merge_mesh_geometry`:
         ``bvh.tri_face`` numbers faces that way), its groups packed from the kernels' arrays (the
-        same triangles); the merged arrays are not kept
+        same triangles), so that ``bvh.lane_slot`` is each lane's face in the kernels' numbering;
+        the merged arrays are not kept
     order : (F,) int32 the merged face of each kernel face (the BVH's leaf order, ``bvh.tri_face``);
         new_face : (F,) int32 its inverse
     positions, normals (V, 3), uvs (V, 2), faces (F, 3) int64, face_normals (F, 3), face_flat (F,) :
         the kernels' arrays, faces in leaf order and vertices in their order of first use (see
         :class:`KernelScene`); uvs are zeros, their pages unwritten, when no mesh has any
     face_area : (F,) float64 the kernels' faces' areas, m^2
-    convex : the large convex meshes in the kernels' numbering (:func:`~.occluders.convex_meshes`)
-    convex_rows : their closest-hit trees' rows (:func:`~.occluders.convex_closest_rows`), or None
-    lane_face : (G' LANES,) int32 the kernels' face of each lane of groups (-1 for padding); its
-        first part is ``bvh.lane_slot``
+    mesh_faces : (M,) int64 the faces of each mesh, in the scene's order
     """
 
-    groups: np.ndarray  # before bvh: bvh.groups is kept in the store as a view of it
     bvh: BVH
     order: np.ndarray
     new_face: np.ndarray
@@ -222,9 +218,7 @@ class GeometryPrep:
     face_normals: np.ndarray
     face_flat: np.ndarray
     face_area: np.ndarray
-    convex: list
-    convex_rows: ConvexRows | None
-    lane_face: np.ndarray
+    mesh_faces: np.ndarray
 
 
 def leaf_slots(n_faces: int) -> np.ndarray:
@@ -244,19 +238,14 @@ def prepare_geometry(meshes) -> GeometryPrep:
     new_face[order] = np.arange(len(order), dtype=order.dtype)
     # np.take, not fancy indexing: three to four times faster on rows in another order
     face_normals = np.take(g.face_normals, order, axis=0)
-    face_area, face_mesh = np.take(g.face_area, order), np.take(g.face_mesh, order)
+    face_area = np.take(g.face_area, order)
     vertex_order, faces = first_use_order(g.faces, len(g.positions), order)
     positions, normals = np.take(g.positions, vertex_order, axis=0), np.take(g.normals, vertex_order, axis=0)
     uvs = np.take(g.uvs, vertex_order, axis=0) if g.has_uv.any() else np.zeros((len(vertex_order), 2))
     del g, vertex_order
-    convex = convex_meshes(positions, faces, face_normals, face_mesh)
-    # packed over the kernels' arrays, where the face in leaf slot k is face k (so a lane's slot is its
-    # face), with the convex parts' groups and lanes after the BVH's in the same arrays
-    spare = sum(len(part.tree.groups) for part in convex)
-    bvh, groups, lane_face = packed_bvh(positions, faces, tree, spare, leaf_slots(len(faces)))
-    convex_rows = convex_closest_rows(convex, len(faces), groups, lane_face, len(bvh.groups))
+    # packed over the kernels' arrays, where the face in leaf slot k is face k (so a lane's slot is its face)
+    bvh = packed_bvh(positions, faces, tree, leaf_slots(len(faces)))
     return GeometryPrep(
-        groups=groups,
         bvh=bvh,
         order=order,
         new_face=new_face,
@@ -267,9 +256,7 @@ def prepare_geometry(meshes) -> GeometryPrep:
         face_normals=face_normals,
         face_flat=flat_faces_of(normals, faces, face_normals),
         face_area=face_area,
-        convex=convex,
-        convex_rows=convex_rows,
-        lane_face=lane_face,
+        mesh_faces=np.array([len(mesh.faces) for mesh in meshes], np.int64),
     )
 
 
@@ -289,9 +276,24 @@ STORED_KINDS = {
     for cls in (GeometryPrep, LightPrep, BVH, ConvexMesh, ConvexRows, ShadowRows, ConvexKernel)
 }  # what the preparations kept on disk are made of (:mod:`shadelab.preparation_store`)
 
+# The culling structures (the light samples' shadow tree, the convex parts) are built for a render of
+# at least this many camera samples per face, else the queries traverse the BVH alone, with the same
+# answers: on the 1.3M-triangle icosphere in the Cornell box they take 0.42 us a face to build and
+# save 72 ns a path-traced sample (:mod:`benchmarks.scale`, docs/performance.md).
+CULLING_SAMPLES_PER_FACE = 6
+
+
+def convex_part_rows(geo: GeometryPrep):
+    """The large convex meshes of the geometry ``geo`` and their closest-hit trees
+    (:func:`~.occluders.convex_meshes`, :func:`~.occluders.convex_closest_rows`, in the kernels'
+    numbering; None for the trees without such meshes)."""
+    face_mesh = np.take(np.repeat(np.arange(len(geo.mesh_faces), dtype=np.int32), geo.mesh_faces), geo.order)
+    meshes = convex_meshes(geo.positions, geo.faces, geo.face_normals, face_mesh)
+    return meshes, convex_closest_rows(meshes, len(geo.faces))
+
 
 def prepare_lights(entry, emit_faces: np.ndarray, emitters_one_sided: bool) -> LightPrep:
-    """The occluders and shadow trees of the geometry of ``entry`` (a
+    """The occluders, shadow trees and convex parts of the geometry of ``entry`` (a
     :class:`~.preparation_cache.GeometryEntry` of a :class:`GeometryPrep`) for the emissive faces
     emit_faces (K,) (the kernels' numbering), all found in the kernels' arrays."""
     geo = entry.geometry
@@ -302,32 +304,53 @@ def prepare_lights(entry, emit_faces: np.ndarray, emitters_one_sided: bool) -> L
     occluders = emitter_occluders(
         geo.positions, geo.faces, geo.face_normals, emit_faces, emitters_one_sided, on_hull
     )
-    shadow = shadow_rows(geo.bvh, geo.positions, geo.faces, occluders, geo.groups, leaf_slots(len(geo.faces)))
-    convex, convex_stack = convex_parts(
-        geo.positions, geo.faces, geo.face_normals, occluders, geo.convex, geo.convex_rows
+    shadow = shadow_rows(
+        geo.bvh, geo.positions, geo.faces, occluders, geo.bvh.groups, leaf_slots(len(geo.faces))
     )
+    meshes, rows = entry.derive("convex", lambda: convex_part_rows(geo))
+    convex, convex_stack = convex_parts(geo.positions, geo.faces, geo.face_normals, occluders, meshes, rows)
     return LightPrep(occluders, shadow, convex, convex_stack)
 
 
-def prepare_scene(scene: Scene) -> TraceScene:
+def unculled_lights(geo: GeometryPrep) -> LightPrep:
+    """The :class:`LightPrep` of a render without culling structures: every face an occluder, the
+    shadow rays' tree the BVH itself, no convex parts."""
+    bvh = geo.bvh
+    shadow = ShadowRows(bvh.nodes, bvh.links, bvh.nodes, bvh.links, bvh.groups, 0, bvh.stack_size)
+    return LightPrep(np.ones(len(geo.faces), np.bool_), shadow, no_convex_parts(), 0)
+
+
+def prepare_scene(scene: Scene, samples: int | None = None, culling: bool | None = None) -> TraceScene:
     """Merge, pack and index ``scene`` for the kernels (builds the BVH: O(F log F)). What depends on
     the geometry alone is reused from an earlier preparation of the same geometry in this process
     (:mod:`.preparation_cache`); the materials, the light distribution and the lights are packed
     each time. Where the geometry has at least preparation_store.MIN_FACES faces, both are also
-    kept on disk for other processes (:mod:`shadelab.preparation_store`)."""
+    kept on disk for other processes (:mod:`shadelab.preparation_store`).
+
+    The culling structures (:mod:`.occluders`: the light samples' shadow tree, the convex parts) are
+    built when ``culling`` is True, or, when it is None, for a render of ``samples`` camera samples
+    (default the whole image's) of at least CULLING_SAMPLES_PER_FACE per face; kept ones are used
+    either way unless ``culling`` is False. The image is the same bit for bit with or without them."""
     with preparation_store.writes_after():  # its files are written while the render goes on
-        return _prepare_scene(scene)
+        return _prepare_scene(scene, samples, culling)
 
 
-def _prepare_scene(scene: Scene) -> TraceScene:
+def _prepare_scene(scene: Scene, samples: int | None, culling: bool | None) -> TraceScene:
     key = preparation_cache.geometry_key(scene.meshes)
-    large = sum(len(mesh.faces) for mesh in scene.meshes) >= preparation_store.MIN_FACES
+    n_faces = sum(len(mesh.faces) for mesh in scene.meshes)
+    large = n_faces >= preparation_store.MIN_FACES
 
     def stored(name: str, compute, base=None):
         if not large:
             return compute()
         folder = preparation_store.store_folder(__name__)
         return preparation_store.kept(folder, key.hex() + name, compute, STORED_KINDS, base)
+
+    def found(name: str, base):
+        if not large:
+            return None
+        folder = preparation_store.store_folder(__name__)
+        return preparation_store.find(folder, key.hex() + name, STORED_KINDS, base)
 
     entry = preparation_cache.geometry_entry(key, lambda: stored("", lambda: prepare_geometry(scene.meshes)))
     geo = entry.geometry
@@ -351,14 +374,25 @@ def _prepare_scene(scene: Scene) -> TraceScene:
 
     emitters_one_sided = not np.any(m.two_sided[face_material[emit_faces]])
     light_key = preparation_cache.light_key(emit_faces, emitters_one_sided)
-    light = entry.light_part(
-        light_key,
-        lambda: stored(
-            "-" + light_key.hex(),
-            lambda: prepare_lights(entry, geo.new_face[emit_faces], emitters_one_sided),
-            entry.geometry,
-        ),
-    )
+    name = "-" + light_key.hex()
+    if samples is None:
+        width, height = scene.camera.resolution
+        samples = int(width) * int(height) * int(scene.render.spp)
+    light = None
+    if culling is not False:
+        light = entry.kept_light_part(light_key)
+        if light is None and not culling:
+            light = found(name, entry.geometry)
+            if light is not None:
+                light = entry.light_part(light_key, lambda: light)
+    if light is None and (culling or (culling is None and samples >= CULLING_SAMPLES_PER_FACE * n_faces)):
+
+        def culled():
+            return prepare_lights(entry, geo.new_face[emit_faces], emitters_one_sided)
+
+        light = entry.light_part(light_key, lambda: stored(name, culled, entry.geometry))
+    if light is None:
+        light = unculled_lights(geo)
     shadow, bvh = light.shadow, geo.bvh
     order = geo.order
     face_material = face_material[order]
@@ -388,8 +422,8 @@ def _prepare_scene(scene: Scene) -> TraceScene:
         aggregate=Aggregate(
             nodes=shadow.nodes,
             links=shadow.links,
-            groups=geo.groups,
-            lane_face=geo.lane_face,
+            groups=geo.bvh.groups,
+            lane_face=geo.bvh.lane_slot,
             shadow_nodes=shadow.shadow_nodes,
             shadow_links=shadow.shadow_links,
             shadow_groups=shadow.shadow_groups,

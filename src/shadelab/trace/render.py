@@ -343,7 +343,8 @@ def render_trace(
         raise ShadelabError(f"samples = {samples!r}: expected (begin, end) with 0 <= begin < end <= {spp}")
 
     started = time.perf_counter()
-    ts = prepare_scene(scene) if prepared is None else prepared
+    samples_here = (x1 - x0) * (y1 - y0) * (s_end - s_begin)
+    ts = prepare_scene(scene, samples_here) if prepared is None else prepared
     ks = ts.kernel
     cam = camera_record(scene.camera)
     pass_settings = PassSettings(

@@ -83,9 +83,9 @@ def camera_ray(cam, width, height, x, y, jx, jy):
 
 
 @nb.njit(**JIT, inline="always")
-def hit_point(ks, lane, u, v):
-    """Face index, position, geometric normal (front side) and shading normal (same side) of a hit."""
-    f = ks.aggregate.lane_face[lane]
+def hit_point(ks, f, u, v):
+    """Face index, position, geometric normal (front side) and shading normal (same side) of a hit on
+    face f at barycentrics (u, v) of its second and third corners."""
     i0, i1, i2 = ks.faces[f, 0], ks.faces[f, 1], ks.faces[f, 2]
     w = 1.0 - u - v
     P, N = ks.positions, ks.normals
