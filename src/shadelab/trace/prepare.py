@@ -20,6 +20,7 @@ from .. import preparation_store
 from ..brdf.jit import JIT
 from ..scene.geometry import merge_face_materials, merge_mesh_geometry, pack_scene_materials
 from ..scene.lights import ambient_radiance, pack_lights
+from ..scene.normals import face_geometry
 from ..scene.types import Scene
 from . import preparation_cache
 from .aggregate import Aggregate
@@ -199,25 +200,21 @@ class GeometryPrep:
         ``bvh.tri_face`` numbers faces that way), its groups packed from the kernels' arrays (the
         same triangles), so that ``bvh.lane_slot`` is each lane's face in the kernels' numbering;
         the merged arrays are not kept
-    order : (F,) int32 the merged face of each kernel face (the BVH's leaf order, ``bvh.tri_face``);
-        new_face : (F,) int32 its inverse
+    order : (F,) int32 the merged face of each kernel face (the BVH's leaf order, ``bvh.tri_face``)
     positions, normals (V, 3), uvs (V, 2), faces (F, 3) int64, face_normals (F, 3), face_flat (F,) :
         the kernels' arrays, faces in leaf order and vertices in their order of first use (see
         :class:`KernelScene`); uvs are zeros, their pages unwritten, when no mesh has any
-    face_area : (F,) float64 the kernels' faces' areas, m^2
     mesh_faces : (M,) int64 the faces of each mesh, in the scene's order
     """
 
     bvh: BVH
     order: np.ndarray
-    new_face: np.ndarray
     positions: np.ndarray
     normals: np.ndarray
     uvs: np.ndarray
     faces: np.ndarray
     face_normals: np.ndarray
     face_flat: np.ndarray
-    face_area: np.ndarray
     mesh_faces: np.ndarray
 
 
@@ -234,11 +231,8 @@ def prepare_geometry(meshes) -> GeometryPrep:
     # faces renumbered in the BVH's leaf order and vertices in their order of first use, so that what a
     # hit reads (its face, corners, normals) lies near what its neighbours in the tree read
     order = tree.order  # int32, the array the BVH keeps as tri_face
-    new_face = np.empty_like(order)
-    new_face[order] = np.arange(len(order), dtype=order.dtype)
     # np.take, not fancy indexing: three to four times faster on rows in another order
     face_normals = np.take(g.face_normals, order, axis=0)
-    face_area = np.take(g.face_area, order)
     vertex_order, faces = first_use_order(g.faces, len(g.positions), order)
     positions, normals = np.take(g.positions, vertex_order, axis=0), np.take(g.normals, vertex_order, axis=0)
     uvs = np.take(g.uvs, vertex_order, axis=0) if g.has_uv.any() else np.zeros((len(vertex_order), 2))
@@ -248,14 +242,12 @@ def prepare_geometry(meshes) -> GeometryPrep:
     return GeometryPrep(
         bvh=bvh,
         order=order,
-        new_face=new_face,
         positions=positions,
         normals=normals,
         uvs=uvs,
         faces=faces,
         face_normals=face_normals,
         face_flat=flat_faces_of(normals, faces, face_normals),
-        face_area=face_area,
         mesh_faces=np.array([len(mesh.faces) for mesh in meshes], np.int64),
     )
 
@@ -355,20 +347,22 @@ def _prepare_scene(scene: Scene, samples: int | None, culling: bool | None) -> T
     entry = preparation_cache.geometry_entry(key, lambda: stored("", lambda: prepare_geometry(scene.meshes)))
     geo = entry.geometry
     m = pack_scene_materials(scene.materials)
-    face_material = merge_face_materials(scene.meshes)
+    face_material = np.take(merge_face_materials(scene.meshes), geo.order)  # in the kernels' numbering
     emission = np.asarray(m.emission, dtype=np.float64).reshape(-1, 3)
-    # face f's power is area_f luminance(Le_f): computed on the faces of emissive materials only
+    # face f's power is area_f luminance(Le_f): computed on the faces of emissive materials only, taken
+    # in the order of the merged faces (so light samples pick the same triangles whatever the numbering)
     luminance = emission @ LUMINANCE if len(emission) else np.zeros(0)
     glowing = np.flatnonzero((luminance > 0.0)[face_material]) if len(emission) else np.zeros(0, np.int64)
-    glowing_power = geo.face_area[geo.new_face[glowing]] * luminance[face_material[glowing]]
+    glowing = glowing[np.argsort(geo.order[glowing], kind="stable")]
+    glowing_power = face_geometry(geo.positions, geo.faces[glowing])[1] * luminance[face_material[glowing]]
     emit_faces = glowing[glowing_power > 0.0].astype(np.int32)
     emit_power = glowing_power[glowing_power > 0.0]
     total = float(emit_power.sum())
-    face_light_pdf = np.zeros(len(face_material))  # in the kernels' numbering
+    face_light_pdf = np.zeros(len(face_material))
     if total > 0.0:
         emit_cdf = np.cumsum(emit_power) / total
         emit_cdf[-1] = 1.0
-        face_light_pdf[geo.new_face[emit_faces]] = luminance[face_material[emit_faces]] / total
+        face_light_pdf[emit_faces] = luminance[face_material[emit_faces]] / total
     else:
         emit_cdf = np.zeros(0)
 
@@ -388,15 +382,12 @@ def _prepare_scene(scene: Scene, samples: int | None, culling: bool | None) -> T
     if light is None and (culling or (culling is None and samples >= CULLING_SAMPLES_PER_FACE * n_faces)):
 
         def culled():
-            return prepare_lights(entry, geo.new_face[emit_faces], emitters_one_sided)
+            return prepare_lights(entry, emit_faces, emitters_one_sided)
 
         light = entry.light_part(light_key, lambda: stored(name, culled, entry.geometry))
     if light is None:
         light = unculled_lights(geo)
     shadow, bvh = light.shadow, geo.bvh
-    order = geo.order
-    face_material = face_material[order]
-    emit_faces = geo.new_face[emit_faces].astype(np.int32)  # the same emitters in the same order
     c = np.ascontiguousarray
     f64, i64, i32 = np.float64, np.int64, np.int32
     kernel = KernelScene(
