@@ -409,7 +409,7 @@ def main(argv=None) -> int:
         big = with_icosphere(scene)
         n_tris = sum(len(m.faces) for m in big.meshes)
         t0 = time.perf_counter()
-        prepared = prepare_scene(big)
+        prepared = prepare_scene(big, culling=True)  # (its renders are timed again and again)
         t_prepare = time.perf_counter() - t0
         t0 = time.perf_counter()
         stats = bvh_stats(build_bvh(prepared.kernel.positions, prepared.kernel.faces))

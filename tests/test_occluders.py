@@ -345,20 +345,23 @@ def _culled(agg):
     return agg.shadow_root > 0 or agg.shadow_nodes is not agg.nodes
 
 
-def test_the_culling_structures_are_built_for_renders_that_pay_them_back():
+def test_the_culling_structures_are_built_once_the_renders_pay_them_back():
     prepare_module.preparation_cache.clear()
     scene = cornell_with_sphere()  # 5156 faces
     n_faces = sum(len(m.faces) for m in scene.meshes)
-    few = prepare_module.CULLING_SAMPLES_PER_FACE * n_faces - 1
-    small = prepare_scene(scene, samples=few)
+    threshold = prepare_module.CULLING_SAMPLES_PER_FACE * n_faces
+    small = prepare_scene(scene, samples=threshold - 2)
     agg = small.kernel.aggregate
     assert not _culled(agg) and agg.nodes is small.bvh.nodes and len(agg.convex.face_part) == 0
-    large = prepare_scene(scene, samples=few + 1).kernel.aggregate
-    assert _culled(large) and len(large.convex.face_part) == n_faces
+    assert not _culled(prepare_scene(scene, samples=1).kernel.aggregate)  # one sample short, in all
+    crossed = prepare_scene(scene, samples=1).kernel.aggregate  # the renders' samples reach it
+    assert _culled(crossed) and len(crossed.convex.face_part) == n_faces
     again = prepare_scene(scene, samples=1).kernel.aggregate  # kept: used whatever the render's size
-    assert again.convex.face_part is large.convex.face_part and _culled(again)
+    assert again.convex.face_part is crossed.convex.face_part and _culled(again)
     forced_off = prepare_scene(scene, samples=10**9, culling=False).kernel.aggregate
     assert not _culled(forced_off) and len(forced_off.convex.face_part) == 0
+    prepare_module.preparation_cache.clear()
+    assert _culled(prepare_scene(scene, samples=threshold).kernel.aggregate)  # one render enough
     # the whole image's samples by default: 24 x 24 x 8 here, too few for 5156 faces
     prepare_module.preparation_cache.clear()
     assert not _culled(prepare_scene(scene).kernel.aggregate)

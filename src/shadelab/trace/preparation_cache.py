@@ -104,13 +104,15 @@ def nbytes(value) -> int:
 
 class GeometryEntry:
     """One geometry's kept preparation: ``geometry`` (what :func:`prepare_scene` computed from it),
-    ``derived`` (name -> what was computed from it later, on first need) and ``lights`` (light_key ->
-    occluders and shadow trees, at most MAX_LIGHT_PARTS, least recently used first)."""
+    ``derived`` (name -> what was computed from it later, on first need), ``lights`` (light_key ->
+    occluders and shadow trees, at most MAX_LIGHT_PARTS, least recently used first) and ``samples``
+    (the camera samples of the renders prepared with it, which decide when culling structures pay)."""
 
     def __init__(self, geometry):
         self.geometry = geometry
         self.derived: dict = {}
         self.lights: OrderedDict = OrderedDict()
+        self.samples = 0
 
     def nbytes(self) -> int:
         return nbytes((self.geometry, self.derived, list(self.lights.values())))

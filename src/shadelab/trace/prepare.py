@@ -320,9 +320,10 @@ def prepare_scene(scene: Scene, samples: int | None = None, culling: bool | None
     kept on disk for other processes (:mod:`shadelab.preparation_store`).
 
     The culling structures (:mod:`.occluders`: the light samples' shadow tree, the convex parts) are
-    built when ``culling`` is True, or, when it is None, for a render of ``samples`` camera samples
-    (default the whole image's) of at least CULLING_SAMPLES_PER_FACE per face; kept ones are used
-    either way unless ``culling`` is False. The image is the same bit for bit with or without them."""
+    built when ``culling`` is True, or, when it is None, once the renders of this geometry in this
+    process reach CULLING_SAMPLES_PER_FACE camera samples per face, this one's ``samples`` (default
+    the whole image's) included; kept ones are used either way unless ``culling`` is False. The image
+    is the same bit for bit with or without them."""
     with preparation_store.writes_after():  # its files are written while the render goes on
         return _prepare_scene(scene, samples, culling)
 
@@ -379,7 +380,10 @@ def _prepare_scene(scene: Scene, samples: int | None, culling: bool | None) -> T
             light = found(name, entry.geometry)
             if light is not None:
                 light = entry.light_part(light_key, lambda: light)
-    if light is None and (culling or (culling is None and samples >= CULLING_SAMPLES_PER_FACE * n_faces)):
+    entry.samples += samples
+    if light is None and (
+        culling or (culling is None and entry.samples >= CULLING_SAMPLES_PER_FACE * n_faces)
+    ):
 
         def culled():
             return prepare_lights(entry, emit_faces, emitters_one_sided)
