@@ -86,8 +86,10 @@ class BinaryTree(NamedTuple):
 
 
 def _mesh_arrays(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """positions (V, 3) as float64 and faces (F, 3) as int32 (the preparation's) or else int64, both
+    C-contiguous (copies only where they are not)."""
     positions = np.ascontiguousarray(positions, dtype=np.float64)
-    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    faces = np.ascontiguousarray(faces, dtype=np.int32 if faces.dtype == np.int32 else np.int64)
     if faces.shape[0] == 0:
         positions = np.zeros((3, 3))
         faces = np.array([[0, 1, 2]])  # a degenerate triangle that nothing hits

@@ -98,11 +98,12 @@ def pack_triangles(
 ):
     """The leaves' triangles in groups of LANES for the SIMD test (:func:`group_hit`).
 
-    positions (V, 3) float64 world, metres; faces (F, 3) int64; order (F,) the face of each leaf-order
-    slot; first, count : the binary tree's node arrays. Each leaf of n triangles gets ceil(n / LANES)
-    consecutive groups; lane j of group g holds, as groups[g, k, j], component k of the rows v0,
-    e1 = v1 - v0, e2 = v2 - v0 and the unnormalised normal n = e1 x e2 (m^2) of one of its triangles, in
-    leaf order. Unused lanes hold a triangle with zero edges, which no ray hits (its determinant is 0).
+    positions (V, 3) float64 world, metres; faces (F, 3) int32 or int64; order (F,) the face of each
+    leaf-order slot; first, count : the binary tree's node arrays. Each leaf of n triangles gets
+    ceil(n / LANES) consecutive groups; lane j of group g holds, as groups[g, k, j], component k of
+    the rows v0, e1 = v1 - v0, e2 = v2 - v0 and the unnormalised normal n = e1 x e2 (m^2) of one of
+    its triangles, in leaf order. Unused lanes hold a triangle with zero edges, which no ray hits (its
+    determinant is 0).
     Returns (groups (G, TRIANGLE_COMPONENTS, LANES) float64 64-byte aligned, lane_slot (G LANES,) int32
     leaf-order slot of each lane or -1, group_first (N,) int32 first group of each leaf node).
     """

@@ -48,7 +48,7 @@ class KernelScene(NamedTuple):
 
     positions : (V, 3) float64 world, metres; normals : (V, 3) float64 unit shading normals
     uvs : (V, 2) float64 texture coordinates (zeros when the meshes have none)
-    faces : (F, 3) int64, counter-clockwise seen from the front; face_material : (F,) int32
+    faces : (F, 3) int32, counter-clockwise seen from the front; face_material : (F,) int32
     face_normals : (F, 3) float64 unit geometric normals (front side, from the winding)
     face_flat : (F,) bool, the face's three vertex normals are its geometric normal (either side, to
         1e-9): its shading normal is the geometric one, with no interpolation
@@ -146,7 +146,7 @@ def _first_use_numbering(faces, face_order, n_vertices):
     n = face_order.shape[0]
     order = np.empty(n_vertices, np.int64)
     new_index = np.full(n_vertices, -1, np.int64)
-    renumbered = np.empty((n, 3), np.int64)
+    renumbered = np.empty((n, 3), np.int32)
     k = 0
     for s in range(n):
         f = face_order[s]
@@ -171,7 +171,7 @@ def first_use_order(
     """The faces (F, 3) taken in ``face_order`` ((F,) the face of each new face; default their own
     order) with their vertices renumbered in the order those faces first use them (unused ones last),
     in one pass. Returns (vertex_order (V,): the old index of each new vertex; the new faces (F, 3)
-    int64 in the new numbering); :func:`first_use_order_by_sorting` of ``faces[face_order]`` is the
+    int32 in the new numbering); :func:`first_use_order_by_sorting` of ``faces[face_order]`` is the
     reference."""
     faces = np.ascontiguousarray(faces, np.int64)
     if face_order is None:
@@ -201,7 +201,7 @@ class GeometryPrep:
         same triangles), so that ``bvh.lane_slot`` is each lane's face in the kernels' numbering;
         the merged arrays are not kept
     order : (F,) int32 the merged face of each kernel face (the BVH's leaf order, ``bvh.tri_face``)
-    positions, normals (V, 3), uvs (V, 2), faces (F, 3) int64, face_normals (F, 3), face_flat (F,) :
+    positions, normals (V, 3), uvs (V, 2), faces (F, 3) int32, face_normals (F, 3), face_flat (F,) :
         the kernels' arrays, faces in leaf order and vertices in their order of first use (see
         :class:`KernelScene`); uvs are zeros, their pages unwritten, when no mesh has any
     mesh_faces : (M,) int64 the faces of each mesh, in the scene's order
