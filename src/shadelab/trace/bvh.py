@@ -85,11 +85,12 @@ class BinaryTree(NamedTuple):
     depth: int
 
 
-def _mesh_arrays(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """positions (V, 3) as float64 and faces (F, 3) as int32 (the preparation's) or else int64, both
-    C-contiguous (copies only where they are not)."""
+def _mesh_arrays(positions: np.ndarray, faces: np.ndarray, int32_faces: bool = False):
+    """positions (V, 3) as float64 and faces (F, 3) as int64, or int32 where they are int32 and
+    ``int32_faces`` (the preparation's), both C-contiguous (copies only where they are not)."""
     positions = np.ascontiguousarray(positions, dtype=np.float64)
-    faces = np.ascontiguousarray(faces, dtype=np.int32 if faces.dtype == np.int32 else np.int64)
+    keep = int32_faces and faces.dtype == np.int32
+    faces = np.ascontiguousarray(faces, dtype=np.int32 if keep else np.int64)
     if faces.shape[0] == 0:
         positions = np.zeros((3, 3))
         faces = np.array([[0, 1, 2]])  # a degenerate triangle that nothing hits
@@ -121,7 +122,7 @@ def packed_bvh(
     triangles ``positions``, ``faces``: slot_face (F,) int32 the face in ``faces`` of each leaf-order
     slot, default ``tree.order`` (the faces the tree was built over; the same triangles renumbered in
     leaf order give the identity). ``BVH.tri_face`` is ``tree.order`` either way."""
-    positions, faces = _mesh_arrays(positions, faces)
+    positions, faces = _mesh_arrays(positions, faces, int32_faces=True)
     first, count = tree.node_first, tree.node_count
     slot_face = tree.order if slot_face is None else slot_face
     groups, lanes, group_first = pack_triangles(positions, faces, slot_face, first, count)
