@@ -368,29 +368,29 @@ def _prepare_scene(scene: Scene, samples: int | None, culling: bool | None) -> T
         emit_cdf = np.zeros(0)
 
     emitters_one_sided = not np.any(m.two_sided[face_material[emit_faces]])
-    light_key = preparation_cache.light_key(emit_faces, emitters_one_sided)
-    name = "-" + light_key.hex()
     if samples is None:
         width, height = scene.camera.resolution
         samples = int(width) * int(height) * int(scene.render.spp)
-    light = None
-    if culling is not False:
-        light = entry.kept_light_part(light_key)
-        if light is None and not culling:
-            light = found(name, entry.geometry)
-            if light is not None:
-                light = entry.light_part(light_key, lambda: light)
     entry.samples += samples
-    if light is None and (
-        culling or (culling is None and entry.samples >= CULLING_SAMPLES_PER_FACE * n_faces)
-    ):
+    light_key = preparation_cache.light_key(emit_faces, emitters_one_sided)
+    name = "-" + light_key.hex()
+
+    def light_part() -> LightPrep:
+        if culling is False:
+            return unculled_lights(geo)
+        kept = entry.kept_light_part(light_key)
+        if kept is not None:
+            return kept
+        if culling is None and entry.samples < CULLING_SAMPLES_PER_FACE * n_faces:
+            on_disk = found(name, entry.geometry)  # built by another process: free to use
+            return unculled_lights(geo) if on_disk is None else entry.light_part(light_key, lambda: on_disk)
 
         def culled():
             return prepare_lights(entry, emit_faces, emitters_one_sided)
 
-        light = entry.light_part(light_key, lambda: stored(name, culled, entry.geometry))
-    if light is None:
-        light = unculled_lights(geo)
+        return entry.light_part(light_key, lambda: stored(name, culled, entry.geometry))
+
+    light = light_part()
     shadow, bvh = light.shadow, geo.bvh
     c = np.ascontiguousarray
     f64, i64, i32 = np.float64, np.int64, np.int32
