@@ -13,8 +13,10 @@ Each figure comes from a fresh process (the kernels already compiled on disk: an
 on the smallest size makes sure of it, for both renderers):
 
 - shadelab path: importing shadelab's scene and trace modules (and through them NumPy and Numba),
-  ``load_scene`` of the scene file (trimesh imported and reading the PLY), the preparation for the
-  tracers (BVH, occluders, convex parts) and the first 64 x 64, 1-spp path-traced image; three
+  ``load_scene`` of the scene file (trimesh imported and reading the box's OBJ files, plyfile the
+  PLY), the preparation for the tracers (the BVH; a 64 x 64 1-spp image is too few samples a face
+  for the culling structures, ``shadelab.trace.prepare.CULLING_SAMPLES_PER_FACE``) and the first
+  64 x 64, 1-spp path-traced image; three
   times: a first process, whose mesh file and preparation are computed and written to a store
   folder of the benchmark's own (:mod:`shadelab.preparation_store`), a second that reads them there,
   and ("new mesh") one whose store holds only the box's files, read by an earlier render of the
