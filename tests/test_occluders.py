@@ -372,9 +372,8 @@ def test_the_convex_parts_trees_have_groups_of_their_own_and_name_their_faces():
     of their lanes names the face whose corner it holds; the light samples' shadow tree reads the BVH's
     groups."""
     ts = prepare_scene(cornell_with_sphere(), culling=True)
-    agg, bvh = ts.kernel.aggregate, ts.bvh
-    assert agg.groups is bvh.groups and agg.shadow_groups is agg.groups
-    assert agg.lane_face is bvh.lane_slot and agg.convex.groups.ctypes.data % 64 == 0
+    agg = ts.kernel.aggregate
+    assert agg.shadow_groups is agg.groups and agg.convex.groups.ctypes.data % 64 == 0
     ks, lanes = ts.kernel, occluders_module.LANES
     for groups, lane_face in ((agg.groups, agg.lane_face), (agg.convex.groups, agg.convex.lane_face)):
         assert len(lane_face) == len(groups) * lanes

@@ -171,15 +171,18 @@ def test_the_bvh_s_groups_are_kept_once_and_a_small_render_reads_the_culling_str
     assert_same_kernel(first.kernel, second.kernel)
     agg = second.kernel.aggregate
     assert len(agg.convex.face_part) > 0 and agg.shadow_groups is agg.groups
-    assert agg.groups is second.bvh.groups  # the light part's file refers to the geometry's groups
-    (geometry,) = [p for p in preparation_store.store_folder(PREPARE).glob("*.prep") if "-" not in p.stem]
-    with open(geometry, "rb") as f:
-        f.read(len(preparation_store.MAGIC))
-        header = json.loads(f.read(int.from_bytes(f.read(8), "little")))
-    big = [
-        shape for _, _, shape in header["arrays"] if len(shape) == 3 and shape[0] >= len(second.bvh.groups)
-    ]
-    assert big == [list(agg.groups.shape)]  # the BVH's groups are not written a second time
+
+    def big_arrays(path):
+        with open(path, "rb") as f:
+            f.read(len(preparation_store.MAGIC))
+            header = json.loads(f.read(int.from_bytes(f.read(8), "little")))
+        return [s for _, _, s in header["arrays"] if len(s) == 3 and s[0] >= len(second.bvh.groups)]
+
+    files = list(preparation_store.store_folder(PREPARE).glob("*.prep"))
+    (geometry,) = [p for p in files if "-" not in p.stem]
+    (lights,) = [p for p in files if "-" in p.stem]
+    assert big_arrays(geometry) == [list(agg.groups.shape)]  # the BVH's groups, written once
+    assert big_arrays(lights) == []  # the light part's file refers to the geometry's groups
     np.testing.assert_array_equal(
         render_trace(scene, prepared=second).image, render_trace(scene, prepared=first).image
     )

@@ -125,10 +125,10 @@ def packed_bvh(
     positions, faces = _mesh_arrays(positions, faces, int32_faces=True)
     first, count = tree.node_first, tree.node_count
     slot_face = tree.order if slot_face is None else slot_face
-    groups, lanes, group_first = pack_triangles(positions, faces, slot_face, first, count)
+    groups, lane_slot, group_first = pack_triangles(positions, faces, slot_face, first, count)
     nodes, links = pack_nodes(tree.node_bounds, np.where(count > 0, group_first, first), count)
     order = np.asarray(tree.order, np.int32)
-    return BVH(tree.node_bounds, first, count, order, tree.depth, nodes, links, groups, lanes)
+    return BVH(tree.node_bounds, first, count, order, tree.depth, nodes, links, groups, lane_slot)
 
 
 def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:

@@ -375,22 +375,24 @@ class ShadowRows(NamedTuple):
 OWN_TREE_MAX = 4096  # occluding triangles for a tree of their own: 768 KiB of groups, in a core's L2
 
 
+def unpruned_rows(bvh: BVH) -> ShadowRows:
+    """The shadow rows of a BVH whose every face can block a light sample: the BVH itself."""
+    return ShadowRows(bvh.nodes, bvh.links, bvh.nodes, bvh.links, bvh.groups, 0, bvh.stack_size)
+
+
 def shadow_rows(
     bvh: BVH,
     positions: np.ndarray,
     faces: np.ndarray,
     occluders: np.ndarray,
-    groups: np.ndarray | None = None,
     slot_face: np.ndarray | None = None,
 ) -> ShadowRows:
     """The tree for light samples' shadow rays over the faces with ``occluders`` set ((F,) bool, see
     :func:`emitter_occluders`) of the BVH over the triangles ``positions``, ``faces`` (F, 3).
-    groups : the scene's triangle groups, whose first part is ``bvh.groups`` (default those): the
-    shadow tree's leaves refer to them, so both queries read one array. slot_face : (F,) int32 the
-    face in ``faces`` of each leaf-order slot, as for :func:`~.bvh.packed_bvh` (default
-    ``bvh.tri_face``: the faces the BVH was built over).
+    slot_face : (F,) int32 the face in ``faces`` of each leaf-order slot, as for
+    :func:`~.bvh.packed_bvh` (default ``bvh.tri_face``: the faces the BVH was built over).
 
-    - With every face an occluder, the BVH itself.
+    - With every face an occluder, the BVH itself (:func:`unpruned_rows`).
     - Up to OWN_TREE_MAX occluding faces get a BVH of their own.
     - More share the BVH's triangle groups and most of its rows (pruned rows): the rows with a face
       left out below them get a copy after the BVH's rows, with each box shrunk to its occluders (a
@@ -399,10 +401,9 @@ def shadow_rows(
       traversals read.
     """
     occluders = np.asarray(occluders, dtype=bool)
-    groups = bvh.groups if groups is None else groups
     slot_face = bvh.tri_face if slot_face is None else slot_face
     if occluders.all():
-        return ShadowRows(bvh.nodes, bvh.links, bvh.nodes, bvh.links, groups, 0, bvh.stack_size)
+        return unpruned_rows(bvh)
     if occluders.sum() <= OWN_TREE_MAX:
         own = build_bvh(positions, faces[occluders])
         return ShadowRows(bvh.nodes, bvh.links, own.nodes, own.links, own.groups, 0, own.stack_size)
@@ -431,7 +432,7 @@ def shadow_rows(
     nodes[m:] = extra_nodes
     links = nodes.view(np.int32)
     root = m + int(copy_of[0])
-    return ShadowRows(nodes, links, nodes, links, groups, root, bvh.stack_size)
+    return ShadowRows(nodes, links, nodes, links, bvh.groups, root, bvh.stack_size)
 
 
 @nb.njit(**JIT)
@@ -578,10 +579,13 @@ def convex_closest_rows(meshes, n_faces: int) -> ConvexRows | None:
         face_outward[part.faces] = part.sides
     trees = [part.tree for part in meshes]
     nodes, links, groups, roots = _concatenated(trees)
+    # the trees number their faces among the others: back to the scene's numbering
     lane_face = np.concatenate(
-        [np.where(t.lane_slot >= 0, part.others[t.tri_face[np.maximum(t.lane_slot, 0)]], -1) for part, t in
-         zip(meshes, trees, strict=True)]
-    ).astype(np.int32)  # fmt: skip
+        [
+            np.where(t.lane_face >= 0, part.others[t.lane_face], -1)
+            for part, t in zip(meshes, trees, strict=True)
+        ]
+    ).astype(np.int32)
     stack_size = max(t.stack_size for t in trees)
     return ConvexRows(face_part, face_outward, nodes, links, roots, groups, lane_face, stack_size)
 

@@ -37,6 +37,7 @@ from .occluders import (
     no_convex_parts,
     scene_hull_faces,
     shadow_rows,
+    unpruned_rows,
 )
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 / sRGB primaries
@@ -296,9 +297,7 @@ def prepare_lights(entry, emit_faces: np.ndarray, emitters_one_sided: bool) -> L
     occluders = emitter_occluders(
         geo.positions, geo.faces, geo.face_normals, emit_faces, emitters_one_sided, on_hull
     )
-    shadow = shadow_rows(
-        geo.bvh, geo.positions, geo.faces, occluders, geo.bvh.groups, leaf_slots(len(geo.faces))
-    )
+    shadow = shadow_rows(geo.bvh, geo.positions, geo.faces, occluders, leaf_slots(len(geo.faces)))
     meshes, rows = entry.derive("convex", lambda: convex_part_rows(geo))
     convex, convex_stack = convex_parts(geo.positions, geo.faces, geo.face_normals, occluders, meshes, rows)
     return LightPrep(occluders, shadow, convex, convex_stack)
@@ -307,9 +306,7 @@ def prepare_lights(entry, emit_faces: np.ndarray, emitters_one_sided: bool) -> L
 def unculled_lights(geo: GeometryPrep) -> LightPrep:
     """The :class:`LightPrep` of a render without culling structures: every face an occluder, the
     shadow rays' tree the BVH itself, no convex parts."""
-    bvh = geo.bvh
-    shadow = ShadowRows(bvh.nodes, bvh.links, bvh.nodes, bvh.links, bvh.groups, 0, bvh.stack_size)
-    return LightPrep(np.ones(len(geo.faces), np.bool_), shadow, no_convex_parts(), 0)
+    return LightPrep(np.ones(len(geo.faces), np.bool_), unpruned_rows(geo.bvh), no_convex_parts(), 0)
 
 
 def prepare_scene(scene: Scene, samples: int | None = None, culling: bool | None = None) -> TraceScene:
