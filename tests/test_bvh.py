@@ -60,13 +60,13 @@ def test_bvh_matches_brute_force_on_random_triangles():
 
 
 def test_triangle_groups_hold_each_leaf_slots_corner_and_edges_as_numpy_computes_them(bunny):
-    """groups[g, :, j] is v0, e1, e2, e1 x e2 (NumPy's arithmetic, bit for bit) of the face in the leaf
-    slot of lane g LANES + j, and zeros in padding lanes."""
+    """groups[g, :, j] is v0, e1, e2 (NumPy's arithmetic, bit for bit) of the face in the leaf slot of
+    lane g LANES + j, and zeros in padding lanes."""
     positions, faces = bunny
     bvh = build_bvh(positions, faces)
     v0, v1, v2 = (positions[faces[bvh.tri_face, k]] for k in range(3))
     e1, e2 = v1 - v0, v2 - v0
-    rows = np.concatenate([v0, e1, e2, np.cross(e1, e2)], axis=1)  # (F, 12) in leaf order
+    rows = np.concatenate([v0, e1, e2], axis=1)  # (F, 9) in leaf order
     by_lane = np.zeros((len(bvh.lane_slot), rows.shape[1]))
     used = bvh.lane_slot >= 0
     by_lane[used] = rows[bvh.lane_slot[used]]
@@ -281,7 +281,7 @@ def _compare_groups(groups, o, d, t_max):
 def test_simd_triangle_groups_equal_the_scalar_test(bunny):
     positions, faces = bunny
     bvh = build_bvh(positions, faces)
-    assert bvh.groups.shape[1:] == (12, LANES) and bvh.groups.ctypes.data % 64 == 0
+    assert bvh.groups.shape[1:] == (9, LANES) and bvh.groups.ctypes.data % 64 == 0
     assert 0.8 < (bvh.lane_slot >= 0).mean() <= 1.0  # the SAH fills groups (leaf cost counted in groups)
     rng = np.random.default_rng(5)
     n = 400
@@ -292,12 +292,12 @@ def test_simd_triangle_groups_equal_the_scalar_test(bunny):
     differing, hits = _compare_groups(bvh.groups, o, d, t_max)
     assert differing == 0
     assert hits > 300  # each ray meets the surface about twice
-    # the lanes hold the mesh's triangles (v0, e1, e2, n = e1 x e2); padding lanes have zero edges
+    # the lanes hold the mesh's triangles (v0, e1, e2); padding lanes have zero edges
     filled = bvh.lane_slot >= 0
-    by_lane = bvh.groups.transpose(0, 2, 1).reshape(-1, 12)
+    by_lane = bvh.groups.transpose(0, 2, 1).reshape(-1, 9)
     v0, v1, v2 = (positions[faces[bvh.lane_face[filled], k]] for k in range(3))
     e1, e2 = v1 - v0, v2 - v0
-    np.testing.assert_array_equal(by_lane[filled], np.concatenate([v0, e1, e2, np.cross(e1, e2)], axis=1))
+    np.testing.assert_array_equal(by_lane[filled], np.concatenate([v0, e1, e2], axis=1))
     assert np.all(by_lane[~filled, 3:] == 0.0)
 
 

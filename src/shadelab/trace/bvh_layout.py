@@ -22,7 +22,7 @@ from .simd import LANES, TRIANGLE_COMPONENTS
 WIDTH = LANES  # children per traversal row: the boxes one SIMD box test takes
 LO, HI, REF, COUNT = 0, 3 * WIDTH, 6 * WIDTH, 7 * WIDTH  # slot bases in a row (see pack_nodes)
 ROW_SLOTS = 8 * WIDTH
-GROUP_SLOTS = TRIANGLE_COMPONENTS * LANES  # float64 slots of a leaf group of LANES triangles
+GROUP_SLOTS = TRIANGLE_COMPONENTS * LANES  # float64 slots of a leaf group of LANES triangles (288 bytes)
 FAR_X, FAR_Y, FAR_Z = LO + HI, LO + HI + 2 * WIDTH, LO + HI + 4 * WIDTH  # far plane base = FAR_a - near base
 
 
@@ -101,8 +101,8 @@ def pack_triangles(
     positions (V, 3) float64 world, metres; faces (F, 3) int32 or int64; order (F,) the face of each
     leaf-order slot; first, count : the binary tree's node arrays. Each leaf of n triangles gets
     ceil(n / LANES) consecutive groups; lane j of group g holds, as groups[g, k, j], component k of
-    the rows v0, e1 = v1 - v0, e2 = v2 - v0 and the unnormalised normal n = e1 x e2 (m^2) of one of
-    its triangles, in leaf order. Unused lanes hold a triangle with zero edges, which no ray hits (its
+    the rows v0, e1 = v1 - v0 and e2 = v2 - v0 of one of its triangles, in leaf order (the test computes
+    the normal e1 x e2 from them). Unused lanes hold a triangle with zero edges, which no ray hits (its
     determinant is 0).
     Returns (groups (G, TRIANGLE_COMPONENTS, LANES) float64 64-byte aligned, lane_slot (G LANES,) int32
     leaf-order slot of each lane or -1, group_first (N,) int32 first group of each leaf node).
@@ -125,8 +125,8 @@ def pack_triangles(
 
 @nb.njit(cache=True, parallel=True)
 def _fill_groups(positions, faces, order, lane_slot, groups):
-    """groups[g, :, j]: v0, e1, e2, e1 x e2 of the face in the leaf slot of lane g LANES + j, zeros for
-    a padding lane (the arithmetic of NumPy's subtraction and ``np.cross``, no fused operations)."""
+    """groups[g, :, j]: v0, e1, e2 of the face in the leaf slot of lane g LANES + j, zeros for a padding
+    lane (the arithmetic of NumPy's subtraction)."""
     for lane in nb.prange(lane_slot.shape[0]):
         _fill_lane(positions, faces, order, lane_slot, groups, lane)
 
@@ -153,9 +153,6 @@ def _fill_lane(positions, faces, order, lane_slot, groups, lane):
         bx,
         by,
         bz,
-        ay * bz - az * by,
-        az * bx - ax * bz,
-        ax * by - ay * bx,
     )
     for k in range(TRIANGLE_COMPONENTS):
         groups[g, k, j] = row[k]

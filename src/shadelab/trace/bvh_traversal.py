@@ -22,6 +22,7 @@ from .simd import LANES, any_triangle_hit, box_entries, nearest_triangle_hit
 
 DIR_EPS = 1e-12  # direction components are kept at least this far from 0 so 1/d stays finite
 BIG = 1e30  # "no hit" distance
+EXACT_JIT = {"cache": True, "fastmath": False}  # IEEE; set, so that no fast-math caller's flags are inherited
 
 
 @nb.njit(**JIT, inline="always")
@@ -103,17 +104,19 @@ def scaled_hit(t, u, v, det, t_max):
     return t * inv, u * inv, v * inv
 
 
-@nb.njit(**JIT, inline="always")
+@nb.njit(**EXACT_JIT)
 def triangle_test(v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z, nx, ny, nz, ox, oy, oz, dx, dy, dz, t_max):
     """Test of the ray o + t d against the triangle v0, v0 + e1, v0 + e2 (unnormalised normal
     n = e1 x e2) for 0 < t < t_max (world, metres). Returns (t, u, v); t = BIG on a miss.
 
     Cramer's rule on o + t d = v0 + u e1 + v e2, with c = v0 - o and r = d x c: det = d.n,
     t = c.n / det, u = -e2.r / det, v = e1.r / det (Moller-Trumbore's solution, with the normal
-    stored: one cross product per test instead of two). Both sides of the triangle are hit; u, v are
-    the barycentric weights of v1 and v2. The tests run on numerators scaled by |det|, so only an
-    accepted hit pays for the division. The SIMD :func:`shadelab.trace.simd.nearest_triangle_hit` does
-    this arithmetic on four triangles at once; :func:`moller_trumbore` is the textbook form.
+    given: :func:`cross_exact` of the edges, the same bits as NumPy's cross product). Both sides of the
+    triangle are hit; u, v are the barycentric weights of v1 and v2. The tests run on numerators scaled
+    by |det|, so only an accepted hit pays for the division. IEEE arithmetic (``EXACT_JIT``, compiled as
+    a function of its own, so that no caller's math flags reach it): the SIMD
+    :func:`shadelab.trace.simd.nearest_triangle_hit`, which runs the same operations on four triangles
+    at once, gives the same bits in every compiled context. :func:`moller_trumbore` is the textbook form.
     """
     cx, cy, cz = v0x - ox, v0y - oy, v0z - oz
     rx = dy * cz - dz * cy
@@ -175,17 +178,26 @@ def group_blocks(groups, g, ox, oy, oz, dx, dy, dz, t_max):
 
 @nb.njit(**JIT, inline="always")
 def group_hit_reference(groups, g, ox, oy, oz, dx, dy, dz, t_max):
-    """:func:`group_hit` one lane at a time with :func:`triangle_test` (every lane against t_max)."""
+    """:func:`group_hit` one lane at a time with :func:`triangle_test` (every lane against t_max), the
+    normal from :func:`cross_exact`."""
     best_t, best_lane, best_u, best_v = np.inf, 0, 0.0, 0.0
     c = groups[g]
     for j in range(LANES):
+        nx, ny, nz = cross_exact(c[3, j], c[4, j], c[5, j], c[6, j], c[7, j], c[8, j])
         t, u, v = triangle_test(
             c[0, j], c[1, j], c[2, j], c[3, j], c[4, j], c[5, j], c[6, j], c[7, j], c[8, j],
-            c[9, j], c[10, j], c[11, j], ox, oy, oz, dx, dy, dz, t_max,
+            nx, ny, nz, ox, oy, oz, dx, dy, dz, t_max,
         )  # fmt: skip
         if t < BIG and t < best_t:
             best_t, best_lane, best_u, best_v = t, j, u, v
     return best_t, best_lane, best_u, best_v
+
+
+@nb.njit(**EXACT_JIT)
+def cross_exact(ax, ay, az, bx, by, bz):
+    """a x b in IEEE arithmetic (``EXACT_JIT``: no fused operations, whatever the caller's flags): the
+    normal :func:`shadelab.trace.simd.nearest_triangle_hit` computes from a group's edges."""
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
 @nb.njit(**JIT, inline="always")

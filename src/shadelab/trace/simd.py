@@ -10,9 +10,11 @@ the scalar test's, so the entries are bit-identical to it (which the tests check
 lie in a row is the business of :mod:`shadelab.trace.bvh_layout`, which passes their slot offsets.
 
 :func:`nearest_triangle_hit` does the same for the triangles of a leaf: a leaf's triangles lie in groups
-of LANES, component by component (:func:`shadelab.trace.bvh_layout.pack_triangles`), so each of the twelve
-components (v0, e1 = v1 - v0, e2 = v2 - v0, n = e1 x e2) of four triangles is one load, and the test of
-:func:`shadelab.trace.bvh_traversal.triangle_test` runs on all four at once. Its scalar reference is
+of LANES, component by component (:func:`shadelab.trace.bvh_layout.pack_triangles`), so each of the nine
+components (v0, e1 = v1 - v0, e2 = v2 - v0) of four triangles is one load, the normal n = e1 x e2 is
+computed from them in IEEE arithmetic (the value NumPy's cross product gives, which the rest of the
+test reads as if it were stored), and the test of :func:`shadelab.trace.bvh_traversal.triangle_test`
+runs on all four at once. Its scalar reference is
 :func:`shadelab.trace.bvh_traversal.group_hit_reference`.
 """
 
@@ -26,8 +28,11 @@ from numba.extending import intrinsic
 from ..brdf.jit import FASTMATH
 
 LANES = 4  # boxes per call: the children of one traversal row; triangles per leaf group
-TRIANGLE_COMPONENTS = 12  # v0, e1, e2, n = e1 x e2 (xyz each): the rows of a leaf group
+TRIANGLE_COMPONENTS = 9  # v0, e1, e2 (xyz each): the rows of a leaf group
 MATH_FLAGS = tuple(sorted(FASTMATH))  # the kernels' fast-math flags, on the instructions emitted here
+# IEEE operations: Numba gives every floating-point instruction without flags the kernel's fast-math
+# flags after lowering, so exact ones carry "arcp", which changes nothing in +, -, * and 1 / x
+IEEE_FLAGS = ("arcp",)
 F64XN = ir.VectorType(ir.DoubleType(), LANES)
 
 
@@ -93,10 +98,28 @@ def box_entries(typingctx, nodes, nx, ny, nz, fx, fy, fz, oix, oiy, oiz, ix, iy,
     return sig, codegen
 
 
+def cross_ieee(builder, a, b):
+    """a x b of two 3-tuples of LLVM values in IEEE arithmetic (IEEE_FLAGS: no fused operations, so
+    NumPy's ``np.cross`` and :func:`shadelab.trace.bvh_traversal.cross_exact` give the same bits)."""
+
+    def mul(x, y):
+        return builder.fmul(x, y, flags=IEEE_FLAGS)
+
+    def sub(x, y):
+        return builder.fsub(x, y, flags=IEEE_FLAGS)
+
+    return (
+        sub(mul(a[1], b[2]), mul(a[2], b[1])),
+        sub(mul(a[2], b[0]), mul(a[0], b[2])),
+        sub(mul(a[0], b[1]), mul(a[1], b[0])),
+    )
+
+
 def _triangle_lanes(context, builder, sig, args):
-    """The arithmetic of :func:`shadelab.trace.bvh_traversal.triangle_test` on LANES triangles.
-    Returns (inside <LANES x i1>, t, u, v, det) vectors: the lanes hit, and their distances and
-    barycentric weights still scaled by the determinant."""
+    """The arithmetic of :func:`shadelab.trace.bvh_traversal.triangle_test` on LANES triangles, in IEEE
+    arithmetic (IEEE_FLAGS): each lane's result is that of the same operations in the same order, in
+    any compiled context and in the scalar test. Returns (inside <LANES x i1>, t, u, v, det) vectors:
+    the lanes hit, and their distances and barycentric weights still scaled by the determinant."""
     ary = context.make_array(sig.args[0])(context, builder, args[0])
     start = context.cast(builder, args[1], sig.args[1], types.intp)
     o = [context.cast(builder, args[k], sig.args[k], types.float64) for k in (2, 3, 4)]
@@ -110,18 +133,19 @@ def _triangle_lanes(context, builder, sig, args):
         return builder.load(builder.bitcast(builder.gep(ary.data, [slot]), ptr_type), align=8)
 
     def mul(a, b):
-        return builder.fmul(a, b, flags=MATH_FLAGS)
+        return builder.fmul(a, b, flags=IEEE_FLAGS)
 
     def add(a, b):
-        return builder.fadd(a, b, flags=MATH_FLAGS)
+        return builder.fadd(a, b, flags=IEEE_FLAGS)
 
     def sub(a, b):
-        return builder.fsub(a, b, flags=MATH_FLAGS)
+        return builder.fsub(a, b, flags=IEEE_FLAGS)
 
     def less(op, a, b):
-        return builder.fcmp_ordered(op, a, b, flags=MATH_FLAGS)
+        return builder.fcmp_ordered(op, a, b, flags=IEEE_FLAGS)
 
-    v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z, nx, ny, nz = (load(k) for k in range(TRIANGLE_COMPONENTS))
+    v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z = (load(k) for k in range(TRIANGLE_COMPONENTS))
+    nx, ny, nz = cross_ieee(builder, (e1x, e1y, e1z), (e2x, e2y, e2z))
     ox, oy, oz = (splat(builder, x) for x in o)
     dx, dy, dz = (splat(builder, x) for x in d)
     zero = ir.Constant(F64XN, [0.0] * LANES)
@@ -155,12 +179,11 @@ def nearest_triangle_hit(typingctx, groups, base, ox, oy, oz, dx, dy, dz, t_max)
     """The nearest of LANES ray-triangle tests (both sides hit), one SIMD sequence.
 
     groups : float64 C-contiguous array read as flat slots; base : flat slot of the group's first
-    component: component k of lane j is slot base + LANES k + j (v0 xyz, e1 xyz, e2 xyz in world metres,
-    n = e1 x e2 xyz).
+    component: component k of lane j is slot base + LANES k + j (v0 xyz, e1 xyz, e2 xyz in world metres).
     o, d : the ray (world, metres; d need not be unit); t_max : only hits with 0 < t < t_max count.
     Returns (t, lane, u, v): the smallest hit distance (+inf when no lane is hit), its lane (the first
     one on a tie) and its barycentric weights of v1 and v2. Each lane's arithmetic is that of
-    :func:`shadelab.trace.bvh_traversal.triangle_test`, operation for operation and with the same math flags.
+    :func:`shadelab.trace.bvh_traversal.triangle_test`, operation for operation, in IEEE arithmetic.
     A group with no lane hit (most of those a ray tests) branches out before the divisions.
     """
 
@@ -175,9 +198,9 @@ def nearest_triangle_hit(typingctx, groups, base, ox, oy, oz, dx, dy, dz, t_max)
         out_u = cgutils.alloca_once_value(builder, ir.Constant(f64, 0.0))
         out_v = cgutils.alloca_once_value(builder, ir.Constant(f64, 0.0))
         with builder.if_then(builder.icmp_unsigned("!=", bits, ir.Constant(i32, 0)), likely=False):
-            inv = builder.fdiv(ir.Constant(F64XN, [1.0] * LANES), det, flags=MATH_FLAGS)
+            inv = builder.fdiv(ir.Constant(F64XN, [1.0] * LANES), det, flags=IEEE_FLAGS)
             infinity = ir.Constant(F64XN, [float("inf")] * LANES)
-            hit_t = builder.select(inside, builder.fmul(t, inv, flags=MATH_FLAGS), infinity)
+            hit_t = builder.select(inside, builder.fmul(t, inv, flags=IEEE_FLAGS), infinity)
             nearest = hit_t  # a min-reduction tree whose every lane ends with the smallest value
             width = LANES
             while width > 1:
@@ -196,8 +219,8 @@ def nearest_triangle_hit(typingctx, groups, base, ox, oy, oz, dx, dy, dz, t_max)
             inv_lane = builder.extract_element(inv, lane)
             builder.store(best, out_t)
             builder.store(builder.sext(lane, intp), out_lane)
-            builder.store(builder.fmul(builder.extract_element(u, lane), inv_lane, flags=MATH_FLAGS), out_u)
-            builder.store(builder.fmul(builder.extract_element(v, lane), inv_lane, flags=MATH_FLAGS), out_v)
+            builder.store(builder.fmul(builder.extract_element(u, lane), inv_lane, flags=IEEE_FLAGS), out_u)
+            builder.store(builder.fmul(builder.extract_element(v, lane), inv_lane, flags=IEEE_FLAGS), out_v)
         values = [builder.load(x) for x in (out_t, out_lane, out_u, out_v)]
         return context.make_tuple(builder, sig.return_type, values)
 
