@@ -44,8 +44,8 @@ class MergedGeometry:
     has_uv: np.ndarray
     faces: np.ndarray
     face_material: np.ndarray
-    face_normals: np.ndarray
-    face_area: np.ndarray
+    face_normals: np.ndarray | None
+    face_area: np.ndarray | None
     face_mesh: np.ndarray
     records: np.ndarray
     blob: np.ndarray
@@ -91,15 +91,16 @@ def pack_textures(materials) -> tuple[np.ndarray, np.ndarray]:
 class MergedMeshes:
     """The geometric half of :class:`MergedGeometry` (what depends on the meshes' geometry alone, not
     on their materials): positions, normals (V, 3), uvs (V, 2), has_uv (V,), faces (F, 3),
-    face_normals (F, 3), face_area (F,), face_mesh (F,), as there."""
+    face_normals (F, 3), face_area (F,), face_mesh (F,), as there (face_normals and face_area None
+    when :func:`merge_mesh_geometry` was asked to leave them out)."""
 
     positions: np.ndarray
     normals: np.ndarray
     uvs: np.ndarray
     has_uv: np.ndarray
     faces: np.ndarray
-    face_normals: np.ndarray
-    face_area: np.ndarray
+    face_normals: np.ndarray | None
+    face_area: np.ndarray | None
     face_mesh: np.ndarray
 
 
@@ -107,8 +108,9 @@ def _cat(parts, shape, dtype):
     return np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros(shape), dtype=dtype)
 
 
-def merge_mesh_geometry(meshes) -> MergedMeshes:
-    """Concatenate the geometry of ``meshes`` (a sequence of :class:`~.types.Mesh`)."""
+def merge_mesh_geometry(meshes, with_face_geometry: bool = True) -> MergedMeshes:
+    """Concatenate the geometry of ``meshes`` (a sequence of :class:`~.types.Mesh`); without
+    ``with_face_geometry``, the faces' normals and areas are left out (None)."""
     positions, normals, uvs, has_uv, faces, face_mesh = [], [], [], [], [], []
     offset = 0
     any_uv = any(mesh.uvs is not None for mesh in meshes)
@@ -124,15 +126,15 @@ def merge_mesh_geometry(meshes) -> MergedMeshes:
         offset += n
     positions_all = _cat(positions, (0, 3), np.float64)
     faces_all = _cat(faces, (0, 3), np.int64)
-    face_normals, face_area = face_geometry(positions_all, faces_all)
+    face_normals, face_area = face_geometry(positions_all, faces_all) if with_face_geometry else (None, None)
     return MergedMeshes(
         positions=positions_all,
         normals=_cat(normals, (0, 3), np.float64),
         uvs=_cat(uvs, (0, 2), np.float64) if any_uv else np.zeros((offset, 2)),  # zero pages, unwritten
         has_uv=_cat(has_uv, (0,), bool),
         faces=faces_all,
-        face_normals=np.ascontiguousarray(face_normals),
-        face_area=np.ascontiguousarray(face_area),
+        face_normals=None if face_normals is None else np.ascontiguousarray(face_normals),
+        face_area=None if face_area is None else np.ascontiguousarray(face_area),
         face_mesh=_cat(face_mesh, (0,), np.int32),
     )
 

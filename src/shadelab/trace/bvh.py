@@ -100,14 +100,15 @@ def _mesh_arrays(positions: np.ndarray, faces: np.ndarray, int32_faces: bool = F
 def build_binary_tree(positions: np.ndarray, faces: np.ndarray) -> BinaryTree:
     """The binary tree of :func:`build_bvh` (its first step), before the traversal layouts."""
     positions, faces = _mesh_arrays(positions, faces)
-    records = triangle_records(positions, faces)
     threads = nb.get_num_threads()
     if len(faces) >= PARALLEL_MIN_FACES and threads > 1:  # the same tree (build_tree_parallel)
         grain = max(len(faces) // (TASKS_PER_THREAD * threads), 1024)
-        bounds, first, count, order, depth = build_tree_parallel(records, grain, threads)
+        # the records passed without a name of their own, so that the build lets them go before numbering
+        bounds, first, count, order, depth = build_tree_parallel(
+            triangle_records(positions, faces), grain, threads
+        )
     else:
-        bounds, first, count, order, depth = build_tree(records)
-    del records
+        bounds, first, count, order, depth = build_tree(triangle_records(positions, faces))
     # enlarge boxes by a relative epsilon so flat boxes and rounding never lose a hit
     pad = 1e-9 * (1.0 + np.abs(bounds).max(axis=1, keepdims=True))
     bounds[:, :3] -= pad

@@ -261,13 +261,25 @@ def _grown_rows(rows):
     return grown
 
 
-@nb.njit(cache=True, parallel=True)
 def build_tree_parallel(records, grain, n_threads):
     """:func:`build_tree`'s tree (the same arrays, bit for bit: each node's decision reads its own
     range of triangles alone; the records moved alike), built on all threads: the nodes over more
     than ``grain`` triangles are split first, one after another; the subtrees below them are built
     side by side on n_threads threads, largest first, each thread taking the next from a shared
-    counter; a last pass numbers the nodes as build_tree does."""
+    counter (:func:`_grown_tree`); a last pass numbers the nodes as build_tree does
+    (:func:`_numbered_tree`). The records are let go before that pass when the caller keeps no
+    reference to them (as :func:`shadelab.trace.bvh.build_binary_tree` does): at 10M triangles they
+    are 0.8 GB, and the pass allocates the tree's arrays anew."""
+    n_tris = records.shape[0]
+    bounds, first, count, order, max_depth = _grown_tree(records, grain, n_threads)
+    del records
+    return (*_numbered_tree(bounds, first, count, n_tris, max_depth), order, max_depth)
+
+
+@nb.njit(cache=True, parallel=True)
+def _grown_tree(records, grain, n_threads):
+    """The nodes of :func:`build_tree_parallel` in the order the build makes them: (bounds, first,
+    count) arrays of room for 2 F nodes (their unused rows never written), order, depth."""
     n_tris = records.shape[0]
     capacity = max(1, 2 * n_tris)
     bounds = np.empty((capacity, 6))
@@ -338,8 +350,15 @@ def build_tree_parallel(records, grain, n_threads):
             task = take_row(counter, 0, n_tasks)
     for k in range(n_tasks):
         max_depth = max(max_depth, deepest[k])
-    # build_tree's numbers: depth first, left first, each split's children the next two
-    number = np.full(capacity, -1, np.int64)
+    return bounds, first, count, order, max_depth
+
+
+@nb.njit(cache=True)
+def _numbered_tree(bounds, first, count, n_tris, max_depth):
+    """(bounds, first, count) of the nodes of :func:`_grown_tree` renumbered as :func:`build_tree`
+    numbers them: depth first, left first, each split's children the next two."""
+    capacity = count.shape[0]
+    number = np.full(capacity, -1, np.int32)
     number[0] = 0
     n_nodes = 1
     stack = np.empty(max_depth + 3, np.int64)
@@ -367,7 +386,7 @@ def build_tree_parallel(records, grain, n_threads):
             out_bounds[m, k] = bounds[node, k]
         out_count[m] = count[node]
         out_first[m] = first[node] if count[node] > 0 or n_tris == 0 else number[first[node]]
-    return out_bounds, out_first, out_count, order, max_depth
+    return out_bounds, out_first, out_count
 
 
 def split_keys(centroid: np.ndarray, tri_lo: np.ndarray, tri_hi: np.ndarray) -> np.ndarray:

@@ -174,13 +174,15 @@ def _collapse(bounds, first, count):
     A row starts from an interior node's two children; while it has fewer than WIDTH, the interior
     child with the largest box surface is replaced by its own two children. Rows are numbered as they
     are met (depth first). Returns child (R, WIDTH) binary node ids (-1: empty) and child_row
-    (R, WIDTH): the row of each interior child (-1 for leaves and empty slots).
+    (R, WIDTH): the row of each interior child (-1 for leaves and empty slots), as views of arrays with
+    room for the most rows a tree of N nodes can have (one per interior node: N // 2).
     """
     n = count.shape[0]
-    child = np.full((n, WIDTH), -1, np.int64)
-    child_row = np.full((n, WIDTH), -1, np.int64)
-    row_node = np.empty(n, np.int64)
-    pending = np.empty(n, np.int64)
+    most_rows = n // 2 + 1
+    child = np.full((most_rows, WIDTH), -1, np.int32)
+    child_row = np.full((most_rows, WIDTH), -1, np.int32)
+    row_node = np.empty(most_rows, np.int64)
+    pending = np.empty(most_rows, np.int64)
     kids = np.empty(WIDTH, np.int64)
     row_node[0] = 0
     n_rows = 1
@@ -216,18 +218,18 @@ def _collapse(bounds, first, count):
                 pending[sp] = n_rows
                 sp += 1
                 n_rows += 1
-    return child[:n_rows].copy(), child_row[:n_rows].copy()
+    return child[:n_rows], child_row[:n_rows]
 
 
 def row_children(bounds: np.ndarray, first: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The rows of the traversal layout of a built tree (the root's first): child (R, WIDTH) the binary
-    node in each slot (-1: empty) and child_row (R, WIDTH) the row of each interior child (-1 for
-    leaves and empty slots); see :func:`_collapse`."""
+    """The rows of the traversal layout of a built tree (the root's first): child (R, WIDTH) int32 the
+    binary node in each slot (-1: empty) and child_row (R, WIDTH) int32 the row of each interior child
+    (-1 for leaves and empty slots); see :func:`_collapse`."""
     if count[0] > 0:  # the root is a leaf: one row with the leaf in slot 0
-        child = np.full((1, WIDTH), -1, np.int64)
+        child = np.full((1, WIDTH), -1, np.int32)
         child[0, 0] = 0
-        return child, np.full((1, WIDTH), -1, np.int64)
-    return _collapse(bounds, first.astype(np.int64), count.astype(np.int64))
+        return child, np.full((1, WIDTH), -1, np.int32)
+    return _collapse(bounds, np.ascontiguousarray(first, np.int32), np.ascontiguousarray(count, np.int32))
 
 
 def pack_nodes(bounds: np.ndarray, first: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -256,11 +258,11 @@ def pack_rows(child, child_row, bounds, first, leaf_groups) -> tuple[np.ndarray,
     nodes = _aligned_empty((child.shape[0], ROW_SLOTS), np.float32)
     links = nodes.view(np.int32)
     _fill_rows(
-        np.ascontiguousarray(child, np.int64),
-        np.ascontiguousarray(child_row, np.int64),
+        np.ascontiguousarray(child, np.int32),
+        np.ascontiguousarray(child_row, np.int32),
         np.ascontiguousarray(bounds, np.float64),
-        np.ascontiguousarray(first, np.int64),
-        np.ascontiguousarray(leaf_groups, np.int64),
+        np.ascontiguousarray(first, np.int32),  # the tree's own arrays, no copies
+        np.ascontiguousarray(leaf_groups, np.int32),
         nodes,
         links,
     )

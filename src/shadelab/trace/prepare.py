@@ -227,13 +227,14 @@ def leaf_slots(n_faces: int) -> np.ndarray:
 def prepare_geometry(meshes) -> GeometryPrep:
     """The geometric preparation of ``meshes`` (builds the BVH: O(F log F)). The merged arrays are
     let go once the kernels' arrays are made from them: what follows reads those."""
-    g = merge_mesh_geometry(meshes)
+    g = merge_mesh_geometry(meshes, with_face_geometry=False)
     tree = build_binary_tree(g.positions, g.faces)
     # faces renumbered in the BVH's leaf order and vertices in their order of first use, so that what a
     # hit reads (its face, corners, normals) lies near what its neighbours in the tree read
     order = tree.order  # int32, the array the BVH keeps as tri_face
+    # the faces' normals after the build, which has let its records go (0.8 GB at 10M faces), and
     # np.take, not fancy indexing: three to four times faster on rows in another order
-    face_normals = np.take(g.face_normals, order, axis=0)
+    face_normals = np.take(face_geometry(g.positions, g.faces)[0], order, axis=0)
     vertex_order, faces = first_use_order(g.faces, len(g.positions), order)
     positions, normals = np.take(g.positions, vertex_order, axis=0), np.take(g.normals, vertex_order, axis=0)
     uvs = np.take(g.uvs, vertex_order, axis=0) if g.has_uv.any() else np.zeros((len(vertex_order), 2))
