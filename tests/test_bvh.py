@@ -460,3 +460,28 @@ def test_a_large_mesh_is_built_on_every_thread_into_the_same_bvh(bunny, monkeypa
     for field in ("node_bounds", "node_first", "node_count", "tri_face", "nodes", "groups", "lane_slot"):
         np.testing.assert_array_equal(getattr(serial, field), getattr(parallel, field), err_msg=field)
     assert serial.depth == parallel.depth
+
+
+def test_tree_bounds_give_the_builds_node_boxes_again(bunny):
+    """A scene's preparation lets the binary tree's boxes go; tree_bounds computes them again from the
+    triangles, bit for bit those of the build (padding included)."""
+    from shadelab.trace.bvh import tree_bounds
+
+    positions, faces = bunny
+    bvh = build_bvh(positions, faces)
+    again = tree_bounds(bvh, positions, faces, bvh.tri_face)
+    np.testing.assert_array_equal(again, bvh.node_bounds)
+    assert again.dtype == np.float64 and again.shape == bvh.node_bounds.shape
+
+
+def test_a_bvh_packed_without_its_boxes_is_the_same_bvh(bunny):
+    """packed_bvh(keep_bounds=False), as the preparation packs its BVH: the same rows and groups, and
+    node_bounds None."""
+    from shadelab.trace.bvh import build_binary_tree, packed_bvh
+
+    positions, faces = bunny
+    kept = packed_bvh(positions, faces, build_binary_tree(positions, faces))
+    without = packed_bvh(positions, faces, build_binary_tree(positions, faces), keep_bounds=False)
+    assert without.node_bounds is None and kept.node_bounds is not None
+    for name in ("node_first", "node_count", "tri_face", "nodes", "groups", "lane_slot"):
+        np.testing.assert_array_equal(getattr(without, name), getattr(kept, name))

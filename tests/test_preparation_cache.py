@@ -119,3 +119,15 @@ def test_the_least_recently_used_geometry_goes_first_beyond_the_byte_bound(monke
     prepare_scene(scenes[1])
     prepare_scene(scenes[0])
     assert preparation_cache.counts() == {"hits": 2, "misses": 5, "light_hits": 2, "light_misses": 5}
+
+
+def test_taken_is_np_take_in_chunks(monkeypatch):
+    from shadelab.trace import prepare
+
+    monkeypatch.setattr(prepare, "TAKE_CHUNK", 7)
+    rng = np.random.default_rng(3)
+    values = rng.integers(0, 100, 50).astype(np.int32)
+    index = rng.integers(0, 50, 40).astype(np.int32)
+    out = prepare.taken(values, index)
+    assert out.dtype == np.int32
+    np.testing.assert_array_equal(out, np.take(values, index))

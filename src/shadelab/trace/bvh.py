@@ -22,7 +22,7 @@ import numpy as np
 
 from ..brdf.jit import PARALLEL_JIT
 from .bvh_build import build_tree, build_tree_parallel, triangle_records
-from .bvh_layout import WIDTH, pack_nodes, pack_triangles
+from .bvh_layout import WIDTH, leaf_lanes, pack_nodes, subset_bounds, triangle_groups
 from .bvh_traversal import BIG, any_hit, closest_hit
 
 PARALLEL_MIN_FACES = 1 << 17  # a smaller mesh is built on one thread (build_tree)
@@ -33,7 +33,9 @@ TASKS_PER_THREAD = 8  # subtrees per thread in the parallel build, for an even s
 class BVH:
     """A built hierarchy over F triangles with N nodes.
 
-    node_bounds : (N, 6) float64, world-space box (min x, y, z, max x, y, z), metres
+    node_bounds : (N, 6) float64, world-space box (min x, y, z, max x, y, z), metres; None in a
+        scene's preparation, which lets it go once the traversal rows are packed (:func:`tree_bounds`
+        gives it again)
     node_first : (N,) int32, first child (interior) or first triangle slot (leaf)
     node_count : (N,) int32, 0 for interior nodes, number of triangles for leaves
     tri_face : (F,) int32, the face index of each leaf-order slot
@@ -109,27 +111,56 @@ def build_binary_tree(positions: np.ndarray, faces: np.ndarray) -> BinaryTree:
         )
     else:
         bounds, first, count, order, depth = build_tree(triangle_records(positions, faces))
-    # enlarge boxes by a relative epsilon so flat boxes and rounding never lose a hit
-    pad = 1e-9 * (1.0 + np.abs(bounds).max(axis=1, keepdims=True))
-    bounds[:, :3] -= pad
-    bounds[:, 3:] += pad
-    return BinaryTree(bounds, first, count, order, int(depth))
+    return BinaryTree(padded(bounds), first, count, order, int(depth))
 
 
 def packed_bvh(
-    positions: np.ndarray, faces: np.ndarray, tree: BinaryTree, slot_face: np.ndarray | None = None
+    positions: np.ndarray,
+    faces: np.ndarray,
+    tree: BinaryTree,
+    slot_face: np.ndarray | None = None,
+    keep_bounds: bool = True,
 ) -> BVH:
     """The BVH of ``tree`` (built by :func:`build_binary_tree`), with its traversal layouts, over the
     triangles ``positions``, ``faces``: slot_face (F,) int32 the face in ``faces`` of each leaf-order
     slot, default ``tree.order`` (the faces the tree was built over; the same triangles renumbered in
-    leaf order give the identity). ``BVH.tri_face`` is ``tree.order`` either way."""
+    leaf order give the identity). ``BVH.tri_face`` is ``tree.order`` either way. Without
+    ``keep_bounds`` the BVH's node_bounds is None (:func:`tree_bounds` gives it again), and where the
+    caller keeps no reference to ``tree`` the boxes are let go once the rows are packed, before the
+    triangle groups are made."""
     positions, faces = _mesh_arrays(positions, faces, int32_faces=True)
-    first, count = tree.node_first, tree.node_count
-    slot_face = tree.order if slot_face is None else slot_face
-    groups, lane_slot, group_first = pack_triangles(positions, faces, slot_face, first, count)
+    first, count, order, depth = (
+        tree.node_first,
+        tree.node_count,
+        np.asarray(tree.order, np.int32),
+        tree.depth,
+    )
+    slot_face = order if slot_face is None else slot_face
+    lane_slot, group_first = leaf_lanes(first, count)
     nodes, links = pack_nodes(tree.node_bounds, np.where(count > 0, group_first, first), count)
-    order = np.asarray(tree.order, np.int32)
-    return BVH(tree.node_bounds, first, count, order, tree.depth, nodes, links, groups, lane_slot)
+    bounds = tree.node_bounds if keep_bounds else None
+    del tree
+    groups = triangle_groups(positions, faces, slot_face, lane_slot)
+    return BVH(bounds, first, count, order, depth, nodes, links, groups, lane_slot)
+
+
+def tree_bounds(bvh: BVH, positions: np.ndarray, faces: np.ndarray, slot_face: np.ndarray) -> np.ndarray:
+    """(N, 6) float64 the boxes of the binary tree of ``bvh`` over the triangles ``positions``,
+    ``faces`` (F, 3), slot_face (F,) the face of each leaf-order slot: each node's box around its
+    triangles' corners, padded as the build pads it, so bit for bit the build's ``node_bounds``."""
+    slot_in = np.ones(len(slot_face), dtype=bool)
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    bounds = subset_bounds(bvh.node_first, bvh.node_count, positions, faces, slot_face, slot_in)[0]
+    return padded(bounds)
+
+
+def padded(bounds: np.ndarray) -> np.ndarray:
+    """The node boxes (N, 6), none empty, enlarged in place by a relative epsilon so that flat boxes
+    and rounding never lose a hit."""
+    pad = 1e-9 * (1.0 + np.abs(bounds).max(axis=1, keepdims=True))
+    bounds[:, :3] -= pad
+    bounds[:, 3:] += pad
+    return bounds
 
 
 def build_bvh(positions: np.ndarray, faces: np.ndarray) -> BVH:

@@ -107,6 +107,13 @@ def pack_triangles(
     Returns (groups (G, TRIANGLE_COMPONENTS, LANES) float64 64-byte aligned, lane_slot (G LANES,) int32
     leaf-order slot of each lane or -1, group_first (N,) int32 first group of each leaf node).
     """
+    lane_slot, group_first = leaf_lanes(first, count)
+    return triangle_groups(positions, faces, order, lane_slot), lane_slot, group_first
+
+
+def leaf_lanes(first: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The lanes of :func:`pack_triangles` (its lane_slot and group_first) of the binary tree's node
+    arrays first, count: where each leaf's triangles go, before any group is filled."""
     n_nodes = count.shape[0]
     leaves = np.flatnonzero(count > 0)
     leaves = leaves[np.argsort(first[leaves], kind="stable")]
@@ -116,11 +123,17 @@ def pack_triangles(
     group_first[leaves] = starts
     total = int(n_groups.sum())
     lane_slot = np.full(total * LANES, -1, np.int32)
-    lane = np.repeat(starts * LANES - first[leaves].astype(np.int64), count[leaves]) + np.arange(len(order))
-    lane_slot[lane] = np.arange(len(order), dtype=np.int32)
-    groups = _aligned_empty((total, TRIANGLE_COMPONENTS, LANES), np.float64)
+    n_slots = int(count[leaves].sum())
+    lane = np.repeat(starts * LANES - first[leaves].astype(np.int64), count[leaves]) + np.arange(n_slots)
+    lane_slot[lane] = np.arange(n_slots, dtype=np.int32)
+    return lane_slot, group_first
+
+
+def triangle_groups(positions: np.ndarray, faces: np.ndarray, order: np.ndarray, lane_slot: np.ndarray):
+    """The groups of :func:`pack_triangles` for the lanes ``lane_slot`` of :func:`leaf_lanes`."""
+    groups = _aligned_empty((len(lane_slot) // LANES, TRIANGLE_COMPONENTS, LANES), np.float64)
     _fill_groups(positions, faces, order, lane_slot, groups)
-    return groups, lane_slot, group_first
+    return groups
 
 
 @nb.njit(cache=True, parallel=True)

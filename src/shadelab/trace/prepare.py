@@ -219,6 +219,19 @@ class GeometryPrep:
     mesh_faces: np.ndarray
 
 
+TAKE_CHUNK = 1 << 20  # indices np.take converts to intp at a time in taken()
+
+
+def taken(values: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``np.take(values, index)`` (values (N,), index (K,) int32) a chunk of TAKE_CHUNK indices at a
+    time: np.take converts the whole index array to intp first (84 MB for 10M faces' int32 indices,
+    at the preparation's end, where the memory it needs peaks)."""
+    out = np.empty(len(index), values.dtype)
+    for start in range(0, len(index), TAKE_CHUNK):
+        np.take(values, index[start : start + TAKE_CHUNK], out=out[start : start + TAKE_CHUNK])
+    return out
+
+
 def leaf_slots(n_faces: int) -> np.ndarray:
     """(F,) int32: the kernels' face of each leaf-order slot (faces are numbered in leaf order)."""
     return np.arange(n_faces, dtype=np.int32)
@@ -228,10 +241,10 @@ def prepare_geometry(meshes) -> GeometryPrep:
     """The geometric preparation of ``meshes`` (builds the BVH: O(F log F)). The merged arrays are
     let go once the kernels' arrays are made from them: what follows reads those."""
     g = merge_mesh_geometry(meshes, with_face_geometry=False)
-    tree = build_binary_tree(g.positions, g.faces)
+    built = [build_binary_tree(g.positions, g.faces)]  # (held by a list that packed_bvh takes it from)
     # faces renumbered in the BVH's leaf order and vertices in their order of first use, so that what a
     # hit reads (its face, corners, normals) lies near what its neighbours in the tree read
-    order = tree.order  # int32, the array the BVH keeps as tri_face
+    order = built[0].order  # int32, the array the BVH keeps as tri_face
     # the faces' normals after the build, which has let its records go (0.8 GB at 10M faces), and
     # np.take, not fancy indexing: three to four times faster on rows in another order
     face_normals = np.take(face_geometry(g.positions, g.faces)[0], order, axis=0)
@@ -239,8 +252,10 @@ def prepare_geometry(meshes) -> GeometryPrep:
     positions, normals = np.take(g.positions, vertex_order, axis=0), np.take(g.normals, vertex_order, axis=0)
     uvs = np.take(g.uvs, vertex_order, axis=0) if g.has_uv.any() else np.zeros((len(vertex_order), 2))
     del g, vertex_order
-    # packed over the kernels' arrays, where the face in leaf slot k is face k (so a lane's slot is its face)
-    bvh = packed_bvh(positions, faces, tree, leaf_slots(len(faces)))
+    # packed over the kernels' arrays, where the face in leaf slot k is face k (so a lane's slot is its
+    # face); the binary tree's boxes (0.19 GB at 10M faces) let go once the rows are packed: only the
+    # culling structures read them again, and bvh.tree_bounds gives them back
+    bvh = packed_bvh(positions, faces, built.pop(), leaf_slots(len(faces)), keep_bounds=False)
     return GeometryPrep(
         bvh=bvh,
         order=order,
@@ -346,7 +361,7 @@ def _prepare_scene(scene: Scene, samples: int | None, culling: bool | None) -> T
     entry = preparation_cache.geometry_entry(key, lambda: stored("", lambda: prepare_geometry(scene.meshes)))
     geo = entry.geometry
     m = pack_scene_materials(scene.materials)
-    face_material = np.take(merge_face_materials(scene.meshes), geo.order)  # in the kernels' numbering
+    face_material = taken(merge_face_materials(scene.meshes), geo.order)  # in the kernels' numbering
     emission = np.asarray(m.emission, dtype=np.float64).reshape(-1, 3)
     # face f's power is area_f luminance(Le_f): computed on the faces of emissive materials only, taken
     # in the order of the merged faces (so light samples pick the same triangles whatever the numbering)
