@@ -18,7 +18,7 @@ import numpy as np
 
 from ..brdf.jit import JIT, UNCOUNTED_JIT
 from .bvh_layout import COUNT, FAR_X, FAR_Y, FAR_Z, GROUP_SLOTS, HI, LO, REF, ROW_SLOTS, WIDTH
-from .simd import LANES, any_triangle_hit, box_entries, nearest_triangle_hit
+from .simd import LANES, any_triangle_hit, box_entries, fma, nearest_triangle_hit
 
 DIR_EPS = 1e-12  # direction components are kept at least this far from 0 so 1/d stays finite
 BIG = 1e30  # "no hit" distance
@@ -111,24 +111,37 @@ def triangle_test(v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z, nx, ny, nz, ox, o
 
     Cramer's rule on o + t d = v0 + u e1 + v e2, with c = v0 - o and r = d x c: det = d.n,
     t = c.n / det, u = -e2.r / det, v = e1.r / det (Moller-Trumbore's solution, with the normal
-    given: :func:`cross_exact` of the edges, the same bits as NumPy's cross product). Both sides of the
+    given: :func:`cross_fused` of the edges). Both sides of the
     triangle are hit; u, v are the barycentric weights of v1 and v2. The tests run on numerators scaled
-    by |det|, so only an accepted hit pays for the division. IEEE arithmetic (``EXACT_JIT``, compiled as
-    a function of its own, so that no caller's math flags reach it): the SIMD
+    by |det|, so only an accepted hit pays for the division. Its operations are spelt out (the products'
+    sums as fused multiply-adds, :func:`cross_fused`, :func:`dot_fused`) and compiled without math flags
+    (``EXACT_JIT``, as a function of its own, so that no caller's flags reach it): the SIMD
     :func:`shadelab.trace.simd.nearest_triangle_hit`, which runs the same operations on four triangles
     at once, gives the same bits in every compiled context. :func:`moller_trumbore` is the textbook form.
     """
     cx, cy, cz = v0x - ox, v0y - oy, v0z - oz
-    rx = dy * cz - dz * cy
-    ry = dz * cx - dx * cz
-    rz = dx * cy - dy * cx
-    det = dx * nx + dy * ny + dz * nz
+    rx, ry, rz = cross_fused(dx, dy, dz, cx, cy, cz)
+    det = dot_fused(dx, dy, dz, nx, ny, nz)
     sign = 1.0 if det > 0.0 else -1.0
     det *= sign
-    u = (e2x * rx + e2y * ry + e2z * rz) * -sign
-    v = (e1x * rx + e1y * ry + e1z * rz) * sign
-    t = (cx * nx + cy * ny + cz * nz) * sign
+    u = dot_fused(e2x, e2y, e2z, rx, ry, rz) * -sign
+    v = dot_fused(e1x, e1y, e1z, rx, ry, rz) * sign
+    t = dot_fused(cx, cy, cz, nx, ny, nz) * sign
     return scaled_hit(t, u, v, det, t_max)
+
+
+@nb.njit(**EXACT_JIT)
+def cross_fused(ax, ay, az, bx, by, bz):
+    """a x b, each component one product and one fused multiply-add (a1 b2 - a2 b1 =
+    fma(a1, b2, -(a2 b1))), whatever the caller's flags (``EXACT_JIT``): the normal
+    :func:`shadelab.trace.simd.nearest_triangle_hit` computes from a group's edges, and its r = d x c."""
+    return fma(ay, bz, -(az * by)), fma(az, bx, -(ax * bz)), fma(ax, by, -(ay * bx))
+
+
+@nb.njit(**EXACT_JIT)
+def dot_fused(ax, ay, az, bx, by, bz):
+    """a . b = fma(a2, b2, fma(a1, b1, a0 b0)), as the SIMD triangle test takes it."""
+    return fma(az, bz, fma(ay, by, ax * bx))
 
 
 @nb.njit(**JIT, inline="always")
@@ -179,11 +192,11 @@ def group_blocks(groups, g, ox, oy, oz, dx, dy, dz, t_max):
 @nb.njit(**JIT, inline="always")
 def group_hit_reference(groups, g, ox, oy, oz, dx, dy, dz, t_max):
     """:func:`group_hit` one lane at a time with :func:`triangle_test` (every lane against t_max), the
-    normal from :func:`cross_exact`."""
+    normal from :func:`cross_fused`."""
     best_t, best_lane, best_u, best_v = np.inf, 0, 0.0, 0.0
     c = groups[g]
     for j in range(LANES):
-        nx, ny, nz = cross_exact(c[3, j], c[4, j], c[5, j], c[6, j], c[7, j], c[8, j])
+        nx, ny, nz = cross_fused(c[3, j], c[4, j], c[5, j], c[6, j], c[7, j], c[8, j])
         t, u, v = triangle_test(
             c[0, j], c[1, j], c[2, j], c[3, j], c[4, j], c[5, j], c[6, j], c[7, j], c[8, j],
             nx, ny, nz, ox, oy, oz, dx, dy, dz, t_max,
@@ -191,13 +204,6 @@ def group_hit_reference(groups, g, ox, oy, oz, dx, dy, dz, t_max):
         if t < BIG and t < best_t:
             best_t, best_lane, best_u, best_v = t, j, u, v
     return best_t, best_lane, best_u, best_v
-
-
-@nb.njit(**EXACT_JIT)
-def cross_exact(ax, ay, az, bx, by, bz):
-    """a x b in IEEE arithmetic (``EXACT_JIT``: no fused operations, whatever the caller's flags): the
-    normal :func:`shadelab.trace.simd.nearest_triangle_hit` computes from a group's edges."""
-    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
 @nb.njit(**JIT, inline="always")

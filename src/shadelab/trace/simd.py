@@ -98,28 +98,50 @@ def box_entries(typingctx, nodes, nx, ny, nz, fx, fy, fz, oix, oiy, oiz, ix, iy,
     return sig, codegen
 
 
-def cross_ieee(builder, a, b):
-    """a x b of two 3-tuples of LLVM values in IEEE arithmetic (IEEE_FLAGS: no fused operations, so
-    NumPy's ``np.cross`` and :func:`shadelab.trace.bvh_traversal.cross_exact` give the same bits)."""
-
-    def mul(x, y):
-        return builder.fmul(x, y, flags=IEEE_FLAGS)
-
-    def sub(x, y):
-        return builder.fsub(x, y, flags=IEEE_FLAGS)
-
-    return (
-        sub(mul(a[1], b[2]), mul(a[2], b[1])),
-        sub(mul(a[2], b[0]), mul(a[0], b[2])),
-        sub(mul(a[0], b[1]), mul(a[1], b[0])),
+def _fma(builder, a, b, c):
+    """a b + c rounded once (``llvm.fma``), for float64 scalars or <LANES x double> vectors."""
+    kind = a.type
+    name = f"llvm.fma.v{LANES}f64" if isinstance(kind, ir.VectorType) else "llvm.fma.f64"
+    return builder.call(
+        cgutils.get_or_insert_function(builder.module, ir.FunctionType(kind, [kind] * 3), name), [a, b, c]
     )
 
 
+def cross_fused(builder, a, b):
+    """a x b of two 3-tuples of LLVM values, each component one product and one fused multiply-add
+    (a1 b2 - a2 b1 = fma(a1, b2, -(a2 b1))): :func:`shadelab.trace.bvh_traversal.cross_fused`'s
+    operations, whatever the kernel's math flags."""
+
+    def term(i, j):
+        return _fma(builder, a[i], b[j], builder.fneg(builder.fmul(a[j], b[i], flags=IEEE_FLAGS)))
+
+    return term(1, 2), term(2, 0), term(0, 1)
+
+
+def dot_fused(builder, a, b):
+    """a . b of two 3-tuples: fma(a2, b2, fma(a1, b1, a0 b0)), as
+    :func:`shadelab.trace.bvh_traversal.dot_fused`."""
+    return _fma(builder, a[2], b[2], _fma(builder, a[1], b[1], builder.fmul(a[0], b[0], flags=IEEE_FLAGS)))
+
+
+@intrinsic
+def fma(typingctx, a, b, c):
+    """a b + c rounded once, for float64 in njit code (``llvm.fma.f64``; Numba's ``math.fma`` is not
+    there for every version), so that the scalar tests run the SIMD sequences' operations."""
+
+    def codegen(context, builder, sig, args):
+        x = [context.cast(builder, v, t, types.float64) for v, t in zip(args, sig.args, strict=True)]
+        return _fma(builder, *x)
+
+    return types.float64(a, b, c), codegen
+
+
 def _triangle_lanes(context, builder, sig, args):
-    """The arithmetic of :func:`shadelab.trace.bvh_traversal.triangle_test` on LANES triangles, in IEEE
-    arithmetic (IEEE_FLAGS): each lane's result is that of the same operations in the same order, in
-    any compiled context and in the scalar test. Returns (inside <LANES x i1>, t, u, v, det) vectors:
-    the lanes hit, and their distances and barycentric weights still scaled by the determinant."""
+    """The arithmetic of :func:`shadelab.trace.bvh_traversal.triangle_test` on LANES triangles, its
+    operations spelt out (fused multiply-adds as ``llvm.fma``, the rest IEEE_FLAGS): each lane's result
+    is that of the same operations in the same order, in any compiled context and in the scalar test.
+    Returns (inside <LANES x i1>, t, u, v, det) vectors: the lanes hit, and their distances and
+    barycentric weights still scaled by the determinant."""
     ary = context.make_array(sig.args[0])(context, builder, args[0])
     start = context.cast(builder, args[1], sig.args[1], types.intp)
     o = [context.cast(builder, args[k], sig.args[k], types.float64) for k in (2, 3, 4)]
@@ -145,22 +167,20 @@ def _triangle_lanes(context, builder, sig, args):
         return builder.fcmp_ordered(op, a, b, flags=IEEE_FLAGS)
 
     v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z = (load(k) for k in range(TRIANGLE_COMPONENTS))
-    nx, ny, nz = cross_ieee(builder, (e1x, e1y, e1z), (e2x, e2y, e2z))
-    ox, oy, oz = (splat(builder, x) for x in o)
-    dx, dy, dz = (splat(builder, x) for x in d)
+    e1, e2 = (e1x, e1y, e1z), (e2x, e2y, e2z)
+    n = cross_fused(builder, e1, e2)
+    dv = tuple(splat(builder, x) for x in d)
     zero = ir.Constant(F64XN, [0.0] * LANES)
-    cx, cy, cz = sub(v0x, ox), sub(v0y, oy), sub(v0z, oz)
-    rx = sub(mul(dy, cz), mul(dz, cy))
-    ry = sub(mul(dz, cx), mul(dx, cz))
-    rz = sub(mul(dx, cy), mul(dy, cx))
-    det = add(add(mul(dx, nx), mul(dy, ny)), mul(dz, nz))
+    c = tuple(sub(v, splat(builder, x)) for v, x in zip((v0x, v0y, v0z), o, strict=True))
+    r = cross_fused(builder, dv, c)
+    det = dot_fused(builder, dv, n)
     sign = builder.select(
         less(">", det, zero), ir.Constant(F64XN, [1.0] * LANES), ir.Constant(F64XN, [-1.0] * LANES)
     )
     det = mul(det, sign)
-    u = mul(add(add(mul(e2x, rx), mul(e2y, ry)), mul(e2z, rz)), builder.fneg(sign))
-    v = mul(add(add(mul(e1x, rx), mul(e1y, ry)), mul(e1z, rz)), sign)
-    t = mul(add(add(mul(cx, nx), mul(cy, ny)), mul(cz, nz)), sign)
+    u = mul(dot_fused(builder, e2, r), builder.fneg(sign))
+    v = mul(dot_fused(builder, e1, r), sign)
+    t = mul(dot_fused(builder, c, n), sign)
     inside = builder.and_(less(">=", u, zero), less(">=", v, zero))
     inside = builder.and_(inside, less("<=", add(u, v), det))
     inside = builder.and_(inside, less(">", det, zero))
