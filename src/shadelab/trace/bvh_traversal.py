@@ -22,7 +22,7 @@ from .simd import LANES, any_triangle_hit, box_entries, fma, nearest_triangle_hi
 
 DIR_EPS = 1e-12  # direction components are kept at least this far from 0 so 1/d stays finite
 BIG = 1e30  # "no hit" distance
-EXACT_JIT = {"cache": True, "fastmath": False}  # IEEE; set, so that no fast-math caller's flags are inherited
+EXACT_JIT = {"cache": True, "fastmath": False}  # no math flags; set, so no fast-math caller's are inherited
 
 
 @nb.njit(**JIT, inline="always")

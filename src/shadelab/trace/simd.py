@@ -12,10 +12,11 @@ lie in a row is the business of :mod:`shadelab.trace.bvh_layout`, which passes t
 :func:`nearest_triangle_hit` does the same for the triangles of a leaf: a leaf's triangles lie in groups
 of LANES, component by component (:func:`shadelab.trace.bvh_layout.pack_triangles`), so each of the nine
 components (v0, e1 = v1 - v0, e2 = v2 - v0) of four triangles is one load, the normal n = e1 x e2 is
-computed from them in IEEE arithmetic (the value NumPy's cross product gives, which the rest of the
-test reads as if it were stored), and the test of :func:`shadelab.trace.bvh_traversal.triangle_test`
-runs on all four at once. Its scalar reference is
-:func:`shadelab.trace.bvh_traversal.group_hit_reference`.
+computed from them, and the test of :func:`shadelab.trace.bvh_traversal.triangle_test` runs on all four
+at once, operation for operation: its sums of products are explicit fused multiply-adds and its other
+instructions are exact (IEEE_FLAGS), so the kernel's fast-math flags cannot reorder it and it gives the
+bits of its scalar reference, :func:`shadelab.trace.bvh_traversal.group_hit_reference`, in every
+compiled context.
 """
 
 from __future__ import annotations
@@ -25,11 +26,8 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from ..brdf.jit import FASTMATH
-
 LANES = 4  # boxes per call: the children of one traversal row; triangles per leaf group
 TRIANGLE_COMPONENTS = 9  # v0, e1, e2 (xyz each): the rows of a leaf group
-MATH_FLAGS = tuple(sorted(FASTMATH))  # the kernels' fast-math flags, on the instructions emitted here
 # IEEE operations: Numba gives every floating-point instruction without flags the kernel's fast-math
 # flags after lowering, so exact ones carry "arcp", which changes nothing in +, -, * and 1 / x
 IEEE_FLAGS = ("arcp",)
@@ -203,7 +201,7 @@ def nearest_triangle_hit(typingctx, groups, base, ox, oy, oz, dx, dy, dz, t_max)
     o, d : the ray (world, metres; d need not be unit); t_max : only hits with 0 < t < t_max count.
     Returns (t, lane, u, v): the smallest hit distance (+inf when no lane is hit), its lane (the first
     one on a tie) and its barycentric weights of v1 and v2. Each lane's arithmetic is that of
-    :func:`shadelab.trace.bvh_traversal.triangle_test`, operation for operation, in IEEE arithmetic.
+    :func:`shadelab.trace.bvh_traversal.triangle_test`, operation for operation (see :func:`_triangle_lanes`).
     A group with no lane hit (most of those a ray tests) branches out before the divisions.
     """
 
