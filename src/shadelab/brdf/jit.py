@@ -17,6 +17,10 @@ from .. import kernel_cache
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 JIT = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
 PARALLEL_JIT = {**JIT, "parallel": True}
+EXACT_JIT = {"cache": True, "fastmath": False}
+"""For a function whose arithmetic must be exactly what it spells out (a reference that a SIMD
+sequence equals bit for bit): no math flags. The option is set, not left out, because an option left
+unset is inherited from the fast-math kernel that compiles the function first, for good."""
 UNCOUNTED_JIT = {**JIT, "_nrt": False}
 """For a kernel that allocates nothing and is called in a hot loop: Numba's runtime off, so that the
 arrays it takes and passes on are not reference-counted (two atomic updates per array and call, which

@@ -43,7 +43,7 @@ class BVH:
     nodes, links : (M, ROW_SLOTS) float32 and int32 views of one 64-byte-aligned buffer, the M rows of
         the 4-wide traversal layout (see :func:`pack_nodes`)
     groups : (G, TRIANGLE_COMPONENTS, LANES) float64, 64-byte aligned: the leaves' triangles in groups
-        of LANES, component by component (see :func:`pack_triangles`); traversal returns a hit as the
+        of LANES, component by component (see :func:`triangle_groups`); traversal returns a hit as the
         lane index g LANES + j
     lane_slot : (G LANES,) int32, the leaf-order slot of each lane (-1 for padding)
     """
@@ -154,10 +154,15 @@ def tree_bounds(bvh: BVH, positions: np.ndarray, faces: np.ndarray, slot_face: n
     return padded(bounds)
 
 
-def padded(bounds: np.ndarray) -> np.ndarray:
-    """The node boxes (N, 6), none empty, enlarged in place by a relative epsilon so that flat boxes
-    and rounding never lose a hit."""
-    pad = 1e-9 * (1.0 + np.abs(bounds).max(axis=1, keepdims=True))
+def box_pad(bounds: np.ndarray) -> np.ndarray:
+    """(N, 1) the relative epsilon by which the build enlarges each of the node boxes (N, 6), none
+    empty, so that flat boxes and rounding never lose a hit."""
+    return 1e-9 * (1.0 + np.abs(bounds).max(axis=1, keepdims=True))
+
+
+def padded(bounds: np.ndarray, pad: np.ndarray | None = None) -> np.ndarray:
+    """The boxes (N, 6) enlarged in place by ``pad`` ((N, 1), default :func:`box_pad` of them)."""
+    pad = box_pad(bounds) if pad is None else pad
     bounds[:, :3] -= pad
     bounds[:, 3:] += pad
     return bounds

@@ -7,7 +7,7 @@ surface replaced by its two children until four are there. A row holds the four 
 plane (float32, rounded outward) and their links, so a visit tests four boxes from adjacent slots, a
 leaf child is intersected from its parent's row without a visit of its own, and a ray makes about half
 as many visits as in the binary tree. A leaf's triangles lie in groups of LANES
-(:func:`pack_triangles`, component by component, padded with triangles nothing hits), and one SIMD
+(:func:`triangle_groups`, component by component, padded with triangles nothing hits), and one SIMD
 sequence tests a group.
 """
 
@@ -89,31 +89,11 @@ def _aligned_empty(shape: tuple[int, ...], dtype) -> np.ndarray:
     return raw[skip : skip + n].reshape(shape)
 
 
-def pack_triangles(
-    positions: np.ndarray,
-    faces: np.ndarray,
-    order: np.ndarray,
-    first: np.ndarray,
-    count: np.ndarray,
-):
-    """The leaves' triangles in groups of LANES for the SIMD test (:func:`group_hit`).
-
-    positions (V, 3) float64 world, metres; faces (F, 3) int32 or int64; order (F,) the face of each
-    leaf-order slot; first, count : the binary tree's node arrays. Each leaf of n triangles gets
-    ceil(n / LANES) consecutive groups; lane j of group g holds, as groups[g, k, j], component k of
-    the rows v0, e1 = v1 - v0 and e2 = v2 - v0 of one of its triangles, in leaf order (the test computes
-    the normal e1 x e2 from them). Unused lanes hold a triangle with zero edges, which no ray hits (its
-    determinant is 0).
-    Returns (groups (G, TRIANGLE_COMPONENTS, LANES) float64 64-byte aligned, lane_slot (G LANES,) int32
-    leaf-order slot of each lane or -1, group_first (N,) int32 first group of each leaf node).
-    """
-    lane_slot, group_first = leaf_lanes(first, count)
-    return triangle_groups(positions, faces, order, lane_slot), lane_slot, group_first
-
-
 def leaf_lanes(first: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The lanes of :func:`pack_triangles` (its lane_slot and group_first) of the binary tree's node
-    arrays first, count: where each leaf's triangles go, before any group is filled."""
+    """Where the leaves' triangles go in the groups of :func:`triangle_groups`, from the binary tree's
+    node arrays first, count: each leaf of n triangles gets ceil(n / LANES) consecutive groups, its
+    triangles in leaf order. Returns (lane_slot (G LANES,) int32 the leaf-order slot of each lane or
+    -1, group_first (N,) int32 the first group of each leaf node)."""
     n_nodes = count.shape[0]
     leaves = np.flatnonzero(count > 0)
     leaves = leaves[np.argsort(first[leaves], kind="stable")]
@@ -130,7 +110,16 @@ def leaf_lanes(first: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 def triangle_groups(positions: np.ndarray, faces: np.ndarray, order: np.ndarray, lane_slot: np.ndarray):
-    """The groups of :func:`pack_triangles` for the lanes ``lane_slot`` of :func:`leaf_lanes`."""
+    """The leaves' triangles in groups of LANES for the SIMD test
+    (:func:`shadelab.trace.bvh_traversal.group_hit`).
+
+    positions (V, 3) float64 world, metres; faces (F, 3) int32 or int64; order (F,) the face of each
+    leaf-order slot; lane_slot : the lanes of :func:`leaf_lanes`. Lane j of group g holds, as
+    groups[g, k, j], component k of the rows v0, e1 = v1 - v0 and e2 = v2 - v0 of the triangle in its
+    slot (the test computes the normal e1 x e2 from them). Unused lanes hold a triangle with zero
+    edges, which no ray hits (its determinant is 0).
+    Returns groups (G, TRIANGLE_COMPONENTS, LANES) float64, 64-byte aligned.
+    """
     groups = _aligned_empty((len(lane_slot) // LANES, TRIANGLE_COMPONENTS, LANES), np.float64)
     _fill_groups(positions, faces, order, lane_slot, groups)
     return groups
@@ -249,7 +238,7 @@ def pack_nodes(bounds: np.ndarray, first: np.ndarray, count: np.ndarray) -> tupl
     """The traversal layout of a built tree: rows of WIDTH children, ROW_SLOTS four-byte slots each.
 
     bounds, count : the binary tree's node boxes and triangle counts; first : each interior node's first
-    child, and each leaf's first triangle group (:func:`pack_triangles`).
+    child, and each leaf's first triangle group (:func:`leaf_lanes`).
 
     Row r (the root's is row 0) holds, for its children c = 0..WIDTH-1, the boxes as planes in
     structure-of-arrays order (float32, rounded outward): slot LO + WIDTH a + c is the min and

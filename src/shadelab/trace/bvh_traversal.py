@@ -16,13 +16,12 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..brdf.jit import JIT, UNCOUNTED_JIT
+from ..brdf.jit import EXACT_JIT, JIT, UNCOUNTED_JIT
 from .bvh_layout import COUNT, FAR_X, FAR_Y, FAR_Z, GROUP_SLOTS, HI, LO, REF, ROW_SLOTS, WIDTH
 from .simd import LANES, any_triangle_hit, box_entries, fma, nearest_triangle_hit
 
 DIR_EPS = 1e-12  # direction components are kept at least this far from 0 so 1/d stays finite
 BIG = 1e30  # "no hit" distance
-EXACT_JIT = {"cache": True, "fastmath": False}  # no math flags; set, so no fast-math caller's are inherited
 
 
 @nb.njit(**JIT, inline="always")
@@ -175,7 +174,7 @@ def ray_triangle(tri, s, ox, oy, oz, dx, dy, dz, t_max):
 
 @nb.njit(**JIT, inline="always")
 def group_hit(groups, g, ox, oy, oz, dx, dy, dz, t_max):
-    """The nearest hit among the LANES triangles of group g (:func:`pack_triangles`), one SIMD sequence.
+    """The nearest hit among the LANES triangles of group g (:func:`triangle_groups`), one SIMD sequence.
 
     Returns (t, lane, u, v): t = +inf when no lane has a hit with 0 < t < t_max (metres); the first
     lane on a tie. :func:`group_hit_reference` is its scalar reference.
@@ -237,7 +236,7 @@ def closest_hit(nodes, links, groups, stack, ox, oy, oz, dx, dy, dz, t_max):
     """Nearest intersection of the ray o + t d, 0 < t < t_max (world, metres; d need not be unit).
 
     nodes, links : the traversal layout (:func:`pack_nodes`); groups : the leaves' triangle groups
-        (:func:`pack_triangles`).
+        (:func:`triangle_groups`).
     stack : (S,) float64 scratch of at least BVH.stack_size entries (one per thread): pairs of
         (row, entry distance); a row number is exact in float64 up to 2^53 rows.
     Returns (lane, t, u, v): the lane index g LANES + j of the triangle hit (-1 on a miss; see

@@ -34,7 +34,7 @@ import numpy as np
 
 from ..brdf.jit import JIT, PARALLEL_JIT
 from ..scene.normals import corner_edges
-from .bvh import BVH, build_bvh, tree_bounds
+from .bvh import BVH, box_pad, build_bvh, padded, tree_bounds
 from .bvh_layout import COUNT, REF, ROW_SLOTS, WIDTH, _aligned_empty, pack_rows, row_children, subset_bounds
 from .simd import LANES, TRIANGLE_COMPONENTS
 
@@ -411,11 +411,9 @@ def shadow_rows(
     node_bounds = (
         bvh.node_bounds if bvh.node_bounds is not None else tree_bounds(bvh, positions, faces, slot_face)
     )
-    pad = 1e-9 * (1.0 + np.abs(node_bounds).max(axis=1, keepdims=True))
     slot_in = occluders[slot_face]
     bounds, inside = subset_bounds(bvh.node_first, bvh.node_count, positions, faces, slot_face, slot_in)
-    bounds[:, :3] -= pad
-    bounds[:, 3:] += pad
+    padded(bounds, box_pad(node_bounds))  # the subset's boxes, padded as the whole tree's were
     child, child_row = row_children(node_bounds, bvh.node_first, bvh.node_count)
     copy_of = _pruned_rows(child, child_row, inside, bvh.node_count)
     rows = np.flatnonzero(copy_of >= 0)

@@ -10,7 +10,7 @@ the scalar test's, so the entries are bit-identical to it (which the tests check
 lie in a row is the business of :mod:`shadelab.trace.bvh_layout`, which passes their slot offsets.
 
 :func:`nearest_triangle_hit` does the same for the triangles of a leaf: a leaf's triangles lie in groups
-of LANES, component by component (:func:`shadelab.trace.bvh_layout.pack_triangles`), so each of the nine
+of LANES, component by component (:func:`shadelab.trace.bvh_layout.triangle_groups`), so each of the nine
 components (v0, e1 = v1 - v0, e2 = v2 - v0) of four triangles is one load, the normal n = e1 x e2 is
 computed from them, and the test of :func:`shadelab.trace.bvh_traversal.triangle_test` runs on all four
 at once, operation for operation: its sums of products are explicit fused multiply-adds and its other
